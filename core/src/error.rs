@@ -1,0 +1,65 @@
+//! One error type for misuse: bad files, bad fields, bad values. Failures of a trial are data
+//! (a status), never an `Error`.
+
+use std::path::{Path, PathBuf};
+
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// An operating-system error on a named file.
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// A value that breaks a rule. `context` names the file or object, `field` the item in it.
+    #[error("{context}: {field}: {message}")]
+    Invalid {
+        context: String,
+        field: String,
+        message: String,
+    },
+}
+
+impl Error {
+    pub fn io(path: impl AsRef<Path>, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.as_ref().to_path_buf(),
+            source,
+        }
+    }
+
+    pub fn invalid(
+        context: impl Into<String>,
+        field: impl Into<String>,
+        message: impl Into<String>,
+    ) -> Self {
+        Error::Invalid {
+            context: context.into(),
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+
+    /// The same error seen from a named file (e.g. a dataset check reported for `d.npz`).
+    pub fn in_file(self, path: impl AsRef<Path>) -> Self {
+        match self {
+            Error::Invalid {
+                context,
+                field,
+                message,
+            } => Error::Invalid {
+                context: if context.is_empty() {
+                    path.as_ref().display().to_string()
+                } else {
+                    format!("{} ({context})", path.as_ref().display())
+                },
+                field,
+                message,
+            },
+            other => other,
+        }
+    }
+}

@@ -1,0 +1,12 @@
+//! mpcfolio-core: the shared vocabulary (systems, trajectories, datasets, tasks), the
+//! portfolio-BO core (configuration spaces, surrogates, ask/tell optimisation, greedy portfolios)
+//! and the plugin traits every simulator, model class, optimizer and benchmark implements.
+
+pub mod control;
+pub mod data;
+pub mod error;
+pub mod fsutil;
+pub mod plugin;
+pub mod rng;
+
+pub use error::{Error, Result};

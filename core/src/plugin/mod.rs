@@ -1,0 +1,106 @@
+//! The plugin traits and the registry. The core never names a concrete plugin: built-ins
+//! register through the same `Registry` calls that dynamically loaded plugins will use.
+
+use crate::control::Task;
+use crate::data::System;
+use crate::rng::Rng;
+use crate::{Error, Result};
+use std::sync::Arc;
+
+/// What one simulator step reports. An unstable step is data, not an error.
+#[derive(Clone, Debug, PartialEq)]
+pub enum StepStatus {
+    Ok,
+    Unstable(String),
+}
+
+/// A simulator of a system's true dynamics, shareable between threads; each thread steps
+/// through its own `SimSession`, which owns the per-thread scratch state.
+pub trait Simulator: Send + Sync {
+    fn name(&self) -> &str;
+    fn system(&self) -> &System;
+    /// Box bounds of each control, in `system().control_names` order.
+    fn control_bounds(&self) -> &[(f64, f64)];
+    fn session(&self) -> Result<Box<dyn SimSession + '_>>;
+}
+
+pub trait SimSession {
+    /// x_{t+1} = f(x_t, u_t) over one time step `dt`, written into `x_next`.
+    fn step(&mut self, x: &[f64], u: &[f64], x_next: &mut [f64]) -> StepStatus;
+}
+
+/// A robot with its task and its data-generation distribution.
+pub trait Benchmark: Send + Sync {
+    fn name(&self) -> &str;
+    fn description(&self) -> &str;
+    fn simulator(&self) -> &dyn Simulator;
+    fn task(&self) -> Task;
+    /// Initial state of a trajectory in a generated dataset.
+    fn sample_data_initial_state(&self, rng: &mut Rng, x0: &mut [f64]);
+}
+
+/// Where a registered plugin came from, for listings and clash messages.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Source {
+    BuiltIn(&'static str),
+    Library(std::path::PathBuf),
+}
+
+impl std::fmt::Display for Source {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Source::BuiltIn(krate) => write!(f, "built-in ({krate})"),
+            Source::Library(p) => write!(f, "{}", p.display()),
+        }
+    }
+}
+
+#[derive(Default)]
+pub struct Registry {
+    benchmarks: Vec<(Arc<dyn Benchmark>, Source)>,
+}
+
+impl Registry {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    pub fn register_benchmark(
+        &mut self,
+        benchmark: Arc<dyn Benchmark>,
+        source: Source,
+    ) -> Result<()> {
+        if let Some((_, other)) = self
+            .benchmarks
+            .iter()
+            .find(|(b, _)| b.name() == benchmark.name())
+        {
+            return Err(Error::invalid(
+                "plugin registry",
+                format!("benchmark `{}`", benchmark.name()),
+                format!("registered by both {other} and {source}"),
+            ));
+        }
+        self.benchmarks.push((benchmark, source));
+        Ok(())
+    }
+
+    pub fn benchmarks(&self) -> impl Iterator<Item = (&Arc<dyn Benchmark>, &Source)> {
+        self.benchmarks.iter().map(|(b, s)| (b, s))
+    }
+
+    pub fn benchmark(&self, name: &str) -> Result<Arc<dyn Benchmark>> {
+        self.benchmarks
+            .iter()
+            .find(|(b, _)| b.name() == name)
+            .map(|(b, _)| b.clone())
+            .ok_or_else(|| {
+                let known: Vec<&str> = self.benchmarks.iter().map(|(b, _)| b.name()).collect();
+                Error::invalid(
+                    "--benchmark",
+                    name,
+                    format!("unknown benchmark; known: {}", known.join(", ")),
+                )
+            })
+    }
+}

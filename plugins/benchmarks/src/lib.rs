@@ -1,0 +1,18 @@
+//! mpcfolio's benchmarks: robots with their tasks and data distributions, and the data
+//! generator.
+
+pub mod analytic;
+pub mod generate;
+pub mod inputs;
+
+use mpcfolio_core::plugin::{Registry, Source};
+use mpcfolio_core::Result;
+use std::sync::Arc;
+
+/// Registers every built-in benchmark.
+pub fn register(registry: &mut Registry) -> Result<()> {
+    for b in analytic::all() {
+        registry.register_benchmark(Arc::new(b), Source::BuiltIn(env!("CARGO_PKG_NAME")))?;
+    }
+    Ok(())
+}

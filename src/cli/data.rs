@@ -1,0 +1,209 @@
+use clap::{Args, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use mpcfolio_benchmarks::generate::{generate, GenerateSpec};
+use mpcfolio_benchmarks::inputs::InputKind;
+use mpcfolio_core::data::{self, CsvImport, Dataset};
+use mpcfolio_core::{Error, Result};
+use std::path::PathBuf;
+
+#[derive(Subcommand, Debug)]
+pub enum DataCommand {
+    /// Simulate a benchmark under an excitation signal and write an .npz dataset.
+    Generate(GenerateArgs),
+    /// Show a dataset's system, trajectories, ranges, provenance and content hash.
+    Info {
+        file: PathBuf,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Import recorded trajectories from CSV (one file per trajectory, or a trajectory column).
+    ImportCsv(ImportArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct GenerateArgs {
+    /// Benchmark name (see `mpcfolio benchmarks list`).
+    #[arg(long)]
+    benchmark: String,
+    /// Number of trajectories.
+    #[arg(long, default_value_t = 100)]
+    trajs: usize,
+    /// Steps (rows) per trajectory.
+    #[arg(long, default_value_t = 200)]
+    steps: usize,
+    #[arg(long, default_value_t = 100)]
+    seed: u64,
+    /// Excitation: uniform, prbs, random-walk or multisine.
+    #[arg(long, default_value = "uniform", value_parser = parse_input)]
+    input: InputKind,
+    /// Output .npz file.
+    #[arg(short, long)]
+    out: PathBuf,
+}
+
+fn parse_input(s: &str) -> std::result::Result<InputKind, String> {
+    s.parse()
+}
+
+#[derive(Args, Debug)]
+pub struct ImportArgs {
+    /// CSV files; each is one trajectory unless --trajectory-column splits it.
+    #[arg(required = true)]
+    files: Vec<PathBuf>,
+    /// Control columns, comma-separated.
+    #[arg(long, value_delimiter = ',', required = true)]
+    controls: Vec<String>,
+    /// State columns, comma-separated (default: every other column).
+    #[arg(long, value_delimiter = ',')]
+    states: Option<Vec<String>>,
+    /// Column whose value names the trajectory of each row (long format).
+    #[arg(long)]
+    trajectory_column: Option<String>,
+    /// Column of times; gives dt when --dt is not set.
+    #[arg(long)]
+    time_column: Option<String>,
+    /// Time step in seconds.
+    #[arg(long)]
+    dt: Option<f64>,
+    /// Output .npz file.
+    #[arg(short, long)]
+    out: PathBuf,
+}
+
+pub fn run(cmd: DataCommand) -> Result<()> {
+    match cmd {
+        DataCommand::Generate(a) => {
+            let registry = crate::wiring::registry()?;
+            let benchmark = registry.benchmark(&a.benchmark)?;
+            let spec = GenerateSpec {
+                trajectories: a.trajs,
+                steps: a.steps,
+                seed: a.seed,
+                input: a.input,
+            };
+            spec.validate()?;
+            let bar = ProgressBar::new(a.trajs as u64).with_style(
+                ProgressStyle::with_template(
+                    "{msg} [{bar:30}] {pos}/{len} trajectories ({elapsed})",
+                )
+                .expect("valid template"),
+            );
+            bar.set_message(format!("generating {}", a.benchmark));
+            let started = std::time::Instant::now();
+            let dataset = generate(benchmark.as_ref(), &spec, &|| bar.inc(1))?;
+            bar.finish_and_clear();
+            let elapsed = started.elapsed();
+            data::write_npz(&dataset, &a.out)?;
+            println!(
+                "wrote {}: {} trajectories × {} steps of {} in {:.3} s (hash {})",
+                a.out.display(),
+                a.trajs,
+                a.steps,
+                a.benchmark,
+                elapsed.as_secs_f64(),
+                &dataset.content_hash()[..16]
+            );
+        }
+        DataCommand::Info { file, json } => {
+            let d = data::read_npz(&file)?;
+            if json {
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&info_json(&d)).expect("serialises")
+                );
+            } else {
+                print_info(&file, &d);
+            }
+        }
+        DataCommand::ImportCsv(a) => {
+            if let Some(dt) = a.dt {
+                if !(dt.is_finite() && dt > 0.0) {
+                    return Err(Error::invalid(
+                        "data import-csv",
+                        "--dt",
+                        format!("must be > 0, got {dt}"),
+                    ));
+                }
+            }
+            let d = data::import_csv(&CsvImport {
+                files: a.files,
+                states: a.states,
+                controls: a.controls,
+                trajectory_column: a.trajectory_column,
+                time_column: a.time_column,
+                dt: a.dt,
+            })?;
+            data::write_npz(&d, &a.out)?;
+            println!(
+                "wrote {}: {} trajectories, {} rows (hash {})",
+                a.out.display(),
+                d.trajectories().len(),
+                d.total_steps(),
+                &d.content_hash()[..16]
+            );
+        }
+    }
+    Ok(())
+}
+
+fn lengths(d: &Dataset) -> (usize, usize, usize) {
+    let mut l: Vec<usize> = d.trajectories().iter().map(|t| t.len()).collect();
+    l.sort_unstable();
+    (l[0], l[l.len() / 2], l[l.len() - 1])
+}
+
+fn info_json(d: &Dataset) -> serde_json::Value {
+    let (xs, us) = d.ranges();
+    let (min, median, max) = lengths(d);
+    serde_json::json!({
+        "system": d.system(),
+        "trajectories": d.trajectories().len(),
+        "rows": d.total_steps(),
+        "length": {"min": min, "median": median, "max": max},
+        "state_ranges": d.system().state_names.iter().zip(&xs).map(|(n, r)| (n.clone(), serde_json::json!([r.0, r.1]))).collect::<serde_json::Map<_, _>>(),
+        "control_ranges": d.system().control_names.iter().zip(&us).map(|(n, r)| (n.clone(), serde_json::json!([r.0, r.1]))).collect::<serde_json::Map<_, _>>(),
+        "provenance": d.provenance,
+        "hash": d.content_hash(),
+    })
+}
+
+fn print_info(file: &std::path::Path, d: &Dataset) {
+    let s = d.system();
+    let (xs, us) = d.ranges();
+    let (min, median, max) = lengths(d);
+    println!("{}", file.display());
+    println!(
+        "  system: {} states, {} controls, dt {}",
+        s.n(),
+        s.m(),
+        s.dt
+    );
+    println!(
+        "  trajectories: {} ({} rows; length min {min}, median {median}, max {max})",
+        d.trajectories().len(),
+        d.total_steps()
+    );
+    println!("  ranges:");
+    for (kind, names, ranges) in [
+        ("state", &s.state_names, &xs),
+        ("control", &s.control_names, &us),
+    ] {
+        for (n, (lo, hi)) in names.iter().zip(ranges.iter()) {
+            println!("    {kind:<7} {n:<16} [{lo:>12.6}, {hi:>12.6}]");
+        }
+    }
+    let p = &d.provenance;
+    let field = |v: &Option<String>| v.clone().unwrap_or_else(|| "-".into());
+    println!(
+        "  provenance: benchmark {}, variant {}, generator {}, seed {}",
+        field(&p.benchmark),
+        field(&p.variant),
+        field(&p.generator),
+        p.seed.map_or("-".into(), |s| s.to_string())
+    );
+    for (k, v) in &p.extra {
+        println!("    {k}: {v}");
+    }
+    println!("  hash: {}", d.content_hash());
+}
