@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# Installs what mpcfolio's build, demo and tests need when it is missing. Safe to run twice.
+set -euo pipefail
+
+# Debian packages the build and tests need (none of the crates link system libraries yet).
+APT_PACKAGES=(pkg-config)
+# Python packages the tests use to check our files from the Python side.
+PIP_PACKAGES=(numpy)
+
+log() { printf 'setup: %s\n' "$*"; }
+
+if ! command -v cargo >/dev/null 2>&1; then
+    log "cargo is missing: install a Rust toolchain (rustup) first"
+    exit 1
+fi
+
+missing=()
+for p in "${APT_PACKAGES[@]}"; do
+    dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")
+done
+if [ "${#missing[@]}" -gt 0 ]; then
+    sudo=""
+    [ "$(id -u)" -eq 0 ] || sudo="sudo"
+    log "installing Debian packages: ${missing[*]}"
+    $sudo apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+
+if command -v python3 >/dev/null 2>&1; then
+    for p in "${PIP_PACKAGES[@]}"; do
+        if ! python3 -c "import $p" >/dev/null 2>&1; then
+            log "installing Python package: $p"
+            python3 -m pip install -q --disable-pip-version-check "$p" \
+                || python3 -m pip install -q --disable-pip-version-check --break-system-packages "$p"
+        fi
+    done
+else
+    log "python3 is missing: the NumPy cross-checks will be skipped"
+fi
+log "ready"
