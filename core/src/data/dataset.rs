@@ -74,7 +74,7 @@ impl Trajectory {
     /// Checks shapes against the system (finite values are checked by `Dataset::new`).
     pub fn new(system: &System, states: Vec<f64>, controls: Vec<f64>) -> Result<Self> {
         let (n, m) = (system.n(), system.m());
-        if states.len() % n != 0 {
+        if !states.len().is_multiple_of(n) {
             return Err(Error::invalid(
                 "trajectory",
                 "states",
@@ -137,6 +137,9 @@ pub struct Provenance {
     #[serde(default, skip_serializing_if = "serde_json::Map::is_empty")]
     pub extra: serde_json::Map<String, serde_json::Value>,
 }
+
+/// (min, max) of one dimension.
+pub type Range = (f64, f64);
 
 /// A validated set of trajectories of one system.
 #[derive(Clone, Debug, PartialEq)]
@@ -209,7 +212,7 @@ impl Dataset {
     }
 
     /// Per-dimension (min, max) over all states, then all controls.
-    pub fn ranges(&self) -> (Vec<(f64, f64)>, Vec<(f64, f64)>) {
+    pub fn ranges(&self) -> (Vec<Range>, Vec<Range>) {
         let fold = |dims: usize, rows: &mut dyn Iterator<Item = &[f64]>| {
             let mut r = vec![(f64::INFINITY, f64::NEG_INFINITY); dims];
             for row in rows {

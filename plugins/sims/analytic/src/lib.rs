@@ -70,6 +70,13 @@ impl<O: Ode> Simulator for OdeSimulator<O> {
     }
 }
 
+/// out = x + a·k.
+fn offset(out: &mut [f64], x: &[f64], a: f64, k: &[f64]) {
+    for ((o, x), k) in out.iter_mut().zip(x).zip(k) {
+        *o = x + a * k;
+    }
+}
+
 /// Preallocated RK4 stages, so stepping never allocates.
 struct OdeSession<'a, O: Ode> {
     sim: &'a OdeSimulator<O>,
@@ -85,9 +92,7 @@ impl<O: Ode> SimSession for OdeSession<'_, O> {
         match self.sim.integrator {
             Integrator::Euler => {
                 ode.deriv(x, u, &mut self.k[0]);
-                for i in 0..x.len() {
-                    x_next[i] = x[i] + dt * self.k[0][i];
-                }
+                offset(x_next, x, dt, &self.k[0]);
             }
             Integrator::Rk4 { substeps } => {
                 let h = dt / substeps as f64;
@@ -95,20 +100,14 @@ impl<O: Ode> SimSession for OdeSession<'_, O> {
                 for _ in 0..substeps {
                     let [k1, k2, k3, k4] = &mut self.k;
                     ode.deriv(&self.cur, u, k1);
-                    for i in 0..x.len() {
-                        self.tmp[i] = self.cur[i] + 0.5 * h * k1[i];
-                    }
+                    offset(&mut self.tmp, &self.cur, 0.5 * h, k1);
                     ode.deriv(&self.tmp, u, k2);
-                    for i in 0..x.len() {
-                        self.tmp[i] = self.cur[i] + 0.5 * h * k2[i];
-                    }
+                    offset(&mut self.tmp, &self.cur, 0.5 * h, k2);
                     ode.deriv(&self.tmp, u, k3);
-                    for i in 0..x.len() {
-                        self.tmp[i] = self.cur[i] + h * k3[i];
-                    }
+                    offset(&mut self.tmp, &self.cur, h, k3);
                     ode.deriv(&self.tmp, u, k4);
-                    for i in 0..x.len() {
-                        self.cur[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+                    for (i, c) in self.cur.iter_mut().enumerate() {
+                        *c += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
                     }
                 }
                 x_next.copy_from_slice(&self.cur);
