@@ -10,3 +10,4 @@ pub mod plugin;
 pub mod rng;
 
 pub use error::{Error, Result};
+pub mod tune;
