@@ -47,7 +47,9 @@ pub fn write_npz(dataset: &Dataset, path: &Path) -> Result<()> {
     let io = |e: std::io::Error| Error::io(path, e);
     fsutil::write_atomic(path, |w| {
         let mut npz = NpzWriter::new(w);
-        let opts = FileOptions::default().compression_method(CompressionMethod::Deflated);
+        // Stored, as `numpy.savez` writes: simulated floats barely compress and deflate costs
+        // more time than the simulation.
+        let opts = FileOptions::default().compression_method(CompressionMethod::Stored);
         let mut a = npz
             .array::<f64>("states", opts)
             .map_err(io)?
