@@ -10,4 +10,7 @@ pub mod plugin;
 pub mod rng;
 
 pub use error::{Error, Result};
+pub mod bo;
+pub mod portfolio;
+pub mod space;
 pub mod tune;

@@ -1,5 +1,7 @@
 mod benchmarks;
 mod data;
+mod opt;
+mod portfolio;
 
 use clap::{Parser, Subcommand};
 use mpcfolio_core::Result;
@@ -20,11 +22,19 @@ enum Command {
     /// Generate, inspect and import datasets.
     #[command(subcommand)]
     Data(data::DataCommand),
+    /// Ask/tell Bayesian optimisation of an external program; the run directory is the state.
+    #[command(subcommand)]
+    Opt(opt::OptCommand),
+    /// Build and inspect greedy portfolios of configurations.
+    #[command(subcommand)]
+    Portfolio(portfolio::PortfolioCommand),
 }
 
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Benchmarks(c) => benchmarks::run(c),
         Command::Data(c) => data::run(c),
+        Command::Opt(c) => opt::run(c),
+        Command::Portfolio(c) => portfolio::run(c),
     }
 }

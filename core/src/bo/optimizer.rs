@@ -1,0 +1,812 @@
+//! The ask/tell optimiser: SMAC-style Bayesian optimisation over a configuration space.
+//!
+//! One proposal, in order of precedence:
+//! 1. the next member of the initial design not yet evaluated (Sobol, random, the default
+//!    configuration, or an explicit list such as a portfolio: exactly its members, in order);
+//! 2. with probability `random_fraction` (SMAC's `ProbabilityRandomDesign`, 0.2), or while no
+//!    trial has succeeded, a random configuration;
+//! 3. otherwise the maximiser of the acquisition function (LogEI on a random forest fitted to
+//!    SMAC's log-scaled costs) over a random sample plus local searches started from the best
+//!    observed configurations and the best random candidates.
+//!
+//! No proposal repeats an evaluated or pending configuration. Failed trials enter the surrogate
+//! at the worst observed cost (or a penalty above it), never at a sentinel.
+//!
+//! **Batches** (`ask_batch`, parallel workers): constant liar. While a proposal is pending, the
+//! surrogate sees it at the mean of the observed (transformed) costs, which lowers EI around it
+//! without pretending it is good or bad, so the next proposal in the batch looks elsewhere.
+//!
+//! **Determinism**: the k-th proposal draws from its own stream `rng::stream(seed, k)`, so a run
+//! rebuilt from its log (the `opt` commands restart in a new process for every call) continues
+//! exactly as an uninterrupted one would.
+
+use super::acquisition::Acquisition;
+use super::costs::{impute_failed_costs, FailurePenalty, LogScaledCosts};
+use super::design::sobol_points;
+use super::forest::{FeatureKind, ForestOptions, RandomForest};
+use super::{Rows, Surrogate};
+use crate::rng::{self, Rng};
+use crate::space::{ColumnKind, ConfigSpace, Configuration, NeighbourhoodOptions};
+use crate::{Error, Result};
+use rand::seq::SliceRandom;
+use rand::Rng as _;
+use serde::{Deserialize, Serialize};
+use std::collections::HashSet;
+
+const CONTEXT: &str = "optimiser";
+
+/// How a trial ended. Only `Success` carries a cost the surrogate uses as is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    Success,
+    Crashed,
+    Timeout,
+    /// The configuration could not be evaluated (e.g. a plugin refused it).
+    Invalid,
+}
+
+impl std::str::FromStr for Status {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "success" => Ok(Status::Success),
+            "crashed" => Ok(Status::Crashed),
+            "timeout" => Ok(Status::Timeout),
+            "invalid" => Ok(Status::Invalid),
+            _ => Err(format!(
+                "unknown status `{s}`; choose success, crashed, timeout or invalid"
+            )),
+        }
+    }
+}
+
+/// Where a proposal came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Origin {
+    Initial,
+    Random,
+    Acquisition,
+    /// Told without being asked (a warm start from an earlier run).
+    Known,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "kind")]
+pub enum InitialDesign {
+    /// Scrambled Sobol points mapped into the space.
+    Sobol {
+        n: usize,
+    },
+    Random {
+        n: usize,
+    },
+    /// Only the default configuration.
+    Default,
+    /// Exactly these configurations, in order (a portfolio).
+    List {
+        configurations: Vec<Configuration>,
+    },
+}
+
+impl InitialDesign {
+    /// SMAC's rule for Sobol: min(10·#hyperparameters, ⌊0.25·budget⌋), at least one.
+    pub fn smac_sobol(space: &ConfigSpace, budget: usize) -> Self {
+        InitialDesign::Sobol {
+            n: (10 * space.len()).min(budget / 4).max(1),
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Settings {
+    pub seed: u64,
+    pub initial_design: InitialDesign,
+    /// Probability that a BO proposal is a random configuration instead.
+    pub random_fraction: f64,
+    /// Random configurations scored by the acquisition function per proposal.
+    pub random_candidates: usize,
+    /// Local searches start from this many best observed configurations, and as many best
+    /// random candidates.
+    pub local_search_starts: usize,
+    /// Steps without improvement tolerated on a plateau before a local search stops.
+    pub plateau_steps: usize,
+    /// Upper bound on the steps of one local search.
+    pub max_local_steps: usize,
+    pub forest: ForestOptions,
+    pub acquisition: Acquisition,
+    pub failure_penalty: FailurePenalty,
+}
+
+impl Settings {
+    /// SMAC's HPO-facade choices with our initial-design size rule.
+    pub fn new(seed: u64, initial_design: InitialDesign) -> Self {
+        Settings {
+            seed,
+            initial_design,
+            random_fraction: 0.2,
+            random_candidates: 5000,
+            local_search_starts: 10,
+            plateau_steps: 10,
+            max_local_steps: 50,
+            forest: ForestOptions::default(),
+            acquisition: Acquisition::default(),
+            failure_penalty: FailurePenalty::WorstObserved,
+        }
+    }
+
+    fn check(&self) -> Result<()> {
+        if !(0.0..=1.0).contains(&self.random_fraction) {
+            return Err(Error::invalid(
+                CONTEXT,
+                "random_fraction",
+                format!("must lie in [0, 1], got {}", self.random_fraction),
+            ));
+        }
+        if self.random_candidates == 0 {
+            return Err(Error::invalid(
+                CONTEXT,
+                "random_candidates",
+                "must be at least 1",
+            ));
+        }
+        Ok(())
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Trial {
+    pub id: u64,
+    pub config: Configuration,
+    pub origin: Origin,
+    /// `None` while pending.
+    pub status: Option<Status>,
+    pub cost: Option<f64>,
+}
+
+impl Trial {
+    pub fn is_pending(&self) -> bool {
+        self.status.is_none()
+    }
+
+    /// The cost of a successful trial.
+    pub fn success_cost(&self) -> Option<f64> {
+        match self.status {
+            Some(Status::Success) => self.cost,
+            _ => None,
+        }
+    }
+}
+
+pub struct Optimizer {
+    space: ConfigSpace,
+    settings: Settings,
+    kinds: Vec<FeatureKind>,
+    /// Every trial, in id order (ids are indices).
+    trials: Vec<Trial>,
+    vectors: Vec<Vec<f64>>,
+    seen: HashSet<Vec<u64>>,
+    initial: Vec<Configuration>,
+    initial_cursor: usize,
+    /// Proposals made so far: the index of the next proposal's random stream.
+    proposals: u64,
+}
+
+/// Surrogate inputs: flat rows `x`, log-scaled responses `y`, and the incumbent's response.
+struct TrainingSet {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    eta: f64,
+}
+
+/// A vector's identity: bit patterns with one NaN, so equal configurations collide.
+fn key(vector: &[f64]) -> Vec<u64> {
+    vector
+        .iter()
+        .map(|v| if v.is_nan() { u64::MAX } else { v.to_bits() })
+        .collect()
+}
+
+impl Optimizer {
+    pub fn new(space: ConfigSpace, settings: Settings) -> Result<Self> {
+        settings.check()?;
+        if space.is_empty() {
+            return Err(Error::invalid(CONTEXT, "space", "has no hyperparameters"));
+        }
+        let kinds = space
+            .column_kinds()
+            .iter()
+            .map(|k| match *k {
+                ColumnKind::Continuous { .. } => FeatureKind::Continuous,
+                ColumnKind::Categorical { choices } => FeatureKind::Categorical { choices },
+            })
+            .collect();
+        let initial = initial_configurations(&space, &settings)?;
+        Ok(Optimizer {
+            space,
+            settings,
+            kinds,
+            trials: Vec::new(),
+            vectors: Vec::new(),
+            seen: HashSet::new(),
+            initial,
+            initial_cursor: 0,
+            proposals: 0,
+        })
+    }
+
+    pub fn space(&self) -> &ConfigSpace {
+        &self.space
+    }
+
+    pub fn settings(&self) -> &Settings {
+        &self.settings
+    }
+
+    pub fn trials(&self) -> &[Trial] {
+        &self.trials
+    }
+
+    /// The successful trial with the lowest cost (the earliest among equals).
+    pub fn incumbent(&self) -> Option<&Trial> {
+        self.trials
+            .iter()
+            .filter_map(|t| t.success_cost().map(|c| (t, c)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(t, _)| t)
+    }
+
+    /// The initial design's configurations, in order.
+    pub fn initial_design(&self) -> &[Configuration] {
+        &self.initial
+    }
+
+    pub fn proposals_made(&self) -> u64 {
+        self.proposals
+    }
+
+    /// The next configuration to evaluate, registered as pending.
+    pub fn ask(&mut self) -> Result<Trial> {
+        let mut rng = rng::stream(self.settings.seed, self.proposals);
+        self.proposals += 1;
+        let (vector, origin) = match self.next_initial() {
+            Some(v) => (v, Origin::Initial),
+            None => {
+                let any_success = self.trials.iter().any(|t| t.success_cost().is_some());
+                let random = !any_success || rng.random_bool(self.settings.random_fraction);
+                let acquired = if random {
+                    None
+                } else {
+                    self.maximise_acquisition(&mut rng)?
+                };
+                match acquired {
+                    Some(v) => (v, Origin::Acquisition),
+                    None => (self.random_unseen(&mut rng)?, Origin::Random),
+                }
+            }
+        };
+        let config = self.space.from_vector(&vector)?;
+        // The canonical encoding (ints on their grid) identifies the configuration.
+        let vector = self.space.to_vector(&config)?;
+        Ok(self.push(config, vector, origin, None, None))
+    }
+
+    /// `k` proposals at once for parallel workers (constant liar; see the module docs).
+    pub fn ask_batch(&mut self, k: usize) -> Result<Vec<Trial>> {
+        (0..k).map(|_| self.ask()).collect()
+    }
+
+    /// Records the result of a pending trial.
+    pub fn tell(&mut self, id: u64, status: Status, cost: Option<f64>) -> Result<()> {
+        let cost = check_outcome(status, cost, id)?;
+        let trial = self.trials.get_mut(id as usize).ok_or_else(|| {
+            Error::invalid(CONTEXT, format!("trial {id}"), "no such trial was asked")
+        })?;
+        if let Some(old) = trial.status {
+            return Err(Error::invalid(
+                CONTEXT,
+                format!("trial {id}"),
+                format!("was already told ({old:?}, cost {:?})", trial.cost),
+            ));
+        }
+        trial.status = Some(status);
+        trial.cost = cost;
+        Ok(())
+    }
+
+    /// Records a result that was not asked for (a warm start); returns its trial id.
+    pub fn tell_known(
+        &mut self,
+        config: &Configuration,
+        status: Status,
+        cost: Option<f64>,
+    ) -> Result<u64> {
+        let config = self.space.canonical(config)?;
+        let vector = self.space.to_vector(&config)?;
+        let id = self.trials.len() as u64;
+        let cost = check_outcome(status, cost, id)?;
+        if self.seen.contains(&key(&vector)) {
+            return Err(Error::invalid(
+                CONTEXT,
+                "configuration",
+                format!("{config} was already evaluated or is pending"),
+            ));
+        }
+        Ok(self
+            .push(config, vector, Origin::Known, Some(status), cost)
+            .id)
+    }
+
+    /// Re-registers a proposal read back from a run's log: the same id, configuration and
+    /// origin, without drawing anything.
+    pub fn restore_proposal(
+        &mut self,
+        id: u64,
+        config: &Configuration,
+        origin: Origin,
+    ) -> Result<()> {
+        if id != self.trials.len() as u64 {
+            return Err(Error::invalid(
+                CONTEXT,
+                format!("trial {id}"),
+                format!("out of order: expected trial {}", self.trials.len()),
+            ));
+        }
+        let config = self.space.canonical(config)?;
+        let vector = self.space.to_vector(&config)?;
+        if origin == Origin::Initial {
+            self.initial_cursor = self.initial_cursor.max(
+                self.initial
+                    .iter()
+                    .position(|c| *c == config)
+                    .map_or(self.initial_cursor, |p| p + 1),
+            );
+        }
+        if origin != Origin::Known {
+            self.proposals += 1;
+        }
+        self.push(config, vector, origin, None, None);
+        Ok(())
+    }
+
+    fn push(
+        &mut self,
+        config: Configuration,
+        vector: Vec<f64>,
+        origin: Origin,
+        status: Option<Status>,
+        cost: Option<f64>,
+    ) -> Trial {
+        let trial = Trial {
+            id: self.trials.len() as u64,
+            config,
+            origin,
+            status,
+            cost,
+        };
+        self.seen.insert(key(&vector));
+        self.vectors.push(vector);
+        self.trials.push(trial.clone());
+        trial
+    }
+
+    fn next_initial(&mut self) -> Option<Vec<f64>> {
+        while self.initial_cursor < self.initial.len() {
+            let config = &self.initial[self.initial_cursor];
+            self.initial_cursor += 1;
+            let vector = self
+                .space
+                .to_vector(config)
+                .expect("initial designs are valid");
+            if !self.seen.contains(&key(&vector)) {
+                return Some(vector);
+            }
+        }
+        None
+    }
+
+    fn random_unseen(&self, rng: &mut Rng) -> Result<Vec<f64>> {
+        // Small discrete spaces can run out: give up after many draws, with a clear error.
+        for _ in 0..10_000 {
+            let v = self.space.sample_vector(rng);
+            if !self.seen.contains(&key(&v)) {
+                return Ok(v);
+            }
+        }
+        Err(Error::invalid(
+            CONTEXT,
+            "space",
+            format!(
+                "no unevaluated configuration found after 10,000 draws ({} evaluated): the space may be exhausted",
+                self.trials.len()
+            ),
+        ))
+    }
+
+    /// Training rows and SMAC log-scaled responses; pending trials enter at the liar value.
+    fn training_set(&self) -> Result<Option<TrainingSet>> {
+        let finished: Vec<usize> = (0..self.trials.len())
+            .filter(|&i| !self.trials[i].is_pending())
+            .collect();
+        let costs: Vec<Option<f64>> = finished
+            .iter()
+            .map(|&i| self.trials[i].success_cost())
+            .collect();
+        let Some(imputed) = impute_failed_costs(&costs, self.settings.failure_penalty) else {
+            return Ok(None);
+        };
+        let scaler = LogScaledCosts::fit(&imputed)?;
+        let mut y = scaler.transform_all(&imputed);
+        let eta = finished
+            .iter()
+            .zip(&y)
+            .filter(|(&i, _)| self.trials[i].success_cost().is_some())
+            .map(|(_, &y)| y)
+            .fold(f64::INFINITY, f64::min);
+        let lie = y.iter().sum::<f64>() / y.len() as f64;
+        let d = self.space.len();
+        let mut x = Vec::with_capacity(self.trials.len() * d);
+        for &i in &finished {
+            x.extend_from_slice(&self.vectors[i]);
+        }
+        for (i, t) in self.trials.iter().enumerate() {
+            if t.is_pending() {
+                x.extend_from_slice(&self.vectors[i]);
+                y.push(lie);
+            }
+        }
+        Ok(Some(TrainingSet { x, y, eta }))
+    }
+
+    /// The unevaluated candidate with the highest acquisition value, or `None` when the model
+    /// cannot be fitted or every candidate has been evaluated.
+    fn maximise_acquisition(&self, rng: &mut Rng) -> Result<Option<Vec<f64>>> {
+        let Some(TrainingSet { x, y, eta }) = self.training_set()? else {
+            return Ok(None);
+        };
+        let d = self.space.len();
+        let mut forest = RandomForest::new(
+            self.kinds.clone(),
+            ForestOptions {
+                seed: rng.random(),
+                ..self.settings.forest.clone()
+            },
+        )?;
+        forest.fit(Rows::flat(&x, d)?, &y)?;
+        let acquisition = self.settings.acquisition;
+        let score = |rows: &[f64]| -> Result<Vec<f64>> {
+            let (mean, var) = forest.predict(Rows::flat(rows, d)?)?;
+            Ok(mean
+                .iter()
+                .zip(&var)
+                .map(|(&m, &v)| acquisition.ln_value(m, v, eta))
+                .collect())
+        };
+
+        // Random candidates, scored in one batch.
+        let mut random = Vec::with_capacity(self.settings.random_candidates * d);
+        for _ in 0..self.settings.random_candidates {
+            random.extend(self.space.sample_vector(rng));
+        }
+        let random_scores = score(&random)?;
+        let mut candidates: Vec<(f64, Vec<f64>)> = random
+            .chunks(d)
+            .zip(&random_scores)
+            .map(|(v, &s)| (s, v.to_vec()))
+            .collect();
+
+        // Local search from the best observed configurations and the best random candidates.
+        let mut starts: Vec<Vec<f64>> = {
+            let mut observed: Vec<(f64, usize)> = self
+                .trials
+                .iter()
+                .enumerate()
+                .filter_map(|(i, t)| t.success_cost().map(|c| (c, i)))
+                .collect();
+            observed.sort_by(|a, b| a.0.total_cmp(&b.0));
+            observed
+                .iter()
+                .take(self.settings.local_search_starts)
+                .map(|&(_, i)| self.vectors[i].clone())
+                .collect()
+        };
+        let mut order: Vec<usize> = (0..candidates.len()).collect();
+        order.sort_by(|&a, &b| candidates[b].0.total_cmp(&candidates[a].0));
+        starts.extend(
+            order
+                .iter()
+                .take(self.settings.local_search_starts)
+                .map(|&i| candidates[i].1.clone()),
+        );
+        for start in starts {
+            candidates.extend(self.local_search(start, rng, &score)?);
+        }
+
+        candidates.sort_by(|a, b| b.0.total_cmp(&a.0));
+        Ok(candidates
+            .into_iter()
+            .find(|(_, v)| !self.seen.contains(&key(v)))
+            .map(|(_, v)| v))
+    }
+
+    /// First-improvement hill climbing on the acquisition function over one-exchange
+    /// neighbourhoods (SMAC's local search), returning every point it visited with its value,
+    /// so an evaluated optimum still leaves its best unevaluated neighbours as candidates.
+    fn local_search(
+        &self,
+        start: Vec<f64>,
+        rng: &mut Rng,
+        score: &dyn Fn(&[f64]) -> Result<Vec<f64>>,
+    ) -> Result<Vec<(f64, Vec<f64>)>> {
+        let d = self.space.len();
+        let mut current_score = score(&start)?[0];
+        let mut current = start;
+        let mut visited = Vec::new();
+        let mut plateau = 0;
+        for _ in 0..self.settings.max_local_steps {
+            let mut neighbours =
+                self.space
+                    .neighbour_vectors(&current, rng, NeighbourhoodOptions::default());
+            if neighbours.is_empty() {
+                break;
+            }
+            neighbours.shuffle(rng);
+            let flat: Vec<f64> = neighbours.iter().flatten().copied().collect();
+            let scores = score(&flat)?;
+            debug_assert_eq!(flat.len(), scores.len() * d);
+            let (best, &best_score) = scores
+                .iter()
+                .enumerate()
+                .max_by(|a, b| a.1.total_cmp(b.1))
+                .expect("non-empty neighbourhood");
+            // Keep the best few neighbours as candidates too.
+            let mut ranked: Vec<usize> = (0..scores.len()).collect();
+            ranked.sort_by(|&a, &b| scores[b].total_cmp(&scores[a]));
+            for &i in ranked.iter().take(3) {
+                visited.push((scores[i], neighbours[i].clone()));
+            }
+            if best_score > current_score {
+                current = neighbours.swap_remove(best);
+                current_score = best_score;
+                plateau = 0;
+            } else if best_score == current_score && plateau < self.settings.plateau_steps {
+                current = neighbours.swap_remove(best);
+                plateau += 1;
+            } else {
+                break;
+            }
+        }
+        visited.push((current_score, current));
+        Ok(visited)
+    }
+}
+
+fn check_outcome(status: Status, cost: Option<f64>, id: u64) -> Result<Option<f64>> {
+    match (status, cost) {
+        (Status::Success, Some(c)) if c.is_finite() => Ok(Some(c)),
+        (Status::Success, Some(c)) => Err(Error::invalid(
+            CONTEXT,
+            format!("trial {id}"),
+            format!(
+                "a successful trial needs a finite cost, got {c}; report it as crashed instead"
+            ),
+        )),
+        (Status::Success, None) => Err(Error::invalid(
+            CONTEXT,
+            format!("trial {id}"),
+            "a successful trial needs a cost",
+        )),
+        // A failed trial's cost, if any, is kept for the record only.
+        (_, c) => Ok(c),
+    }
+}
+
+fn initial_configurations(space: &ConfigSpace, settings: &Settings) -> Result<Vec<Configuration>> {
+    Ok(match &settings.initial_design {
+        InitialDesign::Default => vec![space.default_configuration()],
+        InitialDesign::Random { n } => {
+            let mut rng = rng::stream(settings.seed, u64::MAX);
+            space.sample_n(&mut rng, *n)
+        }
+        InitialDesign::Sobol { n } => {
+            // Like SMAC: points in the unit cube, mapped column by column, inactive columns
+            // dropped; points that land on a forbidden combination are skipped.
+            let points = sobol_points(*n, space.len(), settings.seed)?;
+            points
+                .iter()
+                .filter_map(|p| space.vector_from_unit_point(p))
+                .map(|v| space.from_vector(&v))
+                .collect::<Result<_>>()?
+        }
+        InitialDesign::List { configurations } => configurations
+            .iter()
+            .enumerate()
+            .map(|(i, c)| {
+                space.canonical(c).map_err(|e| {
+                    Error::invalid(CONTEXT, format!("initial design member {i}"), e.to_string())
+                })
+            })
+            .collect::<Result<_>>()?,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::space::{Condition, Hyperparameter};
+
+    fn space() -> ConfigSpace {
+        ConfigSpace::builder()
+            .add(Hyperparameter::categorical("kind", ["a", "b", "c"]))
+            .add(Hyperparameter::float("x", -5.0, 5.0))
+            .add(Hyperparameter::int("n", 1, 64).log())
+            .add(Hyperparameter::float("y", 0.0, 1.0))
+            .condition(Condition::equals("y", "kind", "b"))
+            .build()
+            .unwrap()
+    }
+
+    fn objective(c: &Configuration) -> f64 {
+        let x = c["x"].as_f64().unwrap();
+        let n = c["n"].as_f64().unwrap();
+        let branch = match c["kind"].as_str().unwrap() {
+            "a" => 1.0,
+            "b" => (c["y"].as_f64().unwrap() - 0.7).powi(2),
+            _ => 2.0,
+        };
+        (x - 1.3).powi(2) + (n.log2() - 3.0).powi(2) + branch
+    }
+
+    fn run(seed: u64, n: usize) -> (Optimizer, Vec<f64>) {
+        let mut opt =
+            Optimizer::new(space(), Settings::new(seed, InitialDesign::Sobol { n: 6 })).unwrap();
+        let mut costs = Vec::new();
+        for _ in 0..n {
+            let t = opt.ask().unwrap();
+            let c = objective(&t.config);
+            opt.tell(t.id, Status::Success, Some(c)).unwrap();
+            costs.push(c);
+        }
+        (opt, costs)
+    }
+
+    #[test]
+    fn deterministic_distinct_and_improving() {
+        let (a, costs) = run(3, 30);
+        let (b, _) = run(3, 30);
+        assert_eq!(a.trials(), b.trials(), "same seed, same run");
+        let (c, _) = run(4, 30);
+        assert_ne!(a.trials(), c.trials());
+        let keys: HashSet<_> = a.vectors.iter().map(|v| key(v)).collect();
+        assert_eq!(keys.len(), 30, "no configuration is proposed twice");
+        let initial_best = costs[..6].iter().copied().fold(f64::INFINITY, f64::min);
+        let best = a.incumbent().unwrap().cost.unwrap();
+        assert!(
+            best < initial_best && best < 0.5,
+            "BO improves: {best} (initial {initial_best})"
+        );
+        let origins: HashSet<_> = a.trials().iter().map(|t| t.origin).collect();
+        assert!(origins.contains(&Origin::Initial) && origins.contains(&Origin::Acquisition));
+        for t in a.trials() {
+            a.space().validate(&t.config).unwrap();
+        }
+    }
+
+    #[test]
+    fn replay_continues_like_an_uninterrupted_run() {
+        let (full, _) = run(9, 20);
+        let (half, _) = run(9, 12);
+        let mut rebuilt = Optimizer::new(space(), half.settings().clone()).unwrap();
+        for t in half.trials() {
+            rebuilt.restore_proposal(t.id, &t.config, t.origin).unwrap();
+            rebuilt.tell(t.id, t.status.unwrap(), t.cost).unwrap();
+        }
+        for _ in 12..20 {
+            let t = rebuilt.ask().unwrap();
+            let c = objective(&t.config);
+            rebuilt.tell(t.id, Status::Success, Some(c)).unwrap();
+        }
+        assert_eq!(rebuilt.trials(), full.trials());
+    }
+
+    #[test]
+    fn list_design_is_exactly_its_members_in_order() {
+        let s = space();
+        let members: Vec<Configuration> = {
+            let mut rng = rng::seeded(1);
+            s.sample_n(&mut rng, 4)
+        };
+        let mut opt = Optimizer::new(
+            s.clone(),
+            Settings::new(
+                0,
+                InitialDesign::List {
+                    configurations: members.clone(),
+                },
+            ),
+        )
+        .unwrap();
+        // A member already known from a warm start is not evaluated again.
+        opt.tell_known(&members[1], Status::Success, Some(objective(&members[1])))
+            .unwrap();
+        let asked: Vec<Configuration> = (0..3).map(|_| opt.ask().unwrap().config).collect();
+        assert_eq!(
+            asked,
+            vec![members[0].clone(), members[2].clone(), members[3].clone()]
+        );
+        assert_ne!(opt.ask().unwrap().origin, Origin::Initial);
+    }
+
+    #[test]
+    fn failures_batches_and_misuse() {
+        let mut opt = Optimizer::new(space(), Settings::new(0, InitialDesign::Default)).unwrap();
+        let t = opt.ask().unwrap();
+        assert_eq!(t.config, opt.space().default_configuration());
+        opt.tell(t.id, Status::Crashed, None).unwrap();
+        // Only failures so far: proposals are random until something succeeds.
+        let t = opt.ask().unwrap();
+        assert_eq!(t.origin, Origin::Random);
+        opt.tell(t.id, Status::Success, Some(objective(&t.config)))
+            .unwrap();
+        let batch = opt.ask_batch(5).unwrap();
+        let keys: HashSet<_> = batch
+            .iter()
+            .map(|t| {
+                opt.space()
+                    .to_vector(&t.config)
+                    .unwrap()
+                    .iter()
+                    .map(|v| v.to_bits())
+                    .collect::<Vec<_>>()
+            })
+            .collect();
+        assert_eq!(keys.len(), 5);
+        for t in &batch[..4] {
+            opt.tell(t.id, Status::Timeout, None).unwrap();
+        }
+        // Pending and failed trials never break a proposal.
+        let next = opt.ask().unwrap();
+        opt.space().validate(&next.config).unwrap();
+
+        let err = |r: Result<()>| r.unwrap_err().to_string();
+        assert!(err(opt.tell(0, Status::Success, Some(1.0))).contains("already told"));
+        assert!(err(opt.tell(99, Status::Success, Some(1.0))).contains("no such trial"));
+        assert!(err(opt.tell(batch[4].id, Status::Success, Some(f64::NAN))).contains("finite cost"));
+        assert!(err(opt.tell(batch[4].id, Status::Success, None)).contains("needs a cost"));
+        let known = opt.trials()[1].config.clone();
+        assert!(opt
+            .tell_known(&known, Status::Success, Some(1.0))
+            .unwrap_err()
+            .to_string()
+            .contains("already evaluated"));
+        let bad = Settings {
+            random_fraction: 1.5,
+            ..Settings::new(0, InitialDesign::Default)
+        };
+        assert!(Optimizer::new(space(), bad).is_err());
+    }
+
+    #[test]
+    fn sobol_design_covers_choices_and_respects_conditions() {
+        let s = space();
+        let opt =
+            Optimizer::new(s.clone(), Settings::new(5, InitialDesign::Sobol { n: 32 })).unwrap();
+        let design = opt.initial_design();
+        assert_eq!(design.len(), 32);
+        let kinds: HashSet<&str> = design.iter().map(|c| c["kind"].as_str().unwrap()).collect();
+        assert_eq!(kinds.len(), 3);
+        for c in design {
+            s.validate(c).unwrap();
+            assert_eq!(c.contains("y"), c["kind"].as_str() == Some("b"));
+        }
+        assert_eq!(
+            InitialDesign::smac_sobol(&s, 50),
+            InitialDesign::Sobol { n: 12 }
+        );
+        assert_eq!(
+            InitialDesign::smac_sobol(&s, 1000),
+            InitialDesign::Sobol { n: 40 }
+        );
+    }
+}
