@@ -1,6 +1,14 @@
 //! The plugin traits and the registry. The core never names a concrete plugin: built-ins
 //! register through the same `Registry` calls that dynamically loaded plugins will use.
 
+pub mod conformance;
+mod model;
+
+pub use model::{
+    finite_difference_jacobians, padded_row, LinearForm, Model, ModelCapabilities, ModelClass,
+    Transitions,
+};
+
 use crate::control::Task;
 use crate::data::System;
 use crate::rng::Rng;
@@ -58,6 +66,7 @@ impl std::fmt::Display for Source {
 #[derive(Default)]
 pub struct Registry {
     benchmarks: Vec<(Arc<dyn Benchmark>, Source)>,
+    model_classes: Vec<(Arc<dyn ModelClass>, Source)>,
 }
 
 impl Registry {
@@ -83,6 +92,46 @@ impl Registry {
         }
         self.benchmarks.push((benchmark, source));
         Ok(())
+    }
+
+    pub fn register_model_class(
+        &mut self,
+        class: Arc<dyn ModelClass>,
+        source: Source,
+    ) -> Result<()> {
+        if let Some((_, other)) = self
+            .model_classes
+            .iter()
+            .find(|(c, _)| c.name() == class.name())
+        {
+            return Err(Error::invalid(
+                "plugin registry",
+                format!("model class `{}`", class.name()),
+                format!("registered by both {other} and {source}"),
+            ));
+        }
+        self.model_classes.push((class, source));
+        Ok(())
+    }
+
+    pub fn model_classes(&self) -> impl Iterator<Item = (&Arc<dyn ModelClass>, &Source)> {
+        self.model_classes.iter().map(|(c, s)| (c, s))
+    }
+
+    /// A model class by name, case-insensitively (`mlp` finds `MLP`).
+    pub fn model_class(&self, name: &str) -> Result<Arc<dyn ModelClass>> {
+        self.model_classes
+            .iter()
+            .find(|(c, _)| c.name().eq_ignore_ascii_case(name))
+            .map(|(c, _)| c.clone())
+            .ok_or_else(|| {
+                let known: Vec<&str> = self.model_classes.iter().map(|(c, _)| c.name()).collect();
+                Error::invalid(
+                    "--models",
+                    name,
+                    format!("unknown model class; known: {}", known.join(", ")),
+                )
+            })
     }
 
     pub fn benchmarks(&self) -> impl Iterator<Item = (&Arc<dyn Benchmark>, &Source)> {
