@@ -6,5 +6,6 @@ use mpcfolio_core::Result;
 pub fn registry() -> Result<Registry> {
     let mut registry = Registry::new();
     mpcfolio_benchmarks::register(&mut registry)?;
+    mpcfolio_sysid::register(&mut registry)?;
     Ok(registry)
 }

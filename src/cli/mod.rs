@@ -1,7 +1,10 @@
 mod benchmarks;
 mod data;
+mod model;
 mod opt;
 mod portfolio;
+mod space;
+mod tune;
 
 use clap::{Parser, Subcommand};
 use mpcfolio_core::Result;
@@ -28,6 +31,18 @@ enum Command {
     /// Build and inspect greedy portfolios of configurations.
     #[command(subcommand)]
     Portfolio(portfolio::PortfolioCommand),
+    /// Tune models (and, later, controllers).
+    #[command(subcommand)]
+    Tune(tune::TuneCommand),
+    /// Evaluate saved models.
+    #[command(subcommand)]
+    Model(model::ModelCommand),
+    /// Show configuration spaces.
+    #[command(subcommand)]
+    Space(space::SpaceCommand),
+    /// Run trial jobs read from standard input (started by the tuner; not for direct use).
+    #[command(hide = true)]
+    Worker,
 }
 
 pub fn run(cli: Cli) -> Result<()> {
@@ -36,5 +51,13 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Data(c) => data::run(c),
         Command::Opt(c) => opt::run(c),
         Command::Portfolio(c) => portfolio::run(c),
+        Command::Tune(c) => tune::run(c),
+        Command::Model(c) => model::run(c),
+        Command::Space(c) => space::run(c),
+        Command::Worker => {
+            let registry = crate::wiring::registry()?;
+            let stdin = std::io::stdin().lock();
+            mpcfolio_core::tune::worker::serve(&registry, stdin, std::io::stdout().lock())
+        }
     }
 }

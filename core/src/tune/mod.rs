@@ -1,3 +1,9 @@
-//! The machinery every tuner shares: the run directory's append-only logs and its lock.
+//! Tuning: the AutoSelect space, model evaluation protocols, isolated trial workers, the model
+//! tuner and the run directory's append-only logs.
 
+pub mod autoselect;
+pub mod evaluate;
+pub mod model_file;
+pub mod model_tuner;
 pub mod store;
+pub mod worker;

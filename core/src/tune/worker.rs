@@ -1,0 +1,497 @@
+//! Trial isolation: every evaluation runs in a worker process with a time limit, so a model that
+//! hangs, aborts or is killed by a signal becomes a failed trial, not the end of the run.
+//!
+//! Workers are long-lived: the host starts `jobs` of them (its own binary, `mpcfolio worker`),
+//! sends one JSON job per line on stdin and reads one JSON result per line on stdout. A worker
+//! that times out is killed and replaced; one that dies is replaced on the next job. Keeping
+//! workers alive (with the dataset loaded once per worker) keeps the fixed cost of a trial to
+//! one line of JSON each way.
+
+use super::evaluate::{evaluate, Protocol};
+use super::model_file::{ModelFile, FORMAT};
+use crate::bo::optimizer::Status;
+use crate::data::{read_npz, Dataset};
+use crate::plugin::Registry;
+use crate::space::Configuration;
+use crate::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::io::{BufRead, BufReader, Write};
+use std::path::PathBuf;
+use std::process::{Child, ChildStdin, Command, Stdio};
+use std::sync::mpsc::{channel, Receiver, RecvTimeoutError, Sender};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DataRef {
+    pub path: PathBuf,
+    /// The content hash the host saw; a worker refuses data that changed since.
+    pub hash: String,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "job")]
+pub enum Job {
+    /// Score a configuration under a protocol.
+    Evaluate {
+        id: u64,
+        class: String,
+        config: Configuration,
+        data: DataRef,
+        protocol: Protocol,
+        horizon: usize,
+        seed: u64,
+    },
+    /// Fit on all the data and write a model file.
+    Fit {
+        id: u64,
+        class: String,
+        config: Configuration,
+        data: DataRef,
+        seed: u64,
+        out: PathBuf,
+    },
+}
+
+impl Job {
+    pub fn id(&self) -> u64 {
+        match self {
+            Job::Evaluate { id, .. } | Job::Fit { id, .. } => *id,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "outcome")]
+pub enum Outcome {
+    Scored { score: f64, fold_scores: Vec<f64> },
+    Fitted { path: PathBuf },
+    Failed { status: Status, message: String },
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct JobResult {
+    pub id: u64,
+    pub outcome: Outcome,
+    pub wall_s: f64,
+    /// Process id of the worker that ran it (0 in process).
+    pub worker: u32,
+}
+
+/// Runs one job in this process. Errors and panics of the plugin become `Failed` outcomes.
+pub fn run_job(
+    registry: &Registry,
+    job: &Job,
+    cache: &mut Option<(DataRef, Arc<Dataset>)>,
+) -> Outcome {
+    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| -> Result<Outcome> {
+        let data_ref = match job {
+            Job::Evaluate { data, .. } | Job::Fit { data, .. } => data,
+        };
+        let data = match cache {
+            Some((r, d)) if r == data_ref => d.clone(),
+            _ => {
+                let d = Arc::new(read_npz(&data_ref.path)?);
+                if d.content_hash() != data_ref.hash {
+                    return Err(Error::invalid(
+                        data_ref.path.display().to_string(),
+                        "content",
+                        "changed since the run started (its hash differs)",
+                    ));
+                }
+                *cache = Some((data_ref.clone(), d.clone()));
+                d
+            }
+        };
+        match job {
+            Job::Evaluate {
+                class,
+                config,
+                protocol,
+                horizon,
+                seed,
+                ..
+            } => {
+                let class = registry.model_class(class)?;
+                let e = evaluate(class.as_ref(), config, &data, protocol, *horizon, *seed)?;
+                Ok(Outcome::Scored {
+                    score: e.score,
+                    fold_scores: e.fold_scores,
+                })
+            }
+            Job::Fit {
+                class,
+                config,
+                seed,
+                out,
+                ..
+            } => {
+                let model_class = registry.model_class(class)?;
+                let model = model_class.fit(&data, config, *seed)?;
+                ModelFile {
+                    format: FORMAT.into(),
+                    version: 1,
+                    class: model_class.name().to_string(),
+                    class_version: model_class.version().to_string(),
+                    config: config.clone(),
+                    system: data.system().clone(),
+                    dataset_hash: data_ref.hash.clone(),
+                    seed: *seed,
+                    parameters: model.parameters(),
+                }
+                .write(out)?;
+                Ok(Outcome::Fitted { path: out.clone() })
+            }
+        }
+    }));
+    match outcome {
+        Ok(Ok(o)) => o,
+        Ok(Err(e)) => Outcome::Failed {
+            status: Status::Crashed,
+            message: e.to_string(),
+        },
+        Err(panic) => Outcome::Failed {
+            status: Status::Crashed,
+            message: format!("panicked: {}", panic_text(&panic)),
+        },
+    }
+}
+
+fn panic_text(panic: &Box<dyn std::any::Any + Send>) -> String {
+    panic
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| panic.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "unknown panic".into())
+}
+
+/// The worker process's loop: one job per input line, one result per output line.
+pub fn serve(registry: &Registry, input: impl BufRead, mut output: impl Write) -> Result<()> {
+    let mut cache = None;
+    for line in input.lines() {
+        let line = line.map_err(|e| Error::io("<worker stdin>", e))?;
+        if line.trim().is_empty() {
+            continue;
+        }
+        let job: Job = serde_json::from_str(&line).map_err(|e| {
+            Error::invalid("worker", "job", format!("unreadable job ({e}): {line}"))
+        })?;
+        let started = Instant::now();
+        let outcome = run_job(registry, &job, &mut cache);
+        let result = JobResult {
+            id: job.id(),
+            outcome,
+            wall_s: started.elapsed().as_secs_f64(),
+            worker: std::process::id(),
+        };
+        let mut text = serde_json::to_string(&result).expect("results serialise");
+        text.push('\n');
+        output
+            .write_all(text.as_bytes())
+            .and_then(|()| output.flush())
+            .map_err(|e| Error::io("<worker stdout>", e))?;
+    }
+    Ok(())
+}
+
+/// Where jobs run: worker processes, or this process (tests, debugging).
+pub trait Executor {
+    /// How many jobs may run at once.
+    fn capacity(&self) -> usize;
+    /// Starts a job; there must be fewer than `capacity` jobs running.
+    fn submit(&mut self, job: Job) -> Result<()>;
+    /// Blocks until a running job ends, or its time limit does.
+    fn wait(&mut self) -> Result<JobResult>;
+    fn running(&self) -> usize;
+}
+
+/// Runs each job to completion inside `submit`: no isolation and no time limit.
+pub struct InProcess<'a> {
+    registry: &'a Registry,
+    done: std::collections::VecDeque<JobResult>,
+    cache: Option<(DataRef, Arc<Dataset>)>,
+}
+
+impl<'a> InProcess<'a> {
+    pub fn new(registry: &'a Registry) -> Self {
+        InProcess {
+            registry,
+            done: Default::default(),
+            cache: None,
+        }
+    }
+}
+
+impl Executor for InProcess<'_> {
+    fn capacity(&self) -> usize {
+        1
+    }
+    fn submit(&mut self, job: Job) -> Result<()> {
+        let started = Instant::now();
+        let outcome = run_job(self.registry, &job, &mut self.cache);
+        self.done.push_back(JobResult {
+            id: job.id(),
+            outcome,
+            wall_s: started.elapsed().as_secs_f64(),
+            worker: 0,
+        });
+        Ok(())
+    }
+    fn wait(&mut self) -> Result<JobResult> {
+        self.done
+            .pop_front()
+            .ok_or_else(|| Error::invalid("executor", "wait", "no job is running"))
+    }
+    fn running(&self) -> usize {
+        self.done.len()
+    }
+}
+
+struct Running {
+    job_id: u64,
+    deadline: Instant,
+    started: Instant,
+}
+
+struct Worker {
+    child: Child,
+    stdin: ChildStdin,
+    running: Option<Running>,
+}
+
+/// A pool of worker processes, each started by `spawn` (the host's `mpcfolio worker`).
+pub struct WorkerPool {
+    spawn: Box<dyn Fn() -> Command + Send>,
+    slots: Vec<Option<Worker>>,
+    timeout: Duration,
+    lines: Receiver<(usize, u32, Option<String>)>,
+    sender: Sender<(usize, u32, Option<String>)>,
+}
+
+impl WorkerPool {
+    pub fn new(
+        jobs: usize,
+        timeout: Duration,
+        spawn: Box<dyn Fn() -> Command + Send>,
+    ) -> Result<Self> {
+        if jobs == 0 {
+            return Err(Error::invalid(
+                "worker pool",
+                "--jobs",
+                "must be at least 1",
+            ));
+        }
+        let (sender, lines) = channel();
+        Ok(WorkerPool {
+            spawn,
+            slots: (0..jobs).map(|_| None).collect(),
+            timeout,
+            lines,
+            sender,
+        })
+    }
+
+    fn start(&mut self, slot: usize) -> Result<()> {
+        let mut command = (self.spawn)();
+        command.stdin(Stdio::piped()).stdout(Stdio::piped());
+        let mut child = command
+            .spawn()
+            .map_err(|e| Error::io(format!("{:?}", command.get_program()), e))?;
+        let stdin = child.stdin.take().expect("piped stdin");
+        let stdout = child.stdout.take().expect("piped stdout");
+        let pid = child.id();
+        let sender = self.sender.clone();
+        // One reader thread per worker turns its lines into messages; None marks its end.
+        std::thread::spawn(move || {
+            for line in BufReader::new(stdout).lines() {
+                match line {
+                    Ok(l) => {
+                        if sender.send((slot, pid, Some(l))).is_err() {
+                            return;
+                        }
+                    }
+                    Err(_) => break,
+                }
+            }
+            let _ = sender.send((slot, pid, None));
+        });
+        self.slots[slot] = Some(Worker {
+            child,
+            stdin,
+            running: None,
+        });
+        Ok(())
+    }
+
+    fn failed(
+        id: u64,
+        started: Instant,
+        worker: u32,
+        status: Status,
+        message: String,
+    ) -> JobResult {
+        JobResult {
+            id,
+            outcome: Outcome::Failed { status, message },
+            wall_s: started.elapsed().as_secs_f64(),
+            worker,
+        }
+    }
+
+    /// Ends a worker (killed if still alive) and describes how it ended.
+    fn retire(&mut self, slot: usize, kill: bool) -> String {
+        let Some(mut w) = self.slots[slot].take() else {
+            return "worker gone".into();
+        };
+        if kill {
+            let _ = w.child.kill();
+        }
+        match w.child.wait() {
+            Ok(status) => {
+                #[cfg(unix)]
+                {
+                    use std::os::unix::process::ExitStatusExt;
+                    if let Some(signal) = status.signal() {
+                        return format!("worker {} was killed by signal {signal}", w.child.id());
+                    }
+                }
+                format!("worker {} exited with {status}", w.child.id())
+            }
+            Err(e) => format!("worker {}: {e}", w.child.id()),
+        }
+    }
+}
+
+impl Executor for WorkerPool {
+    fn capacity(&self) -> usize {
+        self.slots.len()
+    }
+
+    fn running(&self) -> usize {
+        self.slots
+            .iter()
+            .filter(|w| w.as_ref().is_some_and(|w| w.running.is_some()))
+            .count()
+    }
+
+    fn submit(&mut self, job: Job) -> Result<()> {
+        let slot = self
+            .slots
+            .iter()
+            .position(|w| w.as_ref().is_none_or(|w| w.running.is_none()))
+            .ok_or_else(|| Error::invalid("worker pool", "submit", "every worker is busy"))?;
+        if self.slots[slot].is_none() {
+            self.start(slot)?;
+        }
+        let mut line = serde_json::to_string(&job).expect("jobs serialise");
+        line.push('\n');
+        let now = Instant::now();
+        let worker = self.slots[slot].as_mut().expect("started");
+        worker.running = Some(Running {
+            job_id: job.id(),
+            deadline: now + self.timeout,
+            started: now,
+        });
+        if worker
+            .stdin
+            .write_all(line.as_bytes())
+            .and_then(|()| worker.stdin.flush())
+            .is_err()
+        {
+            // The worker died between jobs; its reader reports the end and `wait` records
+            // the job as crashed.
+        }
+        Ok(())
+    }
+
+    fn wait(&mut self) -> Result<JobResult> {
+        loop {
+            let next_deadline = self
+                .slots
+                .iter()
+                .filter_map(|w| {
+                    w.as_ref()
+                        .and_then(|w| w.running.as_ref())
+                        .map(|r| r.deadline)
+                })
+                .min()
+                .ok_or_else(|| Error::invalid("worker pool", "wait", "no job is running"))?;
+            let wait = next_deadline.saturating_duration_since(Instant::now());
+            match self.lines.recv_timeout(wait) {
+                Ok((slot, pid, line)) => {
+                    // Messages from a worker already retired (e.g. after a time-out) are stale.
+                    let current = self.slots[slot]
+                        .as_ref()
+                        .is_some_and(|w| w.child.id() == pid);
+                    if !current {
+                        continue;
+                    }
+                    let running = self.slots[slot].as_mut().and_then(|w| w.running.take());
+                    match (line, running) {
+                        (Some(text), Some(r)) => {
+                            return Ok(match serde_json::from_str::<JobResult>(&text) {
+                                Ok(result) if result.id == r.job_id => result,
+                                _ => Self::failed(
+                                    r.job_id,
+                                    r.started,
+                                    pid,
+                                    Status::Crashed,
+                                    format!("worker {pid} wrote an unreadable result: {text}"),
+                                ),
+                            });
+                        }
+                        (None, Some(r)) => {
+                            let how = self.retire(slot, false);
+                            return Ok(Self::failed(
+                                r.job_id,
+                                r.started,
+                                pid,
+                                Status::Crashed,
+                                how,
+                            ));
+                        }
+                        (None, None) => {
+                            self.retire(slot, false);
+                        }
+                        (Some(_), None) => {}
+                    }
+                }
+                Err(RecvTimeoutError::Timeout) => {
+                    let now = Instant::now();
+                    let expired = self.slots.iter().position(|w| {
+                        w.as_ref()
+                            .and_then(|w| w.running.as_ref())
+                            .is_some_and(|r| r.deadline <= now)
+                    });
+                    if let Some(slot) = expired {
+                        let w = self.slots[slot].as_mut().expect("busy worker");
+                        let r = w.running.take().expect("running job");
+                        let pid = w.child.id();
+                        self.retire(slot, true);
+                        return Ok(Self::failed(
+                            r.job_id,
+                            r.started,
+                            pid,
+                            Status::Timeout,
+                            format!(
+                                "no result within {:.1} s; worker {pid} was killed",
+                                self.timeout.as_secs_f64()
+                            ),
+                        ));
+                    }
+                }
+                Err(RecvTimeoutError::Disconnected) => unreachable!("the pool holds a sender"),
+            }
+        }
+    }
+}
+
+impl Drop for WorkerPool {
+    fn drop(&mut self) {
+        for slot in 0..self.slots.len() {
+            if self.slots[slot].is_some() {
+                self.retire(slot, true);
+            }
+        }
+    }
+}
