@@ -34,7 +34,7 @@ pub fn objective(problem: &str, c: &Configuration) -> f64 {
 pub fn known_minimum(problem: &str) -> f64 {
     match problem {
         "branin" => 0.397_887_357_729_738,
-        "hartmann6" => -3.322_368_011_415_51,
+        "hartmann6" => -3.32237,
         _ => 0.0,
     }
 }
@@ -71,19 +71,19 @@ fn hartmann6(x: &[f64]) -> f64 {
 }
 
 fn mixed10(c: &Configuration) -> f64 {
-    let z = [
-        f(c, "x0") - 1.0,
-        f(c, "x1") + 2.0,
-        f(c, "x2") - 0.5,
-        f(c, "x3") - 3.0,
-        f(c, "x4") + 1.5,
-        f(c, "x5").log10() + 1.0,
+    let u = [
+        (f(c, "x0") - 1.0) / 5.0,
+        (f(c, "x1") + 2.0) / 5.0,
+        (f(c, "x2") - 0.5) / 5.0,
+        (f(c, "x3") - 3.0) / 5.0,
+        (f(c, "x4") + 1.5) / 5.0,
+        (f(c, "x5").log10() + 1.0) / 2.0,
     ];
-    let mut v: f64 = z.iter().map(|z| z * z).sum();
+    let mut v: f64 = u.iter().map(|u| u * u).sum();
     v += (0..5)
-        .map(|i| (z[i + 1] - z[i] * z[i]).powi(2))
+        .map(|i| (u[i + 1] - u[i] * u[i]).powi(2))
         .sum::<f64>();
-    v += ((f(c, "n0") - 7.0) / 4.0).powi(2) + (f(c, "n1").log2() - 6.0).powi(2) / 4.0;
+    v += ((f(c, "n0") - 7.0) / 13.0).powi(2) + ((f(c, "n1").log2() - 6.0) / 4.0).powi(2);
     v += match s(c, "c0") {
         "a" => 0.5,
         "b" => 0.0,

@@ -29,11 +29,15 @@ use crate::rng::{self, Rng};
 use crate::space::{ColumnKind, ConfigSpace, Configuration, NeighbourhoodOptions};
 use crate::{Error, Result};
 use rand::seq::SliceRandom;
-use rand::Rng as _;
+use rand::{Rng as _, SeedableRng};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::HashSet;
 
 const CONTEXT: &str = "optimiser";
+
+/// Random acquisition candidates per parallel chunk.
+const RANDOM_CHUNK: usize = 1024;
 
 /// How a trial ended. Only `Success` carries a cost the surrogate uses as is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -107,9 +111,10 @@ pub struct Settings {
     pub random_fraction: f64,
     /// Random configurations scored by the acquisition function per proposal.
     pub random_candidates: usize,
-    /// Local searches start from this many best observed configurations, and as many best
-    /// random candidates.
+    /// Local searches start from this many best observed configurations (SMAC's 10)…
     pub local_search_starts: usize,
+    /// …and from this many of the best random candidates.
+    pub random_local_search_starts: usize,
     /// Steps without improvement tolerated on a plateau before a local search stops.
     pub plateau_steps: usize,
     /// Upper bound on the steps of one local search.
@@ -128,6 +133,7 @@ impl Settings {
             random_fraction: 0.2,
             random_candidates: 5000,
             local_search_starts: 10,
+            random_local_search_starts: 3,
             plateau_steps: 10,
             max_local_steps: 50,
             forest: ForestOptions::default(),
@@ -477,24 +483,42 @@ impl Optimizer {
         let acquisition = self.settings.acquisition;
         let score = |rows: &[f64]| -> Result<Vec<f64>> {
             let (mean, var) = forest.predict(Rows::flat(rows, d)?)?;
+            // Rank by ln(acquisition): the plain value where it is comfortably representable
+            // (cheap), the careful tail form only where it underflows, so far-off candidates
+            // still order by their (tiny) improvement.
             Ok(mean
                 .iter()
                 .zip(&var)
-                .map(|(&m, &v)| acquisition.ln_value(m, v, eta))
+                .map(|(&m, &v)| {
+                    let value = acquisition.value(m, v, eta);
+                    if value > 1e-250 {
+                        value.ln()
+                    } else {
+                        acquisition.ln_value(m, v, eta)
+                    }
+                })
                 .collect())
         };
 
-        // Random candidates, scored in one batch.
-        let mut random = Vec::with_capacity(self.settings.random_candidates * d);
-        for _ in 0..self.settings.random_candidates {
-            random.extend(self.space.sample_vector(rng));
-        }
-        let random_scores = score(&random)?;
-        let mut candidates: Vec<(f64, Vec<f64>)> = random
-            .chunks(d)
-            .zip(&random_scores)
-            .map(|(v, &s)| (s, v.to_vec()))
-            .collect();
+        // Random candidates, drawn and scored in chunks on all cores. Each chunk has its own
+        // seed from this proposal's stream, so the result does not depend on the thread count.
+        let n_random = self.settings.random_candidates;
+        let chunks = n_random.div_ceil(RANDOM_CHUNK);
+        let seeds: Vec<u64> = (0..chunks).map(|_| rng.random()).collect();
+        let random: Vec<(Vec<f64>, Vec<f64>)> = seeds
+            .par_iter()
+            .enumerate()
+            .map(|(c, &seed)| {
+                let mut chunk_rng = Rng::seed_from_u64(seed);
+                let count = RANDOM_CHUNK.min(n_random - c * RANDOM_CHUNK);
+                let mut rows = Vec::with_capacity(count * d);
+                for _ in 0..count {
+                    rows.extend(self.space.sample_vector(&mut chunk_rng));
+                }
+                let scores = score(&rows)?;
+                Ok((rows, scores))
+            })
+            .collect::<Result<_>>()?;
 
         // Local search from the best observed configurations and the best random candidates.
         let mut starts: Vec<Vec<f64>> = {
@@ -511,23 +535,40 @@ impl Optimizer {
                 .map(|&(_, i)| self.vectors[i].clone())
                 .collect()
         };
-        let mut order: Vec<usize> = (0..candidates.len()).collect();
-        order.sort_by(|&a, &b| candidates[b].0.total_cmp(&candidates[a].0));
-        starts.extend(
-            order
-                .iter()
-                .take(self.settings.local_search_starts)
-                .map(|&i| candidates[i].1.clone()),
-        );
-        for start in starts {
-            candidates.extend(self.local_search(start, rng, &score)?);
+        let mut ranked: Vec<(f64, usize, usize)> = random
+            .iter()
+            .enumerate()
+            .flat_map(|(c, (_, scores))| scores.iter().enumerate().map(move |(i, &s)| (s, c, i)))
+            .collect();
+        let k = self.settings.random_local_search_starts.min(ranked.len());
+        if k > 0 {
+            ranked.select_nth_unstable_by(k - 1, |a, b| b.0.total_cmp(&a.0));
+            ranked[..k].sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+            starts.extend(
+                ranked[..k]
+                    .iter()
+                    .map(|&(_, c, i)| random[c].0[i * d..(i + 1) * d].to_vec()),
+            );
         }
+        let start_seeds: Vec<u64> = starts.iter().map(|_| rng.random()).collect();
+        let local: Vec<Vec<(f64, Vec<f64>)>> = starts
+            .into_par_iter()
+            .zip(start_seeds)
+            .map(|(start, seed)| self.local_search(start, &mut Rng::seed_from_u64(seed), &score))
+            .collect::<Result<_>>()?;
 
-        candidates.sort_by(|a, b| b.0.total_cmp(&a.0));
-        Ok(candidates
-            .into_iter()
-            .find(|(_, v)| !self.seen.contains(&key(v)))
-            .map(|(_, v)| v))
+        // The best unevaluated candidate; ties go to the first found (local searches first).
+        let mut best: Option<(f64, &[f64])> = None;
+        let visited = local.iter().flatten().map(|(s, v)| (*s, v.as_slice()));
+        let sampled = random
+            .iter()
+            .flat_map(|(rows, scores)| rows.chunks(d).zip(scores).map(|(v, &s)| (s, v)));
+        for (s, v) in visited.chain(sampled) {
+            if best.is_none_or(|(b, _)| s > b) && !self.seen.contains(&key(v)) {
+                best = Some((s, v));
+            }
+        }
+        Ok(best.map(|(_, v)| v.to_vec()))
     }
 
     /// First-improvement hill climbing on the acquisition function over one-exchange
@@ -537,7 +578,7 @@ impl Optimizer {
         &self,
         start: Vec<f64>,
         rng: &mut Rng,
-        score: &dyn Fn(&[f64]) -> Result<Vec<f64>>,
+        score: &(dyn Fn(&[f64]) -> Result<Vec<f64>> + Sync),
     ) -> Result<Vec<(f64, Vec<f64>)>> {
         let d = self.space.len();
         let mut current_score = score(&start)?[0];
