@@ -9,7 +9,7 @@ use mpcfolio_core::Result;
 pub enum SpaceCommand {
     /// Print the space as JSON.
     Show {
-        /// `auto` (the AutoSelect space over every class) or a comma-separated list.
+        /// `auto` (the reference's AutoSelect classes), `all`, or a comma-separated list.
         #[arg(long, default_value = "auto", value_delimiter = ',')]
         models: Vec<String>,
         /// Write ConfigSpace's own JSON format (readable by the Python ConfigSpace package).
@@ -25,12 +25,7 @@ pub fn run(cmd: SpaceCommand) -> Result<()> {
             configspace,
         } => {
             let registry = crate::wiring::registry()?;
-            let names: Vec<String> = if models.len() == 1 && models[0] == "auto" {
-                Vec::new()
-            } else {
-                models
-            };
-            let space = autoselect_space(&select_classes(&registry, &names)?)?;
+            let space = autoselect_space(&select_classes(&registry, &models)?)?;
             let json = if configspace {
                 space.to_configspace_json()
             } else {

@@ -29,7 +29,8 @@ pub struct ModelArgs {
     /// Number of trials (configurations evaluated).
     #[arg(long, default_value_t = 100)]
     iters: usize,
-    /// `auto` (every class: the AutoSelect space) or a comma-separated list (mlp,arx,…).
+    /// `auto` (the reference's AutoSelect classes: MLP, ARX, Koopman, SINDy, ApproximateGP),
+    /// `all` (every class, with ARMLP and the exact GP), or a comma-separated list (mlp,arx,…).
     #[arg(long, default_value = "auto", value_delimiter = ',')]
     models: Vec<String>,
     /// A portfolio whose members are evaluated first, in order (warm start), or `none`.
@@ -74,12 +75,7 @@ pub fn run(cmd: TuneCommand) -> Result<()> {
 
 fn tune_model(a: ModelArgs) -> Result<()> {
     let registry = crate::wiring::registry()?;
-    let names: Vec<String> = if a.models.len() == 1 && a.models[0] == "auto" {
-        Vec::new()
-    } else {
-        a.models.clone()
-    };
-    let classes = select_classes(&registry, &names)?;
+    let classes = select_classes(&registry, &a.models)?;
     let space = autoselect_space(&classes)?;
     let data = read_npz(&a.data)?;
     if !(a.timeout.is_finite() && a.timeout > 0.0) {

@@ -68,6 +68,9 @@ pub struct Trajectory {
     pub states: Vec<f64>,
     pub controls: Vec<f64>,
     len: usize,
+    // Row widths, kept so row access in hot loops needs no division.
+    n: usize,
+    m: usize,
 }
 
 impl Trajectory {
@@ -100,6 +103,8 @@ impl Trajectory {
             states,
             controls,
             len,
+            n,
+            m,
         })
     }
 
@@ -111,14 +116,14 @@ impl Trajectory {
         self.len == 0
     }
 
+    #[inline]
     pub fn state(&self, t: usize) -> &[f64] {
-        let n = self.states.len() / self.len.max(1);
-        &self.states[t * n..(t + 1) * n]
+        &self.states[t * self.n..(t + 1) * self.n]
     }
 
+    #[inline]
     pub fn control(&self, t: usize) -> &[f64] {
-        let m = self.controls.len() / self.len.max(1);
-        &self.controls[t * m..(t + 1) * m]
+        &self.controls[t * self.m..(t + 1) * self.m]
     }
 }
 
@@ -163,7 +168,7 @@ impl Dataset {
         }
         let (n, m) = (system.n(), system.m());
         for (i, traj) in trajectories.iter().enumerate() {
-            if traj.states.len() != traj.len * n || traj.controls.len() != traj.len * m {
+            if traj.n != n || traj.m != m || traj.states.len() != traj.len * n {
                 return Err(Error::invalid(
                     "dataset",
                     format!("trajectory {i}"),

@@ -110,12 +110,21 @@ pub struct Summary {
     pub resumed: usize,
 }
 
-/// The classes named (case-insensitively) from a registry, or all when `names` is empty.
+/// The classes of the reference's AutoSelect space (28 hyperparameters), in its order: what
+/// `--models auto` tunes, and the space reference portfolios live in.
+pub const AUTO_CLASSES: [&str; 5] = ["MLP", "ARX", "Koopman", "SINDy", "ApproximateGP"];
+
+/// Resolves `--models`: `auto` (the reference's AutoSelect classes), `all` (every registered
+/// class) or a list of names (case-insensitive).
 pub fn select_classes(registry: &Registry, names: &[String]) -> Result<Vec<Arc<dyn ModelClass>>> {
-    if names.is_empty() {
-        return Ok(registry.model_classes().map(|(c, _)| c.clone()).collect());
+    match names {
+        [one] if one == "auto" => AUTO_CLASSES
+            .iter()
+            .map(|n| registry.model_class(n))
+            .collect(),
+        [one] if one == "all" => Ok(registry.model_classes().map(|(c, _)| c.clone()).collect()),
+        _ => names.iter().map(|n| registry.model_class(n)).collect(),
     }
-    names.iter().map(|n| registry.model_class(n)).collect()
 }
 
 /// The members of a portfolio's configurations that fit `space`; the others are returned as
@@ -141,6 +150,8 @@ struct RunFiles {
     trials: JsonLog,
     old_proposals: Vec<Proposal>,
     old_trials: Vec<TrialRecord>,
+    /// The initial design the run was started with (its size may follow the first --iters).
+    initial_design: InitialDesign,
 }
 
 /// Creates (or, with `resume`, reopens) the run directory and tunes until `spec.iterations`
@@ -191,9 +202,10 @@ pub fn tune_models(
         mut trials,
         old_proposals,
         old_trials,
+        initial_design,
     } = open_run(dir, resume, &manifest)?;
 
-    let settings = Settings::new(spec.seed, spec.initial_design.clone());
+    let settings = Settings::new(spec.seed, initial_design);
     let mut opt = Optimizer::new(space, settings)?;
     let at = |file: &Path, i: usize, e: Error| {
         Error::invalid(
@@ -380,6 +392,7 @@ fn record_of(opt: &Optimizer, result: &JobResult) -> Result<TrialRecord> {
 fn open_run(dir: &Path, resume: bool, manifest: &RunManifest) -> Result<RunFiles> {
     let run_path = dir.join("run.json");
     let context = run_path.display().to_string();
+    let mut initial_design = manifest.spec.initial_design.clone();
     if run_path.exists() {
         if !resume {
             return Err(Error::invalid(
@@ -428,18 +441,27 @@ fn open_run(dir: &Path, resume: bool, manifest: &RunManifest) -> Result<RunFiles
             old.spec.seed.to_string(),
             manifest.spec.seed.to_string(),
         )?;
+        // The same kind of design; a Sobol or random design keeps the size it started with.
+        let kind = |d: &InitialDesign| match d {
+            InitialDesign::Sobol { .. } => "sobol".to_string(),
+            InitialDesign::Random { .. } => "random".to_string(),
+            other => serde_json::to_string(other).expect("serialises"),
+        };
         same(
             "initial_design",
-            json(serde_json::to_value(&old.spec.initial_design)),
-            json(serde_json::to_value(&manifest.spec.initial_design)),
+            kind(&old.spec.initial_design),
+            kind(&manifest.spec.initial_design),
         )?;
         // A larger --iters extends the run: record the new target.
         if old.spec.iterations != manifest.spec.iterations {
+            let mut updated = manifest.clone();
+            updated.spec.initial_design = old.spec.initial_design.clone();
             write_atomic_bytes(
                 &run_path,
-                &serde_json::to_vec_pretty(manifest).expect("serialises"),
+                &serde_json::to_vec_pretty(&updated).expect("serialises"),
             )?;
         }
+        initial_design = old.spec.initial_design;
     } else {
         if resume
             && dir.exists()
@@ -471,6 +493,7 @@ fn open_run(dir: &Path, resume: bool, manifest: &RunManifest) -> Result<RunFiles
         trials,
         old_proposals,
         old_trials,
+        initial_design,
     })
 }
 

@@ -1,8 +1,514 @@
-//! Not built yet: this module registers no model class.
+//! ARX: autoregression with exogenous input. With history k,
+//!
+//!   x_{t+1} = W·φ_t,  φ_t = [x_t, …, x_{t−k+1}, u_{t−1}, …, u_{t−k+1}, 1, u_t],
+//!
+//! one least-squares fit per output dimension (AutoMPC's feature order). The model state is
+//! `common::history_state` s_t = [x_t, …, x_{t−k+1}, u_{t−1}, …, u_{t−k+1}] (k·n + (k−1)·m),
+//! so the model is affine in (s, u): s⁺ = A·s + B·u + c, where the first n rows of (A, B, c)
+//! are W and the rest shift the history (x_{t+1} on top, u_t into the control history).
+//!
+//! Fit: normal equations WᵀΦᵀΦ = ΦᵀX⁺ accumulated in one pass over the rows t = k−1..T−2 of
+//! every trajectory (rows whose history lies inside the trajectory; `Transitions`' rule), solved
+//! by Cholesky after equilibration with a 1e-12 relative ridge (`linalg::LSTSQ_RIDGE`), which
+//! only matters for rank-deficient histories (e.g. noise-free linear data, where x_t is a
+//! combination of x_{t−1} and u_{t−1}). The reference uses `numpy.linalg.lstsq` (minimum
+//! norm); both give the same predictions on the data's span.
 
-use mpcfolio_core::plugin::ModelClass;
+use crate::common::{number, to_row_major};
+use crate::linalg::{accumulate_columns, copy, least_squares, NormalEquations};
+use mpcfolio_core::data::{Dataset, System, Trajectory};
+use mpcfolio_core::plugin::{LinearForm, Model, ModelCapabilities, ModelClass};
+use mpcfolio_core::space::{ConfigSpace, Configuration, Hyperparameter};
+use mpcfolio_core::{Error, Result};
+use nalgebra::DMatrix;
 use std::sync::Arc;
 
 pub fn classes() -> Vec<Arc<dyn ModelClass>> {
-    Vec::new()
+    vec![Arc::new(Arx)]
+}
+
+pub struct Arx;
+
+fn history(config: &Configuration) -> Result<usize> {
+    let k = number(config, "history")?;
+    if k.fract() != 0.0 || !(1.0..=1000.0).contains(&k) {
+        return Err(Error::invalid(
+            "configuration",
+            "history",
+            format!("expected a whole number ≥ 1, got {k}"),
+        ));
+    }
+    Ok(k as usize)
+}
+
+impl ModelClass for Arx {
+    fn name(&self) -> &str {
+        "ARX"
+    }
+
+    fn version(&self) -> &str {
+        "1.0.0"
+    }
+
+    fn description(&self) -> &str {
+        "autoregression with exogenous input: x_{t+1} linear in the last `history` states and \
+         controls, fitted by least squares"
+    }
+
+    fn space(&self) -> ConfigSpace {
+        let mut b = ConfigSpace::builder();
+        b.add(Hyperparameter::int("history", 1, 10).default(4));
+        b.build().expect("the ARX space is valid")
+    }
+
+    fn capabilities(&self) -> ModelCapabilities {
+        ModelCapabilities {
+            analytic_jacobians: true,
+            linear: true,
+            history: true,
+        }
+    }
+
+    fn fit(&self, train: &Dataset, config: &Configuration, _seed: u64) -> Result<Box<dyn Model>> {
+        let k = history(config)?;
+        let system = train.system();
+        let (n, m) = (system.n(), system.m());
+        let longest = train.trajectories().iter().map(Trajectory::len).max();
+        if longest.unwrap_or(0) < k + 1 {
+            return Err(Error::invalid(
+                "ARX",
+                "history",
+                format!(
+                    "a history of {k} needs trajectories of at least {} rows, the longest has {}",
+                    k + 1,
+                    longest.unwrap_or(0)
+                ),
+            ));
+        }
+        let d = k * n + (k - 1) * m;
+        let p = d + 1 + m;
+        let mut ne = NormalEquations::new(p, n);
+        for traj in train.trajectories() {
+            for t in k - 1..traj.len().saturating_sub(1) {
+                ne.push(|phi, y| {
+                    history_rows(traj, t, k, n, m, &mut phi[..d]);
+                    phi[d] = 1.0;
+                    copy(&mut phi[d + 1..], &traj.controls[t * m..(t + 1) * m]);
+                    copy(y, &traj.states[(t + 1) * n..(t + 2) * n]);
+                });
+            }
+        }
+        let normal = ne.finish();
+        // Solving for Wᵀ (p × n): every output shares one factorisation.
+        let w = least_squares(&normal.xtx, &normal.xty).transpose();
+        Ok(Box::new(ArxModel::new(system.clone(), k, w)))
+    }
+
+    fn load(
+        &self,
+        system: &System,
+        config: &Configuration,
+        parameters: &serde_json::Value,
+    ) -> Result<Box<dyn Model>> {
+        let k = history(config)?;
+        if parameters["history"].as_u64() != Some(k as u64) {
+            return Err(Error::invalid(
+                "ARX parameters",
+                "history",
+                format!("saved for another history than the configuration's {k}"),
+            ));
+        }
+        let (n, m) = (system.n(), system.m());
+        let p = k * n + (k - 1) * m + 1 + m;
+        let coef: Vec<f64> =
+            serde_json::from_value(parameters["coefficients"].clone()).map_err(|_| {
+                Error::invalid("ARX parameters", "coefficients", "missing or malformed")
+            })?;
+        let w = crate::common::from_row_major(n, p, &coef, "coefficients")?;
+        Ok(Box::new(ArxModel::new(system.clone(), k, w)))
+    }
+}
+
+/// `common::history_state` on the raw row-major buffers (no per-row `Trajectory::state`
+/// index arithmetic); the same padding: rows before the first are x_0 with zero control.
+#[inline]
+fn history_rows(traj: &Trajectory, t: usize, k: usize, n: usize, m: usize, out: &mut [f64]) {
+    let (xs, us) = (&traj.states, &traj.controls);
+    for back in 0..k {
+        let r = t.saturating_sub(back);
+        copy(&mut out[back * n..(back + 1) * n], &xs[r * n..(r + 1) * n]);
+    }
+    for back in 1..k {
+        let dst = &mut out[k * n + (back - 1) * m..k * n + back * m];
+        if back > t {
+            dst.fill(0.0);
+        } else {
+            copy(dst, &us[(t - back) * m..(t - back + 1) * m]);
+        }
+    }
+}
+
+struct ArxModel {
+    system: System,
+    k: usize,
+    /// W, n × p with p = d + 1 + m, row-major.
+    w: Vec<f64>,
+    /// Wᵀ row-major (W's columns contiguous), for `accumulate_columns`.
+    wt: Vec<f64>,
+}
+
+impl ArxModel {
+    fn new(system: System, k: usize, w: DMatrix<f64>) -> Self {
+        ArxModel {
+            system,
+            k,
+            wt: to_row_major(&w.transpose()),
+            w: to_row_major(&w),
+        }
+    }
+
+    fn d(&self) -> usize {
+        let (n, m) = (self.system.n(), self.system.m());
+        self.k * n + (self.k - 1) * m
+    }
+
+    /// s⁺ for one row: x⁺ = W·[s, 1, u] on top, then the shifted history.
+    #[inline]
+    fn step(&self, s: &[f64], u: &[f64], out: &mut [f64]) {
+        let (n, m, k, d) = (self.system.n(), self.system.m(), self.k, self.d());
+        // x⁺ = c + W_s·s + W_u·u, over W's columns.
+        let x_next = &mut out[..n];
+        copy(x_next, &self.wt[d * n..(d + 1) * n]);
+        accumulate_columns(&self.wt[..d * n], s, x_next);
+        accumulate_columns(&self.wt[(d + 1) * n..], u, x_next);
+        // x_t..x_{t−k+2} move down one block.
+        out[n..k * n].copy_from_slice(&s[..(k - 1) * n]);
+        if k > 1 {
+            let c = k * n;
+            copy(&mut out[c..c + m], u);
+            out[c + m..d].copy_from_slice(&s[c..d - m]);
+        }
+    }
+
+    fn form(&self) -> LinearForm {
+        let (n, m, k, d) = (self.system.n(), self.system.m(), self.k, self.d());
+        let p = d + 1 + m;
+        let mut a = vec![0.0; d * d];
+        let mut b = vec![0.0; d * m];
+        let mut c = vec![0.0; d];
+        for i in 0..n {
+            let row = &self.w[i * p..(i + 1) * p];
+            a[i * d..i * d + d].copy_from_slice(&row[..d]);
+            c[i] = row[d];
+            b[i * m..(i + 1) * m].copy_from_slice(&row[d + 1..]);
+        }
+        for r in n..k * n {
+            a[r * d + (r - n)] = 1.0;
+        }
+        if k > 1 {
+            let base = k * n;
+            for j in 0..m {
+                b[(base + j) * m + j] = 1.0;
+            }
+            for r in base + m..d {
+                a[r * d + (r - m)] = 1.0;
+            }
+        }
+        LinearForm { a, b, c }
+    }
+}
+
+impl Model for ArxModel {
+    fn system(&self) -> &System {
+        &self.system
+    }
+
+    fn state_dim(&self) -> usize {
+        self.d()
+    }
+
+    fn history(&self) -> usize {
+        self.k
+    }
+
+    fn state_at(&self, traj: &Trajectory, t: usize, out: &mut [f64]) {
+        history_rows(traj, t, self.k, self.system.n(), self.system.m(), out);
+    }
+
+    fn predict_batch(&self, states: &[f64], controls: &[f64], out: &mut [f64]) {
+        let (d, m) = (self.d(), self.system.m());
+        for r in 0..states.len() / d {
+            self.step(
+                &states[r * d..(r + 1) * d],
+                &controls[r * m..(r + 1) * m],
+                &mut out[r * d..(r + 1) * d],
+            );
+        }
+    }
+
+    fn parameters(&self) -> serde_json::Value {
+        serde_json::json!({ "history": self.k, "coefficients": self.w })
+    }
+
+    fn linear_form(&self) -> Option<LinearForm> {
+        Some(self.form())
+    }
+
+    fn jacobians(
+        &self,
+        state: &[f64],
+        control: &[f64],
+        next: &mut [f64],
+        a: &mut [f64],
+        b: &mut [f64],
+    ) {
+        self.step(state, control, next);
+        let form = self.form();
+        a.copy_from_slice(&form.a);
+        b.copy_from_slice(&form.b);
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::common::cartpole;
+    use mpcfolio_core::plugin::conformance::check_model_class;
+
+    pub(crate) fn double_integrator(trajectories: usize, steps: usize) -> Dataset {
+        use mpcfolio_benchmarks::generate::{generate, GenerateSpec};
+        let bench = mpcfolio_benchmarks::analytic::all()
+            .into_iter()
+            .find(|b| mpcfolio_core::plugin::Benchmark::name(b) == "double-integrator")
+            .unwrap();
+        generate(
+            &bench,
+            &GenerateSpec {
+                trajectories,
+                steps,
+                seed: 11,
+                input: Default::default(),
+            },
+            &|| {},
+        )
+        .unwrap()
+    }
+
+    /// Seconds per 3-fold CV evaluation (3 fits on 2/3 of the trajectories, one-step
+    /// predictions of every held-out transition), best of `repeats`, on one thread; with the
+    /// one-step RMSE for a sanity check. Fold datasets are built outside the clock.
+    pub(crate) fn time_cv(
+        class: &dyn ModelClass,
+        config: &Configuration,
+        data: &Dataset,
+        repeats: usize,
+    ) -> (f64, f64) {
+        use mpcfolio_core::data::k_fold;
+        let folds = k_fold(data.trajectories().len(), 3, 0).unwrap();
+        let sets: Vec<_> = folds
+            .iter()
+            .map(|f| (data.subset(&f.train), data.subset(&f.test)))
+            .collect();
+        let (n, m) = (data.system().n(), data.system().m());
+        // Evaluation buffers sized for the largest fold, allocated once outside the clock (an
+        // evaluator reuses them; fresh ~200 KB buffers per fold would time page faults).
+        let most = sets
+            .iter()
+            .map(|(_, test)| test.trajectories().iter().map(|t| t.len()).sum::<usize>())
+            .max()
+            .unwrap();
+        let d_max = 64 * n;
+        let mut states = vec![0.0; most * d_max];
+        let mut out = vec![0.0; most * d_max];
+        let mut controls = vec![0.0; most * m];
+        let mut targets = vec![0.0; most * n];
+        let mut best = f64::INFINITY;
+        let mut rmse = 0.0;
+        for _ in 0..repeats {
+            let start = std::time::Instant::now();
+            let (mut sq, mut count) = (0.0, 0usize);
+            for (train, test) in &sets {
+                let model = class.fit(train, config, 0).unwrap();
+                let (d, k) = (model.state_dim(), model.history());
+                assert!(d <= d_max, "state dimension {d} exceeds the timing buffers");
+                let mut rows = 0;
+                for traj in test.trajectories() {
+                    for t in k - 1..traj.len() - 1 {
+                        let r = rows;
+                        model.state_at(traj, t, &mut states[r * d..(r + 1) * d]);
+                        copy(
+                            &mut controls[r * m..(r + 1) * m],
+                            &traj.controls[t * m..(t + 1) * m],
+                        );
+                        copy(
+                            &mut targets[r * n..(r + 1) * n],
+                            &traj.states[(t + 1) * n..(t + 2) * n],
+                        );
+                        rows += 1;
+                    }
+                }
+                model.predict_batch(
+                    &states[..rows * d],
+                    &controls[..rows * m],
+                    &mut out[..rows * d],
+                );
+                for r in 0..rows {
+                    for i in 0..n {
+                        sq += (out[r * d + i] - targets[r * n + i]).powi(2);
+                    }
+                }
+                count += rows;
+            }
+            best = best.min(start.elapsed().as_secs_f64());
+            rmse = (sq / count as f64).sqrt();
+        }
+        (best, rmse)
+    }
+
+    /// The class's space prefixed into an AutoSelect space equals AutoMPC's (names, domains,
+    /// defaults, conditions; bench/peers/spaces/autoselect.json, written by ConfigSpace),
+    /// except the names in `differ`, whose defaults and conditions must still agree.
+    pub(crate) fn check_against_autompc(class: &dyn ModelClass, differ: &[&str]) {
+        use mpcfolio_core::space::Hyperparameter;
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../bench/peers/spaces/autoselect.json"
+        );
+        let Ok(text) = std::fs::read_to_string(path) else {
+            eprintln!("skipped: {path} not found");
+            return;
+        };
+        let reference = ConfigSpace::from_configspace_json_str(&text).unwrap();
+        let mut b = ConfigSpace::builder();
+        b.add(Hyperparameter::categorical(
+            "model",
+            ["MLP", "ARX", "Koopman", "SINDy", "ApproximateGP"],
+        ))
+        .add_subspace(class.name(), &class.space(), "model", class.name());
+        let ours = b.build().unwrap();
+        let prefix = format!("{}:", class.name());
+        let names = |s: &ConfigSpace| {
+            let mut v: Vec<String> = s
+                .names()
+                .filter(|n| n.starts_with(&prefix))
+                .map(String::from)
+                .collect();
+            v.sort();
+            v
+        };
+        assert_eq!(names(&ours), names(&reference));
+        for name in names(&ours) {
+            let (a, b) = (ours.get(&name).unwrap(), reference.get(&name).unwrap());
+            if !differ.contains(&name.as_str()) {
+                assert_eq!(a.domain(), b.domain(), "{name}");
+            }
+            assert_eq!(a.default_value(), b.default_value(), "{name}");
+            assert_eq!(
+                ours.condition_of(&name),
+                reference.condition_of(&name),
+                "{name}"
+            );
+        }
+    }
+
+    #[test]
+    fn arx_space_is_autompcs() {
+        check_against_autompc(&Arx, &[]);
+    }
+
+    #[test]
+    #[ignore = "timing; run with --ignored --test-threads=1"]
+    fn arx_cv_timing() {
+        let data = cartpole(100, 200, 100);
+        for k in [4, 1, 10] {
+            let (secs, rmse) = time_cv(&Arx, &with_history(k), &data, 20);
+            println!(
+                "ARX history {k}: {:.3} ms per 3-fold CV, one-step RMSE {rmse:.3e}",
+                secs * 1e3
+            );
+            if k == 4 {
+                assert!(secs < 9e-3, "ARX default CV takes {secs} s (target < 9 ms)");
+            }
+        }
+    }
+
+    fn with_history(k: i64) -> Configuration {
+        Configuration::new().with("history", k)
+    }
+
+    #[test]
+    fn arx_state_is_common_history_state() {
+        let data = cartpole(2, 15, 3);
+        let traj = &data.trajectories()[1];
+        for k in 1..=10 {
+            let d = k * 4 + (k - 1);
+            for t in 0..traj.len() {
+                let (mut ours, mut common) = (vec![0.0; d], vec![1.0; d]);
+                history_rows(traj, t, k, 4, 1, &mut ours);
+                crate::common::history_state(traj, t, k, 4, 1, &mut common);
+                assert_eq!(ours, common, "history {k}, t {t}");
+            }
+        }
+    }
+
+    #[test]
+    fn arx_passes_conformance() {
+        let data = cartpole(20, 50, 1);
+        let configs: Vec<_> = [1, 2, 3, 10].into_iter().map(with_history).collect();
+        check_model_class(&Arx, &data, &configs).unwrap();
+    }
+
+    #[test]
+    fn arx_recovers_a_linear_system_exactly() {
+        let data = double_integrator(8, 60);
+        for k in [1, 4, 10] {
+            let model = Arx.fit(&data, &with_history(k), 0).unwrap();
+            let d = model.state_dim();
+            let mut worst = 0.0f64;
+            for traj in data.trajectories() {
+                // Rows with a full history (padded rows are outside the data's span).
+                for t in k as usize - 1..traj.len() - 1 {
+                    let mut s = vec![0.0; d];
+                    model.state_at(traj, t, &mut s);
+                    let mut next = vec![0.0; d];
+                    model.predict_batch(&s, traj.control(t), &mut next);
+                    for (a, b) in next[..2].iter().zip(traj.state(t + 1)) {
+                        worst = worst.max((a - b).abs());
+                    }
+                    // The predicted state is the next row's history state.
+                    let mut expect = vec![0.0; d];
+                    model.state_at(traj, t + 1, &mut expect);
+                    for (a, b) in next[2..].iter().zip(&expect[2..]) {
+                        assert!((a - b).abs() < 1e-12, "history {k}, t {t}");
+                    }
+                }
+            }
+            assert!(worst < 1e-9, "history {k}: worst one-step error {worst}");
+        }
+        // History 1 recovers the Euler matrices themselves.
+        let model = Arx.fit(&data, &with_history(1), 0).unwrap();
+        let form = model.linear_form().unwrap();
+        let expect_a = [1.0, 0.05, 0.0, 1.0];
+        let expect_b = [0.0, 0.05];
+        for (a, e) in form.a.iter().zip(expect_a) {
+            assert!((a - e).abs() < 1e-10, "{:?}", form.a);
+        }
+        for (b, e) in form.b.iter().zip(expect_b) {
+            assert!((b - e).abs() < 1e-10, "{:?}", form.b);
+        }
+        assert!(form.c.iter().all(|c| c.abs() < 1e-9), "{:?}", form.c);
+    }
+
+    #[test]
+    fn arx_history_longer_than_trajectories_is_an_error() {
+        let data = cartpole(3, 5, 1);
+        let err = Arx.fit(&data, &with_history(10), 0).err().unwrap();
+        let text = err.to_string();
+        assert!(
+            text.contains("history") && text.contains("at least 11 rows"),
+            "{text}"
+        );
+        // 5 rows are enough for a history of 4.
+        assert!(Arx.fit(&data, &with_history(4), 0).is_ok());
+    }
 }

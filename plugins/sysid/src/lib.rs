@@ -5,7 +5,9 @@ pub mod arx;
 pub mod common;
 pub mod gp;
 pub mod koopman;
+pub mod linalg;
 pub mod mlp;
+pub mod nn;
 pub mod sindy;
 
 use mpcfolio_core::plugin::{ModelClass, Registry, Source};

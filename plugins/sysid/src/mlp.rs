@@ -1,8 +1,727 @@
-//! Not built yet: this module registers no model class.
+//! The MLP and ARMLP model classes (AutoMPC's `MLP`, and its autoregressive variant).
+//!
+//! Both learn the state change: the network maps standardised inputs [s, u] to the
+//! standardised Δx = x_{t+1} − x_t, and the model predicts x_t + Δx. The MLP's model state is
+//! the observation (s = x_t); ARMLP's is `common::history_state`, the k latest states and the
+//! k−1 controls before u_t, so it predicts x_{t+1} from that history and u_t. Training is
+//! `nn::train` with the reference's fixed settings (200 epochs, batch 64, Adam, SmoothL1).
 
-use mpcfolio_core::plugin::ModelClass;
+use crate::common::{history_state, number, text, Standardizer};
+use crate::nn::{self, Activation, Architecture, Network, Scratch, TrainSettings};
+use mpcfolio_core::data::{Dataset, System};
+use mpcfolio_core::plugin::{Model, ModelCapabilities, ModelClass, Transitions};
+use mpcfolio_core::space::{Condition, ConfigSpace, Configuration, Hyperparameter, Value};
+use mpcfolio_core::{rng, Error, Result};
+use nalgebra::DMatrix;
+use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
+/// The reference's fixed number of epochs.
+pub const DEFAULT_EPOCHS: usize = 200;
+/// The reference's fixed minibatch size.
+pub const BATCH_SIZE: usize = 64;
+/// Rows per inference pass, so a huge batch needs bounded scratch memory.
+const PREDICT_CHUNK: usize = 256;
+
 pub fn classes() -> Vec<Arc<dyn ModelClass>> {
-    Vec::new()
+    vec![Arc::new(MlpClass::mlp()), Arc::new(MlpClass::armlp())]
+}
+
+/// MLP or ARMLP. The number of epochs is a fixed setting of the class, not a hyperparameter;
+/// `with_epochs` shortens it for tests and benchmarks.
+#[derive(Clone, Debug)]
+pub struct MlpClass {
+    autoregressive: bool,
+    epochs: usize,
+}
+
+impl MlpClass {
+    pub fn mlp() -> Self {
+        MlpClass {
+            autoregressive: false,
+            epochs: DEFAULT_EPOCHS,
+        }
+    }
+
+    pub fn armlp() -> Self {
+        MlpClass {
+            autoregressive: true,
+            epochs: DEFAULT_EPOCHS,
+        }
+    }
+
+    pub fn with_epochs(mut self, epochs: usize) -> Self {
+        self.epochs = epochs;
+        self
+    }
+
+    pub fn epochs(&self) -> usize {
+        self.epochs
+    }
+}
+
+/// The hyperparameters of one configuration, checked.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MlpConfig {
+    pub hidden: Vec<usize>,
+    pub activation: Activation,
+    pub lr: f64,
+    pub batchnorm: bool,
+    /// 1 for the MLP.
+    pub history: usize,
+}
+
+fn bad(field: &str, message: impl Into<String>) -> Error {
+    Error::invalid("MLP configuration", field, message)
+}
+
+impl MlpConfig {
+    pub fn from_configuration(config: &Configuration, autoregressive: bool) -> Result<Self> {
+        let layers: usize = text(config, "n_hidden_layers")?
+            .parse()
+            .ok()
+            .filter(|l| (1..=4).contains(l))
+            .ok_or_else(|| bad("n_hidden_layers", "not one of \"1\"..\"4\""))?;
+        let positive_int = |name: &str| -> Result<usize> {
+            let v = number(config, name)?;
+            if v >= 1.0 && v.fract() == 0.0 && v <= 1e6 {
+                Ok(v as usize)
+            } else {
+                Err(bad(name, format!("{v} is not a positive integer")))
+            }
+        };
+        let hidden = (1..=layers)
+            .map(|k| positive_int(&format!("hidden_size_{k}")))
+            .collect::<Result<Vec<_>>>()?;
+        let name = text(config, "nonlintype")?;
+        let activation = Activation::parse(name)
+            .ok_or_else(|| bad("nonlintype", format!("unknown nonlinearity `{name}`")))?;
+        let lr = number(config, "lr")?;
+        if !(lr.is_finite() && lr > 0.0) {
+            return Err(bad("lr", format!("{lr} is not a positive learning rate")));
+        }
+        let batchnorm = match config.get("batchnorm") {
+            Some(Value::Bool(b)) => *b,
+            Some(Value::Str(s)) if &**s == "true" => true,
+            Some(Value::Str(s)) if &**s == "false" => false,
+            _ => return Err(bad("batchnorm", "missing or not \"true\"/\"false\"")),
+        };
+        let history = if autoregressive {
+            positive_int("history")?
+        } else {
+            1
+        };
+        Ok(MlpConfig {
+            hidden,
+            activation,
+            lr,
+            batchnorm,
+            history,
+        })
+    }
+}
+
+/// AutoMPC's MLP space (ARMLP adds `history`): hidden_size_k is active iff
+/// n_hidden_layers ≥ k, through IN conditions as in the reference.
+fn space(autoregressive: bool) -> ConfigSpace {
+    let mut b = ConfigSpace::builder();
+    b.add(Hyperparameter::categorical("n_hidden_layers", ["1", "2", "3", "4"]).default("2"));
+    for k in 1..=4 {
+        b.add(Hyperparameter::int(format!("hidden_size_{k}"), 16, 256).default(128));
+    }
+    for k in 2..=4 {
+        let layers: Vec<String> = (k..=4).map(|j| j.to_string()).collect();
+        b.condition(Condition::is_in(
+            format!("hidden_size_{k}"),
+            "n_hidden_layers",
+            layers,
+        ));
+    }
+    b.add(
+        Hyperparameter::categorical("nonlintype", ["relu", "tanh", "sigmoid", "selu"])
+            .default("relu"),
+    )
+    .add(Hyperparameter::float("lr", 1e-5, 1.0).log().default(1e-3))
+    .add(Hyperparameter::categorical("batchnorm", ["false", "true"]).default("false"));
+    if autoregressive {
+        b.add(Hyperparameter::int("history", 1, 10).default(4));
+    }
+    b.build().expect("the MLP space is valid")
+}
+
+/// The standardised training arrays of a dataset: inputs [s_t, u_t] (rows × (d+m)) and the
+/// state changes Δx = x_{t+1} − x_t (rows × n), each column standardised (population
+/// standard deviation, as `np.std`), with the standardisers that undo it.
+pub struct TrainingData {
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    pub rows: usize,
+    pub input: Standardizer,
+    pub output: Standardizer,
+}
+
+pub fn training_data(data: &Dataset, history: usize) -> Result<TrainingData> {
+    let (n, m) = (data.system().n(), data.system().m());
+    let d = state_dim(n, m, history);
+    let pairs = Transitions::new(data, history)?;
+    let rows = pairs.index.len();
+    let trajs = data.trajectories();
+    let mut inputs = DMatrix::zeros(rows, d + m);
+    let mut deltas = DMatrix::zeros(rows, n);
+    let mut s = vec![0.0; d];
+    for (r, &(i, t)) in pairs.index.iter().enumerate() {
+        let traj = &trajs[i];
+        history_state(traj, t, history, n, m, &mut s);
+        for (j, v) in s.iter().chain(traj.control(t)).enumerate() {
+            inputs[(r, j)] = *v;
+        }
+        for j in 0..n {
+            deltas[(r, j)] = traj.state(t + 1)[j] - traj.state(t)[j];
+        }
+    }
+    let input = Standardizer::fit(&inputs);
+    let output = Standardizer::fit(&deltas);
+    let standardised = |matrix: &DMatrix<f64>, st: &Standardizer| {
+        let cols = matrix.ncols();
+        let mut flat = vec![0.0; rows * cols];
+        let mut row = vec![0.0; cols];
+        for r in 0..rows {
+            row.iter_mut()
+                .zip(matrix.row(r).iter())
+                .for_each(|(a, b)| *a = *b);
+            st.apply(&row, &mut flat[r * cols..(r + 1) * cols]);
+        }
+        flat
+    };
+    Ok(TrainingData {
+        x: standardised(&inputs, &input),
+        y: standardised(&deltas, &output),
+        rows,
+        input,
+        output,
+    })
+}
+
+fn state_dim(n: usize, m: usize, history: usize) -> usize {
+    history * n + (history - 1) * m
+}
+
+impl ModelClass for MlpClass {
+    fn name(&self) -> &str {
+        if self.autoregressive {
+            "ARMLP"
+        } else {
+            "MLP"
+        }
+    }
+
+    fn version(&self) -> &str {
+        "1"
+    }
+
+    fn description(&self) -> &str {
+        if self.autoregressive {
+            "Multilayer perceptron over a history of states and controls, predicting the state \
+             change (AutoMPC's ARMLP)"
+        } else {
+            "Multilayer perceptron predicting the state change from the state and control \
+             (AutoMPC's MLP)"
+        }
+    }
+
+    fn space(&self) -> ConfigSpace {
+        space(self.autoregressive)
+    }
+
+    fn capabilities(&self) -> ModelCapabilities {
+        ModelCapabilities {
+            analytic_jacobians: true,
+            linear: false,
+            history: self.autoregressive,
+        }
+    }
+
+    fn fit(&self, train: &Dataset, config: &Configuration, seed: u64) -> Result<Box<dyn Model>> {
+        let cfg = MlpConfig::from_configuration(config, self.autoregressive)?;
+        let data = training_data(train, cfg.history)?;
+        let failed = |message: &str| Error::invalid(self.name(), "training", message);
+        if cfg.batchnorm && data.rows < 2 {
+            return Err(failed("batch normalisation needs at least two transitions"));
+        }
+        let system = train.system().clone();
+        let arch = Architecture {
+            inputs: data.input.mean.len(),
+            hidden: cfg.hidden.clone(),
+            outputs: system.n(),
+            activation: cfg.activation,
+            batchnorm: cfg.batchnorm,
+        };
+        let mut rng = rng::seeded(seed);
+        let mut net = Network::new(&arch, &mut rng);
+        let settings = TrainSettings {
+            epochs: self.epochs,
+            batch_size: BATCH_SIZE,
+            lr: cfg.lr,
+        };
+        nn::train(&mut net, &data.x, &data.y, &settings, &mut rng);
+        if !net.is_finite() {
+            return Err(failed("training diverged (non-finite weights)"));
+        }
+        Ok(Box::new(MlpModel::new(
+            system,
+            cfg.history,
+            data.input,
+            data.output,
+            net,
+        )))
+    }
+
+    fn load(
+        &self,
+        system: &System,
+        config: &Configuration,
+        parameters: &serde_json::Value,
+    ) -> Result<Box<dyn Model>> {
+        let cfg = MlpConfig::from_configuration(config, self.autoregressive)?;
+        let invalid = |message: String| Error::invalid("MLP parameters", self.name(), message);
+        let saved = Saved::deserialize(parameters).map_err(|e| invalid(e.to_string()))?;
+        let net = Network::from_json(&saved.network).map_err(invalid)?;
+        let (n, m) = (system.n(), system.m());
+        let inputs = state_dim(n, m, cfg.history) + m;
+        let arch = net.architecture();
+        let expected = Architecture {
+            inputs,
+            hidden: cfg.hidden.clone(),
+            outputs: n,
+            activation: cfg.activation,
+            batchnorm: cfg.batchnorm,
+        };
+        if saved.history != cfg.history || *arch != expected {
+            return Err(invalid(format!(
+                "saved network (history {}, {arch:?}) does not match the configuration \
+                 (history {}, {expected:?})",
+                saved.history, cfg.history
+            )));
+        }
+        let sizes_ok = |s: &Standardizer, len: usize| s.mean.len() == len && s.scale.len() == len;
+        if !sizes_ok(&saved.input, inputs) || !sizes_ok(&saved.output, n) {
+            return Err(invalid("standardiser sizes do not match the system".into()));
+        }
+        Ok(Box::new(MlpModel::new(
+            system.clone(),
+            cfg.history,
+            saved.input,
+            saved.output,
+            net,
+        )))
+    }
+}
+
+#[derive(Serialize, Deserialize)]
+struct Saved {
+    history: usize,
+    input: Standardizer,
+    output: Standardizer,
+    network: serde_json::Value,
+}
+
+struct MlpModel {
+    system: System,
+    history: usize,
+    n: usize,
+    m: usize,
+    /// The model state's length.
+    d: usize,
+    input: Standardizer,
+    output: Standardizer,
+    net: Network,
+}
+
+impl MlpModel {
+    fn new(
+        system: System,
+        history: usize,
+        input: Standardizer,
+        output: Standardizer,
+        net: Network,
+    ) -> Self {
+        let (n, m) = (system.n(), system.m());
+        MlpModel {
+            d: state_dim(n, m, history),
+            system,
+            history,
+            n,
+            m,
+            input,
+            output,
+            net,
+        }
+    }
+
+    /// The network's standardised input [s, u] into `z`.
+    fn standardise(&self, s: &[f64], u: &[f64], raw: &mut [f64], z: &mut [f64]) {
+        raw[..self.d].copy_from_slice(s);
+        raw[self.d..].copy_from_slice(u);
+        self.input.apply(raw, z);
+    }
+
+    /// The next model state from the network's standardised output `y` (= Δx standardised):
+    /// x⁺ = x + Δx, then the history shifts by one row, u_t entering it.
+    fn advance(&self, s: &[f64], u: &[f64], y: &[f64], next: &mut [f64]) {
+        let (n, m, k) = (self.n, self.m, self.history);
+        self.output.invert(y, &mut next[..n]);
+        for (v, x) in next[..n].iter_mut().zip(s) {
+            *v += x;
+        }
+        if k > 1 {
+            next[n..k * n].copy_from_slice(&s[..(k - 1) * n]);
+            next[k * n..k * n + m].copy_from_slice(u);
+            next[k * n + m..].copy_from_slice(&s[k * n..k * n + (k - 2) * m]);
+        }
+    }
+}
+
+impl Model for MlpModel {
+    fn system(&self) -> &System {
+        &self.system
+    }
+
+    fn state_dim(&self) -> usize {
+        self.d
+    }
+
+    fn history(&self) -> usize {
+        self.history
+    }
+
+    fn state_at(&self, traj: &mpcfolio_core::data::Trajectory, t: usize, out: &mut [f64]) {
+        history_state(traj, t, self.history, self.n, self.m, out);
+    }
+
+    fn predict_batch(&self, states: &[f64], controls: &[f64], out: &mut [f64]) {
+        let (n, m, d) = (self.n, self.m, self.d);
+        let rows = states.len() / d;
+        assert!(
+            states.len() == rows * d && controls.len() == rows * m && out.len() == rows * d,
+            "predict_batch: buffers are not rows × {d}, rows × {m}, rows × {d}"
+        );
+        let inputs = d + m;
+        let chunk = rows.min(PREDICT_CHUNK);
+        let mut raw = vec![0.0; inputs];
+        let mut z = vec![0.0; chunk * inputs];
+        let mut y = vec![0.0; chunk * n];
+        let mut scratch = Scratch::default();
+        for start in (0..rows).step_by(PREDICT_CHUNK.max(1)) {
+            let len = (rows - start).min(PREDICT_CHUNK);
+            for r in 0..len {
+                let i = start + r;
+                self.standardise(
+                    &states[i * d..(i + 1) * d],
+                    &controls[i * m..(i + 1) * m],
+                    &mut raw,
+                    &mut z[r * inputs..(r + 1) * inputs],
+                );
+            }
+            self.net
+                .predict(&z[..len * inputs], len, &mut y[..len * n], &mut scratch);
+            for r in 0..len {
+                let i = start + r;
+                self.advance(
+                    &states[i * d..(i + 1) * d],
+                    &controls[i * m..(i + 1) * m],
+                    &y[r * n..(r + 1) * n],
+                    &mut out[i * d..(i + 1) * d],
+                );
+            }
+        }
+    }
+
+    fn parameters(&self) -> serde_json::Value {
+        serde_json::to_value(Saved {
+            history: self.history,
+            input: self.input.clone(),
+            output: self.output.clone(),
+            network: self.net.to_json(),
+        })
+        .expect("MLP parameters serialise")
+    }
+
+    /// Analytic: with v = [s, u], z = (v − μ_in)/σ_in and Δx = σ_out ⊙ net(z) + μ_out,
+    /// ∂Δx_i/∂v_j = σ_out,i · J_ij / σ_in,j with J the network's input Jacobian; then
+    /// ∂x⁺/∂x = I + ∂Δx/∂x, and the shifted history rows are selections.
+    fn jacobians(
+        &self,
+        state: &[f64],
+        control: &[f64],
+        next: &mut [f64],
+        a: &mut [f64],
+        b: &mut [f64],
+    ) {
+        let (n, m, d, k) = (self.n, self.m, self.d, self.history);
+        let inputs = d + m;
+        let mut raw = vec![0.0; inputs];
+        let mut z = vec![0.0; inputs];
+        let mut y = vec![0.0; n];
+        let mut jac = vec![0.0; n * inputs];
+        let mut scratch = Scratch::default();
+        self.standardise(state, control, &mut raw, &mut z);
+        self.net.predict(&z, 1, &mut y, &mut scratch);
+        self.net.input_jacobian(&mut scratch, &mut jac);
+        self.advance(state, control, &y, next);
+        a.fill(0.0);
+        b.fill(0.0);
+        for i in 0..n {
+            for j in 0..inputs {
+                let g = self.output.scale[i] * jac[i * inputs + j] / self.input.scale[j];
+                if j < d {
+                    a[i * d + j] = g;
+                } else {
+                    b[i * m + (j - d)] = g;
+                }
+            }
+            a[i * d + i] += 1.0;
+        }
+        if k > 1 {
+            for r in n..k * n {
+                a[r * d + (r - n)] = 1.0;
+            }
+            for j in 0..m {
+                b[(k * n + j) * m + j] = 1.0;
+            }
+            for i in 0..(k - 2) * m {
+                a[(k * n + m + i) * d + k * n + i] = 1.0;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::common::cartpole;
+    use mpcfolio_core::plugin::conformance::check_model_class;
+
+    fn config(class: &MlpClass, changes: &[(&str, Value)]) -> Configuration {
+        let mut c = class.space().default_configuration();
+        for (name, value) in changes {
+            c.insert(*name, value.clone());
+        }
+        // Inactive sizes must be absent for the configuration to be valid.
+        let layers: usize = c["n_hidden_layers"].as_str().unwrap().parse().unwrap();
+        for k in layers + 1..=4 {
+            c.remove(&format!("hidden_size_{k}"));
+        }
+        for k in 2..=layers {
+            let name = format!("hidden_size_{k}");
+            if !c.contains(&name) {
+                c.insert(name, 128);
+            }
+        }
+        c
+    }
+
+    fn s(v: &str) -> Value {
+        Value::from(v)
+    }
+
+    #[test]
+    fn mlp_space_matches_the_reference() {
+        let space = MlpClass::mlp().space();
+        let names: Vec<&str> = space.names().collect();
+        for name in [
+            "n_hidden_layers",
+            "hidden_size_1",
+            "hidden_size_2",
+            "hidden_size_3",
+            "hidden_size_4",
+            "nonlintype",
+            "lr",
+            "batchnorm",
+        ] {
+            assert!(names.contains(&name), "{name} missing from {names:?}");
+        }
+        assert_eq!(space.len(), 8);
+        let default = space.default_configuration();
+        assert_eq!(default["n_hidden_layers"], s("2"));
+        assert_eq!(default["hidden_size_1"], Value::Int(128));
+        assert_eq!(default["hidden_size_2"], Value::Int(128));
+        assert!(!default.contains("hidden_size_3"));
+        assert_eq!(default["nonlintype"], s("relu"));
+        assert_eq!(default["lr"], Value::Float(1e-3));
+        assert_eq!(default["batchnorm"], s("false"));
+        assert!(space.get("lr").unwrap().is_log());
+        let four = config(&MlpClass::mlp(), &[("n_hidden_layers", s("4"))]);
+        space.validate(&four).unwrap();
+        for k in 1..=4 {
+            assert!(space.is_active(&four, &format!("hidden_size_{k}")));
+        }
+        let one = config(&MlpClass::mlp(), &[("n_hidden_layers", s("1"))]);
+        assert!(!space.is_active(&one, "hidden_size_2"));
+        let ar = MlpClass::armlp().space();
+        assert_eq!(ar.len(), 9);
+        assert_eq!(ar.default_configuration()["history"], Value::Int(4));
+        assert_eq!(MlpClass::armlp().name(), "ARMLP");
+        let names: Vec<String> = classes().iter().map(|c| c.name().to_string()).collect();
+        assert_eq!(names, ["MLP", "ARMLP"]);
+    }
+
+    #[test]
+    fn mlp_conformance_across_configurations() {
+        let data = cartpole(10, 30, 1);
+        let class = MlpClass::mlp().with_epochs(3);
+        let mut configs = Vec::new();
+        for act in ["relu", "tanh", "sigmoid", "selu"] {
+            configs.push(config(
+                &class,
+                &[
+                    ("n_hidden_layers", s("1")),
+                    ("hidden_size_1", Value::Int(24)),
+                    ("nonlintype", s(act)),
+                ],
+            ));
+        }
+        configs.push(config(
+            &class,
+            &[
+                ("n_hidden_layers", s("4")),
+                ("hidden_size_1", Value::Int(40)),
+                ("hidden_size_2", Value::Int(17)),
+                ("hidden_size_3", Value::Int(64)),
+                ("hidden_size_4", Value::Int(16)),
+                ("nonlintype", s("tanh")),
+            ],
+        ));
+        configs.push(config(
+            &class,
+            &[("batchnorm", s("true")), ("nonlintype", s("sigmoid"))],
+        ));
+        configs.push(config(
+            &class,
+            &[
+                ("n_hidden_layers", s("4")),
+                ("batchnorm", s("true")),
+                ("nonlintype", s("selu")),
+                ("lr", Value::Float(1e-2)),
+            ],
+        ));
+        check_model_class(&class, &data, &configs).unwrap();
+    }
+
+    #[test]
+    fn armlp_conformance_across_histories() {
+        let data = cartpole(10, 30, 1);
+        let class = MlpClass::armlp().with_epochs(3);
+        let configs = vec![
+            config(&class, &[("history", Value::Int(1))]),
+            config(
+                &class,
+                &[
+                    ("history", Value::Int(5)),
+                    ("nonlintype", s("tanh")),
+                    ("n_hidden_layers", s("1")),
+                ],
+            ),
+            config(
+                &class,
+                &[
+                    ("history", Value::Int(5)),
+                    ("batchnorm", s("true")),
+                    ("nonlintype", s("selu")),
+                ],
+            ),
+        ];
+        check_model_class(&class, &data, &configs).unwrap();
+    }
+
+    /// One-step RMSE of a model over every transition of `data`.
+    fn one_step_rmse(model: &dyn Model, data: &Dataset) -> f64 {
+        let (n, d) = (data.system().n(), model.state_dim());
+        let (mut se, mut count) = (0.0, 0);
+        for traj in data.trajectories() {
+            for t in 0..traj.len() - 1 {
+                let mut s = vec![0.0; d];
+                model.state_at(traj, t, &mut s);
+                let mut next = vec![0.0; d];
+                model.predict_batch(&s, traj.control(t), &mut next);
+                for (p, x) in next[..n].iter().zip(traj.state(t + 1)) {
+                    se += (p - x).powi(2);
+                }
+                count += 1;
+            }
+        }
+        (se / count as f64).sqrt()
+    }
+
+    #[test]
+    fn mlp_learns_cart_pole_dynamics() {
+        let train = cartpole(30, 60, 3);
+        let test = cartpole(5, 60, 4);
+        // The "no change" baseline x⁺ = x.
+        let (mut se, mut count) = (0.0, 0);
+        for traj in test.trajectories() {
+            for t in 0..traj.len() - 1 {
+                for j in 0..4 {
+                    se += (traj.state(t + 1)[j] - traj.state(t)[j]).powi(2);
+                }
+                count += 1;
+            }
+        }
+        let baseline = (se / count as f64).sqrt();
+        for class in [MlpClass::mlp(), MlpClass::armlp()] {
+            let class = class.with_epochs(100);
+            let model = class
+                .fit(&train, &class.space().default_configuration(), 0)
+                .unwrap();
+            let rmse = one_step_rmse(model.as_ref(), &test);
+            assert!(
+                rmse < 0.3 * baseline,
+                "{}: one-step RMSE {rmse} vs no-change baseline {baseline}",
+                class.name()
+            );
+        }
+    }
+
+    #[test]
+    fn mlp_load_rejects_a_mismatched_configuration() {
+        let data = cartpole(4, 20, 1);
+        let class = MlpClass::mlp().with_epochs(1);
+        let default = class.space().default_configuration();
+        let model = class.fit(&data, &default, 1).unwrap();
+        let params = model.parameters();
+        let other = config(&class, &[("nonlintype", s("tanh"))]);
+        let err = class.load(data.system(), &other, &params).err().unwrap();
+        assert!(err.to_string().contains("does not match"), "{err}");
+        class.load(data.system(), &default, &params).unwrap();
+        assert!(class
+            .load(data.system(), &default, &serde_json::json!({}))
+            .is_err());
+    }
+
+    #[test]
+    fn mlp_fit_is_seeded() {
+        let data = cartpole(4, 20, 1);
+        let class = MlpClass::mlp().with_epochs(2);
+        let default = class.space().default_configuration();
+        let p = |seed| class.fit(&data, &default, seed).unwrap().parameters();
+        assert_eq!(p(5), p(5));
+        assert_ne!(p(5), p(6));
+    }
+
+    #[test]
+    fn mlp_huge_learning_rate_fails_cleanly_or_stays_finite() {
+        let data = cartpole(4, 20, 1);
+        let class = MlpClass::mlp().with_epochs(5);
+        let c = config(
+            &class,
+            &[("lr", Value::Float(1.0)), ("batchnorm", s("true"))],
+        );
+        if let Ok(model) = class.fit(&data, &c, 0) {
+            let traj = &data.trajectories()[0];
+            let mut s = vec![0.0; 4];
+            model.state_at(traj, 0, &mut s);
+            let mut next = vec![0.0; 4];
+            model.predict_batch(&s, traj.control(0), &mut next);
+            assert!(next.iter().all(|v| v.is_finite()));
+        }
+    }
 }

@@ -1,8 +1,932 @@
-//! Not built yet: this module registers no model class.
+//! SINDy: sparse regression of the dynamics on a library of candidate functions of [x, u]
+//! (Brunton, Proctor & Kutz 2016), fitted with pysindy's sequentially thresholded least squares.
+//!
+//! Library Θ(v), v = [x, u] (q = n + m inputs), in this order: the constant 1; every v_i;
+//! if `trig_basis`, for k = 1..=trig_freq: sin(k·v_i) for every i, then cos(k·v_i) for every i;
+//! if `poly_basis`, for d = 2..=poly_degree: v_i^d for every i, or with `poly_cross_terms` every
+//! monomial of total degree d (v_i·v_j, v_i²·v_j, …, pure powers included, each once).
+//!
+//! Time modes (as AutoMPC's `time_mode`):
+//! - `discrete`: x_{t+1} = Ξ·Θ(x_t, u_t), fitted on the pairs (pysindy `discrete_time=True`);
+//! - `continuous`: x_{t+1} = x_t + dt·Ξ·Θ(x_t, u_t), Ξ fitted to the forward difference
+//!   (x_{t+1} − x_t)/dt, so the one-step predictor is exactly what was fitted.
+//!
+//! STLSQ (pysindy `STLSQ(threshold, alpha=0.05, max_iter=20)`, `unbias=True`), per output:
+//! ridge solve (ΘᵀΘ + αI)ξ = Θᵀy on the current support (sklearn `ridge_regression`, objective
+//! ‖y − Θξ‖² + α‖ξ‖², no 1/N), zero every |ξ_j| < threshold, repeat until the support stops
+//! changing or 20 iterations; then refit the surviving support by plain least squares (pysindy's
+//! unbias step), so α only influences which terms survive. No column normalisation (pysindy's
+//! `normalize_columns=False` default): the threshold acts on raw coefficient magnitudes.
+//!
+//! Differences from the reference (AutoMPC + pysindy), on purpose:
+//! - the constant term is in the library (AutoMPC's `CustomLibrary` has `include_bias=False`);
+//!   STLSQ drops it when it is below the threshold;
+//! - `poly_cross_terms` offers "true" (AutoMPC's space only has "false"; the reference's spec
+//!   lists optional cross terms) and gives each monomial once (AutoMPC's cross-term basis also
+//!   repeats the pure powers);
+//! - `continuous` uses the forward difference instead of pysindy's default centred
+//!   `FiniteDifference(order=2)`: the centred derivative estimates ẋ(t), which is not what
+//!   x_t + dt·f predicts one step ahead;
+//! - Jacobians are analytic and correct for every term (AutoMPC's `PolyBasisFunction.grad_func`
+//!   returns nothing, so its SINDy Jacobians fail whenever the polynomial basis is on).
+//!
+//! The fit accumulates only ΘᵀΘ, ΘᵀY (one pass, no stored design matrix); every STLSQ step
+//! works on sub-blocks of that p×p Gram matrix.
 
-use mpcfolio_core::plugin::ModelClass;
+use crate::common::{number, text};
+use crate::linalg::{accumulate_columns, copy, least_squares, solve_spd, NormalEquations};
+use mpcfolio_core::data::{Dataset, System, Trajectory};
+use mpcfolio_core::plugin::{Model, ModelCapabilities, ModelClass};
+use mpcfolio_core::space::{Condition, ConfigSpace, Configuration, Hyperparameter};
+use mpcfolio_core::{Error, Result};
+use nalgebra::DMatrix;
 use std::sync::Arc;
 
+/// pysindy's STLSQ defaults that AutoMPC keeps.
+const STLSQ_ALPHA: f64 = 0.05;
+const STLSQ_MAX_ITER: usize = 20;
+/// pysindy's support test after the iterations (`ind_ = |coef| > 1e-14`).
+const SUPPORT_EPS: f64 = 1e-14;
+
 pub fn classes() -> Vec<Arc<dyn ModelClass>> {
-    Vec::new()
+    vec![Arc::new(Sindy)]
+}
+
+// ---- the library, shared with Koopman's lifting ----
+
+/// One candidate function of the input vector v.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) enum Term {
+    Constant,
+    Linear(usize),
+    /// v_i^e, e ≥ 2.
+    Power(usize, i32),
+    /// Π v_i^e over distinct i (a cross term).
+    Product(Vec<(usize, i32)>),
+    /// sin(k·v_i).
+    Sin(usize, f64),
+    /// cos(k·v_i).
+    Cos(usize, f64),
+}
+
+/// An ordered list of terms over `inputs` variables. The layout is fixed (constant, linear,
+/// trig blocks, polynomial blocks), which `eval` exploits: copies for the linear block, one
+/// `sin_cos` per trig pair, and each power as the previous degree's value times v_i.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Basis {
+    terms: Vec<Term>,
+    inputs: usize,
+    constant: bool,
+    trig: u32,
+    poly: u32,
+    cross: bool,
+}
+
+impl Basis {
+    /// Constant (if asked), identity, trig (sin then cos per frequency), then polynomial terms,
+    /// AutoMPC's order after the constant.
+    pub fn new(inputs: usize, constant: bool, poly: PolyOption, trig: Option<u32>) -> Self {
+        let mut terms = Vec::new();
+        if constant {
+            terms.push(Term::Constant);
+        }
+        terms.extend((0..inputs).map(Term::Linear));
+        if let Some(freq) = trig {
+            for k in 1..=freq {
+                terms.extend((0..inputs).map(|i| Term::Sin(i, k as f64)));
+                terms.extend((0..inputs).map(|i| Term::Cos(i, k as f64)));
+            }
+        }
+        if let Some((degree, cross)) = poly {
+            for d in 2..=degree as usize {
+                if cross {
+                    let mut idx = vec![0usize; d];
+                    monomials(inputs, 0, 0, &mut idx, &mut terms);
+                } else {
+                    terms.extend((0..inputs).map(|i| Term::Power(i, d as i32)));
+                }
+            }
+        }
+        Basis {
+            terms,
+            inputs,
+            constant,
+            trig: trig.unwrap_or(0),
+            poly: poly.map_or(0, |p| p.0),
+            cross: poly.is_some_and(|p| p.1),
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.terms.len()
+    }
+
+    /// Term k at v (the same floating-point operations as `eval`).
+    #[inline]
+    pub fn value(&self, k: usize, v: &[f64]) -> f64 {
+        match &self.terms[k] {
+            Term::Constant => 1.0,
+            Term::Linear(i) => v[*i],
+            Term::Power(i, e) => power(v[*i], *e),
+            Term::Product(f) => f.iter().map(|&(i, e)| power(v[i], e)).product(),
+            Term::Sin(i, k) => (k * v[*i]).sin_cos().0,
+            Term::Cos(i, k) => (k * v[*i]).sin_cos().1,
+        }
+    }
+
+    /// Where the linear block (v itself) sits in the output of `eval`.
+    pub fn linear_offset(&self) -> usize {
+        usize::from(self.constant)
+    }
+
+    /// Every term's value at v.
+    #[inline]
+    pub fn eval(&self, v: &[f64], out: &mut [f64]) {
+        let lin = self.linear_offset();
+        copy(&mut out[lin..lin + self.inputs], v);
+        self.eval_from_linear(out);
+    }
+
+    /// Every term's value, with v already written at `linear_offset()` of `out` (callers fill
+    /// it from separate x and u without an intermediate buffer).
+    #[inline]
+    pub fn eval_from_linear(&self, out: &mut [f64]) {
+        if self.constant {
+            out[0] = 1.0;
+        }
+        if self.trig > 0 || self.poly >= 2 {
+            self.eval_nonlinear(out);
+        }
+    }
+
+    fn eval_nonlinear(&self, out: &mut [f64]) {
+        let q = self.inputs;
+        let lin = self.linear_offset();
+        let (head, rest) = out.split_at_mut(lin + q);
+        let v = &head[lin..];
+        let mut k = 0; // position in `rest`
+        for f in 1..=self.trig {
+            let f = f as f64;
+            for (i, &x) in v.iter().enumerate() {
+                let (s, c) = (f * x).sin_cos();
+                rest[k + i] = s;
+                rest[k + q + i] = c;
+            }
+            k += 2 * q;
+        }
+        if self.cross {
+            for (o, j) in rest[k..].iter_mut().zip(lin + q + k..) {
+                *o = self.value(j, v);
+            }
+        } else if self.poly >= 2 {
+            // Degree 2 from v, each further degree from the previous block.
+            for i in 0..q {
+                rest[k + i] = v[i] * v[i];
+            }
+            for _ in 3..=self.poly {
+                let (done, next) = rest.split_at_mut(k + q);
+                let prev = &done[k..];
+                for i in 0..q {
+                    next[i] = prev[i] * v[i];
+                }
+                k += q;
+            }
+        }
+    }
+
+    /// Calls `f(i, ∂θ_k/∂v_i)` for each input the term depends on.
+    #[inline]
+    pub fn partials(&self, k: usize, v: &[f64], mut f: impl FnMut(usize, f64)) {
+        match &self.terms[k] {
+            Term::Constant => {}
+            Term::Linear(i) => f(*i, 1.0),
+            Term::Power(i, e) => f(*i, *e as f64 * power(v[*i], e - 1)),
+            Term::Product(factors) => {
+                for (a, &(i, e)) in factors.iter().enumerate() {
+                    let rest: f64 = factors
+                        .iter()
+                        .enumerate()
+                        .filter(|&(b, _)| b != a)
+                        .map(|(_, &(j, g))| power(v[j], g))
+                        .product();
+                    let own = if e == 1 { 1.0 } else { power(v[i], e - 1) };
+                    f(i, e as f64 * own * rest);
+                }
+            }
+            Term::Sin(i, k) => f(*i, k * (k * v[*i]).cos()),
+            Term::Cos(i, k) => f(*i, -k * (k * v[*i]).sin()),
+        }
+    }
+
+    /// A readable name of term k over the inputs' names (saved with the parameters, so a
+    /// load with a different library is caught).
+    pub fn name(&self, k: usize, names: &[&str]) -> String {
+        let freq = |k: f64| format!("{k}");
+        match &self.terms[k] {
+            Term::Constant => "1".into(),
+            Term::Linear(i) => names[*i].to_string(),
+            Term::Power(i, e) => format!("{}^{e}", names[*i]),
+            Term::Product(f) => f
+                .iter()
+                .map(|&(i, e)| {
+                    if e == 1 {
+                        names[i].to_string()
+                    } else {
+                        format!("{}^{e}", names[i])
+                    }
+                })
+                .collect::<Vec<_>>()
+                .join("*"),
+            Term::Sin(i, k) => format!("sin({} {})", freq(*k), names[*i]),
+            Term::Cos(i, k) => format!("cos({} {})", freq(*k), names[*i]),
+        }
+    }
+}
+
+/// x^e by repeated multiplication, ((x·x)·x)…, the order `Basis::eval` builds powers in.
+#[inline]
+fn power(x: f64, e: i32) -> f64 {
+    let mut r = x;
+    for _ in 1..e {
+        r *= x;
+    }
+    r
+}
+
+/// Monomials of total degree idx.len() over `inputs` variables with non-decreasing indices
+/// (each monomial once), in lexicographic order.
+fn monomials(inputs: usize, pos: usize, start: usize, idx: &mut [usize], out: &mut Vec<Term>) {
+    if pos == idx.len() {
+        let mut factors: Vec<(usize, i32)> = Vec::new();
+        for &i in idx.iter() {
+            match factors.last_mut() {
+                Some((j, e)) if *j == i => *e += 1,
+                _ => factors.push((i, 1)),
+            }
+        }
+        out.push(if factors.len() == 1 {
+            Term::Power(factors[0].0, factors[0].1)
+        } else {
+            Term::Product(factors)
+        });
+        return;
+    }
+    for i in start..inputs {
+        idx[pos] = i;
+        monomials(inputs, pos + 1, i, idx, out);
+    }
+}
+
+/// A "true"/"false" categorical as a bool.
+pub(crate) fn flag(config: &Configuration, name: &str) -> Result<bool> {
+    match text(config, name)? {
+        "true" => Ok(true),
+        "false" => Ok(false),
+        other => Err(Error::invalid(
+            "configuration",
+            name,
+            format!("expected \"true\" or \"false\", got {other:?}"),
+        )),
+    }
+}
+
+/// A whole number ≥ 1 from the configuration.
+pub(crate) fn count(config: &Configuration, name: &str) -> Result<u32> {
+    let v = number(config, name)?;
+    if v.fract() != 0.0 || !(1.0..=64.0).contains(&v) {
+        return Err(Error::invalid(
+            "configuration",
+            name,
+            format!("expected a whole number in [1, 64], got {v}"),
+        ));
+    }
+    Ok(v as u32)
+}
+
+/// Polynomial basis: (degree, cross terms), if on.
+pub(crate) type PolyOption = Option<(u32, bool)>;
+
+/// The polynomial and trig options shared by SINDy and Koopman: (polynomial, trig frequency).
+pub(crate) fn basis_options(
+    config: &Configuration,
+    allow_cross: bool,
+) -> Result<(PolyOption, Option<u32>)> {
+    let poly = if flag(config, "poly_basis")? {
+        let cross = allow_cross && config.get("poly_cross_terms").is_some() && {
+            flag(config, "poly_cross_terms")?
+        };
+        Some((count(config, "poly_degree")?, cross))
+    } else {
+        None
+    };
+    let trig = if flag(config, "trig_basis")? {
+        Some(count(config, "trig_freq")?)
+    } else {
+        None
+    };
+    Ok((poly, trig))
+}
+
+// ---- the class ----
+
+pub struct Sindy;
+
+struct Options {
+    continuous: bool,
+    threshold: f64,
+    basis: Basis,
+}
+
+fn options(system: &System, config: &Configuration) -> Result<Options> {
+    let continuous = match text(config, "time_mode")? {
+        "discrete" => false,
+        "continuous" => true,
+        other => {
+            return Err(Error::invalid(
+                "configuration",
+                "time_mode",
+                format!("expected discrete or continuous, got {other:?}"),
+            ))
+        }
+    };
+    let threshold = number(config, "threshold")?;
+    if !(threshold >= 0.0 && threshold.is_finite()) {
+        return Err(Error::invalid(
+            "configuration",
+            "threshold",
+            format!("must be a finite number ≥ 0, got {threshold}"),
+        ));
+    }
+    let (poly, trig) = basis_options(config, true)?;
+    Ok(Options {
+        continuous,
+        threshold,
+        basis: Basis::new(system.n() + system.m(), true, poly, trig),
+    })
+}
+
+impl ModelClass for Sindy {
+    fn name(&self) -> &str {
+        "SINDy"
+    }
+
+    fn version(&self) -> &str {
+        "1.0.0"
+    }
+
+    fn description(&self) -> &str {
+        "sparse identification of nonlinear dynamics: STLSQ over a constant, linear, \
+         polynomial and trigonometric library of states and controls"
+    }
+
+    /// AutoMPC's SINDy space (`SINDy:` rows of bench/peers/README.md), with
+    /// `poly_cross_terms` ∈ {false, true} instead of {false}; like AutoMPC it is not
+    /// conditioned on `poly_basis` (it has no effect without the polynomial basis).
+    fn space(&self) -> ConfigSpace {
+        let mut b = ConfigSpace::builder();
+        b.add(
+            Hyperparameter::categorical("time_mode", ["discrete", "continuous"])
+                .default("discrete"),
+        )
+        .add(
+            Hyperparameter::float("threshold", 1e-5, 10.0)
+                .log()
+                .default(1e-2),
+        )
+        .add(Hyperparameter::categorical("poly_basis", ["true", "false"]).default("false"))
+        .add(Hyperparameter::int("poly_degree", 2, 8).default(3))
+        .add(Hyperparameter::categorical("poly_cross_terms", ["false", "true"]).default("false"))
+        .add(Hyperparameter::categorical("trig_basis", ["true", "false"]).default("false"))
+        .add(Hyperparameter::int("trig_freq", 1, 8).default(1))
+        .add(Hyperparameter::categorical("trig_interaction", ["false"]).default("false"))
+        .condition(Condition::is_in("poly_degree", "poly_basis", ["true"]))
+        .condition(Condition::is_in("trig_freq", "trig_basis", ["true"]))
+        .condition(Condition::is_in("trig_interaction", "trig_basis", ["true"]));
+        b.build().expect("the SINDy space is valid")
+    }
+
+    fn capabilities(&self) -> ModelCapabilities {
+        ModelCapabilities {
+            analytic_jacobians: true,
+            linear: false,
+            history: false,
+        }
+    }
+
+    fn fit(&self, train: &Dataset, config: &Configuration, _seed: u64) -> Result<Box<dyn Model>> {
+        let system = train.system();
+        let opts = options(system, config)?;
+        let (n, m) = (system.n(), system.m());
+        let p = opts.basis.len();
+        let dt = system.dt;
+        let mut ne = NormalEquations::new(p, n);
+        let lin = opts.basis.linear_offset();
+        for traj in train.trajectories() {
+            let (xs, us) = (&traj.states, &traj.controls);
+            for t in 0..traj.len().saturating_sub(1) {
+                let (x, next) = (&xs[t * n..(t + 1) * n], &xs[(t + 1) * n..(t + 2) * n]);
+                ne.push(|theta, y| {
+                    copy(&mut theta[lin..lin + n], x);
+                    copy(&mut theta[lin + n..lin + n + m], &us[t * m..(t + 1) * m]);
+                    opts.basis.eval_from_linear(theta);
+                    if opts.continuous {
+                        for i in 0..n {
+                            y[i] = (next[i] - x[i]) / dt;
+                        }
+                    } else {
+                        copy(y, next);
+                    }
+                });
+            }
+        }
+        let normal = ne.finish();
+        if normal.rows == 0 {
+            return Err(Error::invalid(
+                "SINDy",
+                "training data",
+                "no transitions (every trajectory has a single row)",
+            ));
+        }
+        let coefficients = stlsq(&normal.xtx, &normal.xty, opts.threshold);
+        Ok(Box::new(SindyModel::new(
+            system.clone(),
+            opts,
+            coefficients,
+        )))
+    }
+
+    fn load(
+        &self,
+        system: &System,
+        config: &Configuration,
+        parameters: &serde_json::Value,
+    ) -> Result<Box<dyn Model>> {
+        let opts = options(system, config)?;
+        let bad = |what: &str| Error::invalid("SINDy parameters", what, "missing or malformed");
+        let terms: Vec<String> =
+            serde_json::from_value(parameters["terms"].clone()).map_err(|_| bad("terms"))?;
+        let names = input_names(system);
+        let expect: Vec<String> = (0..opts.basis.len())
+            .map(|k| opts.basis.name(k, &names))
+            .collect();
+        if terms != expect {
+            return Err(Error::invalid(
+                "SINDy parameters",
+                "terms",
+                "the saved library differs from the configuration's",
+            ));
+        }
+        let coef: Vec<f64> = serde_json::from_value(parameters["coefficients"].clone())
+            .map_err(|_| bad("coefficients"))?;
+        let coefficients =
+            crate::common::from_row_major(system.n(), opts.basis.len(), &coef, "coefficients")?;
+        Ok(Box::new(SindyModel::new(
+            system.clone(),
+            opts,
+            coefficients,
+        )))
+    }
+}
+
+fn input_names(system: &System) -> Vec<&str> {
+    system
+        .state_names
+        .iter()
+        .chain(&system.control_names)
+        .map(String::as_str)
+        .collect()
+}
+
+/// pysindy's STLSQ on normal equations: G = ΘᵀΘ (p×p), C = ΘᵀY (p×n). Returns Ξ (n×p).
+fn stlsq(g: &DMatrix<f64>, c: &DMatrix<f64>, threshold: f64) -> DMatrix<f64> {
+    let (p, n) = (g.nrows(), c.ncols());
+    let mut xi = DMatrix::zeros(n, p);
+    let sub = |idx: &[usize], target: usize| {
+        let gs = DMatrix::from_fn(idx.len(), idx.len(), |a, b| g[(idx[a], idx[b])]);
+        let cs = DMatrix::from_fn(idx.len(), 1, |a, _| c[(idx[a], target)]);
+        (gs, cs)
+    };
+    for target in 0..n {
+        let mut support: Vec<usize> = (0..p).collect();
+        let mut coef = vec![0.0; p];
+        // pysindy iterates all targets together and stops when no support changes; each
+        // target's iteration depends only on its own support, so per-target loops agree.
+        for _ in 0..STLSQ_MAX_ITER {
+            if support.is_empty() {
+                break;
+            }
+            let (gs, cs) = sub(&support, target);
+            let w = solve_spd(&gs, &cs, STLSQ_ALPHA);
+            coef.fill(0.0);
+            let mut kept = Vec::with_capacity(support.len());
+            for (a, &j) in support.iter().enumerate() {
+                if w[(a, 0)].abs() >= threshold {
+                    coef[j] = w[(a, 0)];
+                    kept.push(j);
+                }
+            }
+            let changed = kept != support;
+            support = kept;
+            if !changed {
+                break;
+            }
+        }
+        // Unbias: plain least squares on the final support.
+        let support: Vec<usize> = (0..p).filter(|&j| coef[j].abs() > SUPPORT_EPS).collect();
+        if !support.is_empty() {
+            let (gs, cs) = sub(&support, target);
+            let w = least_squares(&gs, &cs);
+            for (a, &j) in support.iter().enumerate() {
+                xi[(target, j)] = w[(a, 0)];
+            }
+        }
+    }
+    xi
+}
+
+// ---- the model ----
+
+struct SindyModel {
+    system: System,
+    opts: Options,
+    /// Ξ, n × p.
+    coefficients: DMatrix<f64>,
+    /// Terms with a nonzero coefficient in some output (for the Jacobians).
+    active: Vec<usize>,
+    /// Ξᵀ rows (one contiguous column of Ξ per term, `accumulate_columns` layout) of the
+    /// constant and linear terms, which prediction applies straight from x and u.
+    head: Vec<f64>,
+    /// The nonlinear terms prediction evaluates, and their Ξᵀ rows: either every nonlinear
+    /// term (`dense`, one structured `eval`) when at least half are nonzero, or only those.
+    tail_terms: Vec<usize>,
+    tail: Vec<f64>,
+    dense: bool,
+}
+
+impl SindyModel {
+    fn new(system: System, opts: Options, coefficients: DMatrix<f64>) -> Self {
+        let (n, p) = (system.n(), coefficients.ncols());
+        let nonzero = |k: usize| (0..n).any(|i| coefficients[(i, k)] != 0.0);
+        let active: Vec<usize> = (0..p).filter(|&k| nonzero(k)).collect();
+        let first_tail = opts.basis.linear_offset() + n + system.m();
+        let mut tail_terms: Vec<usize> = (first_tail..p).filter(|&k| nonzero(k)).collect();
+        let dense = !tail_terms.is_empty() && 2 * tail_terms.len() >= p - first_tail;
+        if dense {
+            tail_terms = (first_tail..p).collect();
+        }
+        let xi = &coefficients;
+        let column = |k: usize| (0..n).map(move |i| xi[(i, k)]);
+        let head = (0..first_tail).flat_map(column).collect();
+        let tail = tail_terms.iter().flat_map(|&k| column(k)).collect();
+        SindyModel {
+            system,
+            opts,
+            coefficients,
+            active,
+            head,
+            tail_terms,
+            tail,
+            dense,
+        }
+    }
+
+    /// x⁺ for one row, with scratch `v` (q) and `theta` (p).
+    #[inline]
+    fn predict_one(&self, x: &[f64], u: &[f64], v: &mut [f64], theta: &mut [f64], out: &mut [f64]) {
+        let (n, m) = (x.len(), u.len());
+        let lin = self.opts.basis.linear_offset();
+        if lin == 1 {
+            copy(out, &self.head[..n]);
+        } else {
+            out.fill(0.0);
+        }
+        accumulate_columns(&self.head[lin * n..(lin + n) * n], x, out);
+        accumulate_columns(&self.head[(lin + n) * n..], u, out);
+        if !self.tail_terms.is_empty() {
+            let first = lin + n + m;
+            if self.dense {
+                copy(&mut theta[lin..lin + n], x);
+                copy(&mut theta[lin + n..first], u);
+                self.opts.basis.eval_from_linear(theta);
+                accumulate_columns(&self.tail, &theta[first..], out);
+            } else {
+                copy(&mut v[..n], x);
+                copy(&mut v[n..], u);
+                for (slot, &k) in self.tail_terms.iter().enumerate() {
+                    let value = [self.opts.basis.value(k, v)];
+                    accumulate_columns(&self.tail[slot * n..(slot + 1) * n], &value, out);
+                }
+            }
+        }
+        if self.opts.continuous {
+            let dt = self.system.dt;
+            for (o, xi) in out.iter_mut().zip(x) {
+                *o = xi + dt * *o;
+            }
+        }
+    }
+}
+
+impl Model for SindyModel {
+    fn system(&self) -> &System {
+        &self.system
+    }
+
+    fn state_dim(&self) -> usize {
+        self.system.n()
+    }
+
+    fn state_at(&self, traj: &Trajectory, t: usize, out: &mut [f64]) {
+        let n = out.len();
+        copy(out, &traj.states[t * n..(t + 1) * n]);
+    }
+
+    fn predict_batch(&self, states: &[f64], controls: &[f64], out: &mut [f64]) {
+        let (n, m) = (self.system.n(), self.system.m());
+        let mut v = vec![0.0; n + m];
+        let mut theta = vec![0.0; self.opts.basis.len()];
+        for r in 0..states.len() / n {
+            self.predict_one(
+                &states[r * n..(r + 1) * n],
+                &controls[r * m..(r + 1) * m],
+                &mut v,
+                &mut theta,
+                &mut out[r * n..(r + 1) * n],
+            );
+        }
+    }
+
+    fn parameters(&self) -> serde_json::Value {
+        let names = input_names(&self.system);
+        let terms: Vec<String> = (0..self.opts.basis.len())
+            .map(|k| self.opts.basis.name(k, &names))
+            .collect();
+        serde_json::json!({
+            "terms": terms,
+            "coefficients": crate::common::to_row_major(&self.coefficients),
+        })
+    }
+
+    /// ∂x⁺/∂(x, u) = Ξ·∂Θ/∂v (discrete), or I + dt·Ξ·∂Θ/∂v and dt·Ξ·∂Θ/∂u (continuous).
+    fn jacobians(
+        &self,
+        state: &[f64],
+        control: &[f64],
+        next: &mut [f64],
+        a: &mut [f64],
+        b: &mut [f64],
+    ) {
+        let (n, m) = (self.system.n(), self.system.m());
+        let mut v = vec![0.0; n + m];
+        let mut theta = vec![0.0; self.opts.basis.len()];
+        self.predict_one(state, control, &mut v, &mut theta, next);
+        copy(&mut v[..n], state);
+        copy(&mut v[n..], control);
+        a.fill(0.0);
+        b.fill(0.0);
+        let scale = if self.opts.continuous {
+            self.system.dt
+        } else {
+            1.0
+        };
+        for &k in &self.active {
+            self.opts.basis.partials(k, &v, |j, d| {
+                for i in 0..n {
+                    let w = self.coefficients[(i, k)];
+                    if w != 0.0 {
+                        if j < n {
+                            a[i * n + j] += scale * w * d;
+                        } else {
+                            b[i * m + (j - n)] += scale * w * d;
+                        }
+                    }
+                }
+            });
+        }
+        if self.opts.continuous {
+            for i in 0..n {
+                a[i * n + i] += 1.0;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::common::cartpole;
+    use mpcfolio_core::plugin::conformance::check_model_class;
+
+    fn config(pairs: &[(&str, &str)], numbers: &[(&str, f64)]) -> Configuration {
+        let space = Sindy.space();
+        let mut c = space.default_configuration();
+        for &(k, v) in pairs {
+            c.insert(k, v);
+            if (k, v) == ("trig_basis", "true") {
+                c.insert("trig_interaction", "false");
+            }
+        }
+        for &(k, v) in numbers {
+            if k == "poly_degree" || k == "trig_freq" {
+                c.insert(k, v as i64);
+            } else {
+                c.insert(k, v);
+            }
+        }
+        c
+    }
+
+    #[test]
+    #[ignore = "timing; run with --ignored --test-threads=1"]
+    fn sindy_cv_timing() {
+        use crate::arx::tests::time_cv;
+        let data = cartpole(100, 200, 100);
+        let cases = [
+            ("default (discrete, linear)", config(&[], &[]), 1.6e-3),
+            (
+                "continuous",
+                config(&[("time_mode", "continuous")], &[]),
+                f64::INFINITY,
+            ),
+            (
+                "poly 3",
+                config(&[("poly_basis", "true")], &[("poly_degree", 3.0)]),
+                f64::INFINITY,
+            ),
+            (
+                "poly 3 + cross",
+                config(
+                    &[("poly_basis", "true"), ("poly_cross_terms", "true")],
+                    &[("poly_degree", 3.0)],
+                ),
+                f64::INFINITY,
+            ),
+            (
+                "trig 2 + poly 4",
+                config(
+                    &[("poly_basis", "true"), ("trig_basis", "true")],
+                    &[("poly_degree", 4.0), ("trig_freq", 2.0)],
+                ),
+                f64::INFINITY,
+            ),
+        ];
+        for (what, cfg, limit) in cases {
+            let (secs, rmse) = time_cv(&Sindy, &cfg, &data, 20);
+            println!(
+                "SINDy {what}: {:.3} ms per 3-fold CV, one-step RMSE {rmse:.3e}",
+                secs * 1e3
+            );
+            assert!(
+                secs < limit,
+                "SINDy {what} CV takes {secs} s (target < {limit} s)"
+            );
+        }
+    }
+
+    #[test]
+    fn sindy_space_is_autompcs_but_for_cross_terms() {
+        crate::arx::tests::check_against_autompc(&Sindy, &["SINDy:poly_cross_terms"]);
+        let space = Sindy.space();
+        let cross = space.get("poly_cross_terms").unwrap();
+        assert_eq!(
+            cross.domain(),
+            Hyperparameter::categorical("poly_cross_terms", ["false", "true"]).domain()
+        );
+    }
+
+    #[test]
+    fn sindy_library_order_and_cross_terms() {
+        let b = Basis::new(2, true, Some((3, true)), Some(1));
+        let names: Vec<String> = (0..b.len()).map(|k| b.name(k, &["a", "b"])).collect();
+        assert_eq!(
+            names,
+            [
+                "1", "a", "b", "sin(1 a)", "sin(1 b)", "cos(1 a)", "cos(1 b)", "a^2", "a*b", "b^2",
+                "a^3", "a^2*b", "a*b^2", "b^3"
+            ]
+        );
+        let plain = Basis::new(3, false, Some((2, false)), None);
+        assert_eq!(plain.len(), 6);
+    }
+
+    #[test]
+    fn sindy_passes_conformance() {
+        let data = cartpole(20, 50, 1);
+        let configs = [
+            config(&[("time_mode", "continuous")], &[]),
+            config(&[("poly_basis", "true")], &[("poly_degree", 3.0)]),
+            config(
+                &[("poly_basis", "true"), ("poly_cross_terms", "true")],
+                &[("poly_degree", 3.0), ("threshold", 1e-4)],
+            ),
+            config(
+                &[("trig_basis", "true"), ("time_mode", "continuous")],
+                &[("trig_freq", 3.0)],
+            ),
+            config(
+                &[
+                    ("trig_basis", "true"),
+                    ("poly_basis", "true"),
+                    ("time_mode", "continuous"),
+                ],
+                &[
+                    ("trig_freq", 2.0),
+                    ("poly_degree", 4.0),
+                    ("threshold", 1e-5),
+                ],
+            ),
+            config(&[], &[("threshold", 10.0)]),
+            config(
+                &[
+                    ("trig_basis", "true"),
+                    ("poly_basis", "true"),
+                    ("poly_cross_terms", "true"),
+                ],
+                &[
+                    ("trig_freq", 1.0),
+                    ("poly_degree", 2.0),
+                    ("threshold", 1e-3),
+                ],
+            ),
+        ];
+        check_model_class(&Sindy, &data, &configs).unwrap();
+    }
+
+    fn double_integrator(trajectories: usize, steps: usize) -> Dataset {
+        use mpcfolio_benchmarks::generate::{generate, GenerateSpec};
+        let bench = mpcfolio_benchmarks::analytic::all()
+            .into_iter()
+            .find(|b| mpcfolio_core::plugin::Benchmark::name(b) == "double-integrator")
+            .unwrap();
+        generate(
+            &bench,
+            &GenerateSpec {
+                trajectories,
+                steps,
+                seed: 3,
+                input: Default::default(),
+            },
+            &|| {},
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn sindy_continuous_recovers_double_integrator() {
+        // Euler double integrator: ẋ = v, v̇ = u exactly under the forward difference.
+        let data = double_integrator(10, 50);
+        let cfg = config(
+            &[("time_mode", "continuous"), ("poly_basis", "true")],
+            &[("poly_degree", 3.0)],
+        );
+        let model = Sindy.fit(&data, &cfg, 0).unwrap();
+        let params = model.parameters();
+        let terms: Vec<String> = serde_json::from_value(params["terms"].clone()).unwrap();
+        let coef: Vec<f64> = serde_json::from_value(params["coefficients"].clone()).unwrap();
+        let p = terms.len();
+        assert_eq!(
+            terms,
+            ["1", "x", "v", "u", "x^2", "v^2", "u^2", "x^3", "v^3", "u^3"]
+        );
+        let mut expect = vec![0.0; 2 * p];
+        expect[2] = 1.0; // ẋ = v
+        expect[p + 3] = 1.0; // v̇ = u
+        for (k, (c, e)) in coef.iter().zip(&expect).enumerate() {
+            assert!(
+                (c - e).abs() < 1e-9,
+                "coefficient {k} ({}) = {c}",
+                terms[k % p]
+            );
+        }
+        // Zero coefficients are exactly zero (thresholded), not merely small.
+        assert_eq!(coef.iter().filter(|&&c| c != 0.0).count(), 2);
+    }
+
+    #[test]
+    fn sindy_discrete_is_exact_on_linear_data() {
+        let data = double_integrator(5, 40);
+        let model = Sindy.fit(&data, &config(&[], &[]), 0).unwrap();
+        let traj = &data.trajectories()[2];
+        let mut next = [0.0; 2];
+        model.predict_batch(traj.state(7), traj.control(7), &mut next);
+        for (a, b) in next.iter().zip(traj.state(8)) {
+            assert!((a - b).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn sindy_huge_threshold_predicts_zero_and_load_rejects_other_library() {
+        let data = cartpole(5, 30, 2);
+        let cfg = config(&[], &[("threshold", 1e6)]);
+        let model = Sindy.fit(&data, &cfg, 0).unwrap();
+        let mut out = [1.0; 4];
+        model.predict_batch(&[0.1, 0.2, 0.3, 0.4], &[0.5], &mut out);
+        assert_eq!(out, [0.0; 4]);
+        let other = config(&[("poly_basis", "true")], &[("poly_degree", 2.0)]);
+        let err = Sindy
+            .load(data.system(), &other, &model.parameters())
+            .err()
+            .unwrap();
+        assert!(err.to_string().contains("terms"), "{err}");
+    }
 }

@@ -1,0 +1,206 @@
+//! The one dense kernel the network needs: C = A·B (+ β·C) with strided A and B.
+//!
+//! `matrixmultiply` packs A and B into cache-friendly panels and runs AVX2/FMA or AVX-512
+//! microkernels chosen at run time, which suits the (64 × 128 × 128) products of minibatch
+//! training. It allocates its packing buffer on each call; that is its only allocation, and
+//! it is small next to the product itself. Products of a few rows (single predictions,
+//! Jacobians) skip the packing, which would cost more than the product.
+
+/// A strided view of a matrix: element (i, j) is `data[i * rs + j * cs]`.
+#[derive(Clone, Copy)]
+pub struct View<'a> {
+    pub data: &'a [f64],
+    pub rs: usize,
+    pub cs: usize,
+}
+
+impl<'a> View<'a> {
+    /// Row-major with `cols` columns.
+    pub fn rows(data: &'a [f64], cols: usize) -> Self {
+        View {
+            data,
+            rs: cols,
+            cs: 1,
+        }
+    }
+
+    /// The transpose of a row-major matrix with `cols` columns.
+    pub fn transposed(data: &'a [f64], cols: usize) -> Self {
+        View {
+            data,
+            rs: 1,
+            cs: cols,
+        }
+    }
+
+    fn fits(&self, rows: usize, cols: usize) -> bool {
+        rows == 0 || cols == 0 || (rows - 1) * self.rs + (cols - 1) * self.cs < self.data.len()
+    }
+}
+
+/// C (m×n, row-major with row stride `ldc`) = A (m×k) · B (k×n) + β·C. With β = 0, C's old
+/// contents are never read.
+#[allow(clippy::too_many_arguments)]
+pub fn gemm(m: usize, k: usize, n: usize, a: View, b: View, beta: f64, c: &mut [f64], ldc: usize) {
+    if m == 0 || n == 0 {
+        return;
+    }
+    assert!(a.fits(m, k) && b.fits(k, n), "gemm operand out of bounds");
+    assert!(
+        ldc >= n && (m - 1) * ldc + n <= c.len(),
+        "gemm output out of bounds"
+    );
+    if m <= SMALL_ROWS {
+        small_gemm(m, k, n, a, b, beta, c, ldc);
+        return;
+    }
+    if k == 0 {
+        for row in c.chunks_mut(ldc).take(m) {
+            for v in &mut row[..n] {
+                *v = if beta == 0.0 { 0.0 } else { beta * *v };
+            }
+        }
+        return;
+    }
+    // SAFETY: the asserts above keep every element the product touches inside the slices,
+    // and C (a unique borrow) cannot alias A or B.
+    unsafe {
+        matrixmultiply::dgemm(
+            m,
+            k,
+            n,
+            1.0,
+            a.data.as_ptr(),
+            a.rs as isize,
+            a.cs as isize,
+            b.data.as_ptr(),
+            b.rs as isize,
+            b.cs as isize,
+            beta,
+            c.as_mut_ptr(),
+            ldc as isize,
+            1,
+        );
+    }
+}
+
+/// Up to this many rows, `small_gemm` instead of packing.
+const SMALL_ROWS: usize = 4;
+
+multiversioned! {
+    /// Without packing. When B's rows are contiguous, C's rows are built together in
+    /// register blocks of 8 columns (each B element loaded once); otherwise each entry is
+    /// a dot product.
+    fn small_gemm(m: usize, k: usize, n: usize, a: View, b: View, beta: f64, c: &mut [f64], ldc: usize) {
+        if b.cs == 1 {
+            match m {
+                1 => row_block::<1>(k, n, a, b, beta, c, ldc),
+                2 => row_block::<2>(k, n, a, b, beta, c, ldc),
+                3 => row_block::<3>(k, n, a, b, beta, c, ldc),
+                _ => row_block::<4>(k, n, a, b, beta, c, ldc),
+            }
+            return;
+        }
+        for i in 0..m {
+            let row = &mut c[i * ldc..i * ldc + n];
+            for (j, v) in row.iter_mut().enumerate() {
+                let s = if b.rs == 1 && a.cs == 1 {
+                    dot(&a.data[i * a.rs..i * a.rs + k], &b.data[j * b.cs..j * b.cs + k])
+                } else {
+                    (0..k).map(|p| a.data[i * a.rs + p * a.cs] * b.data[p * b.rs + j * b.cs]).sum()
+                };
+                *v = if beta == 0.0 { s } else { s + beta * *v };
+            }
+        }
+    }
+}
+
+/// C's M rows (M ≤ 4) for B with contiguous rows, 8 columns at a time held in registers.
+#[inline(always)]
+fn row_block<const M: usize>(
+    k: usize,
+    n: usize,
+    a: View,
+    b: View,
+    beta: f64,
+    c: &mut [f64],
+    ldc: usize,
+) {
+    const W: usize = 8;
+    let store = |v: &mut f64, s: f64| *v = if beta == 0.0 { s } else { s + beta * *v };
+    let full = n / W * W;
+    for j0 in (0..full).step_by(W) {
+        let mut acc = [[0.0f64; W]; M];
+        for p in 0..k {
+            let brow: &[f64; W] = b.data[p * b.rs + j0..][..W].try_into().expect("W columns");
+            for (i, acc) in acc.iter_mut().enumerate() {
+                let x = a.data[i * a.rs + p * a.cs];
+                for l in 0..W {
+                    acc[l] += x * brow[l];
+                }
+            }
+        }
+        for (i, acc) in acc.iter().enumerate() {
+            let row = &mut c[i * ldc + j0..i * ldc + j0 + W];
+            row.iter_mut().zip(acc).for_each(|(v, s)| store(v, *s));
+        }
+    }
+    for i in 0..M {
+        for j in full..n {
+            let s = (0..k)
+                .map(|p| a.data[i * a.rs + p * a.cs] * b.data[p * b.rs + j])
+                .sum();
+            store(&mut c[i * ldc + j], s);
+        }
+    }
+}
+
+#[inline(always)]
+fn dot(x: &[f64], y: &[f64]) -> f64 {
+    let mut acc = [0.0; 8];
+    let (xc, yc) = (x.chunks_exact(8), y.chunks_exact(8));
+    let tail: f64 = xc
+        .remainder()
+        .iter()
+        .zip(yc.remainder())
+        .map(|(a, b)| a * b)
+        .sum();
+    for (xs, ys) in xc.zip(yc) {
+        for l in 0..8 {
+            acc[l] += xs[l] * ys[l];
+        }
+    }
+    acc.iter().sum::<f64>() + tail
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mlp_gemm_matches_naive_product_for_every_layout() {
+        for (m, k, n) in [(7, 5, 3), (3, 19, 6), (1, 4, 2)] {
+            check(m, k, n);
+        }
+    }
+
+    fn check(m: usize, k: usize, n: usize) {
+        let a: Vec<f64> = (0..m * k).map(|i| (i as f64 * 0.7).sin()).collect();
+        let b: Vec<f64> = (0..k * n).map(|i| (i as f64 * 0.3).cos()).collect();
+        let naive = |i: usize, j: usize| (0..k).map(|p| a[i * k + p] * b[p * n + j]).sum::<f64>();
+        // Each of A and B stored row-major or as the transpose of a row-major matrix.
+        let at: Vec<f64> = (0..k * m).map(|x| a[(x % m) * k + x / m]).collect();
+        let bt: Vec<f64> = (0..n * k).map(|x| b[(x % k) * n + x / k]).collect();
+        let (ar, ac) = (View::rows(&a, k), View::transposed(&at, m));
+        let (br, bc) = (View::rows(&b, n), View::transposed(&bt, k));
+        for (av, bv) in [(ar, br), (ar, bc), (ac, br), (ac, bc)] {
+            let mut c = vec![1.0; m * n];
+            gemm(m, k, n, av, bv, 0.5, &mut c, n);
+            for i in 0..m {
+                for j in 0..n {
+                    assert!((c[i * n + j] - naive(i, j) - 0.5).abs() < 1e-12);
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,51 @@
+//! A small float64 multilayer perceptron, written for the MLP and ARMLP model classes:
+//! dense layers, optional batch normalisation, relu/tanh/sigmoid/selu, the Huber (SmoothL1)
+//! loss, Adam, PyTorch's default initialisation, and analytic input Jacobians for iLQR/LQR.
+//!
+//! Why not an ML framework crate: none is lean, float64 end to end, fast on one thread for
+//! tiny batches and light on dependencies at once (burn and candle bring large dependency
+//! trees and f32-first kernels, tch needs libtorch). These networks are a few dense layers
+//! of at most 256 units; their cost is a handful of small GEMMs per step (`matrixmultiply`,
+//! already in the tree through nalgebra), so a direct implementation with preallocated
+//! buffers beats a framework's per-operation overhead by a wide margin.
+//!
+//! Semantics follow PyTorch so that results compare with AutoMPC's: see `net` for the
+//! layers and initialisation, `train` for the loss, Adam and batching.
+
+/// `pub fn name(args) body`, compiled for the baseline target and for AVX2 (x86-64), with
+/// the AVX2 build called when the CPU has it.
+macro_rules! multiversioned {
+    ($(#[$m:meta])* $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $body:block) => {
+        $(#[$m])*
+        #[allow(clippy::too_many_arguments)]
+        $vis fn $name($($arg: $ty),*) {
+            #[inline(always)]
+            #[allow(clippy::too_many_arguments)]
+            fn imp($($arg: $ty),*) $body
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx2")]
+                #[allow(clippy::too_many_arguments)]
+                unsafe fn avx2($($arg: $ty),*) {
+                    imp($($arg),*)
+                }
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: the CPU supports AVX2, as just checked.
+                    return unsafe { avx2($($arg),*) };
+                }
+            }
+            imp($($arg),*)
+        }
+    };
+}
+
+pub mod gemm;
+mod kernels;
+pub mod net;
+pub mod train;
+
+pub use net::{Activation, Architecture, Network, Scratch};
+pub use train::{huber_loss, train, TrainReport, TrainSettings};
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,377 @@
+//! The network: dense layers with an optional batch normalisation before each activation,
+//! PyTorch's default initialisation, inference on batches and analytic input Jacobians.
+
+use super::gemm::{gemm, View};
+use super::kernels;
+use rand::Rng as _;
+use serde::{Deserialize, Serialize};
+
+/// BatchNorm1d's ε (PyTorch default).
+pub const BN_EPS: f64 = 1e-5;
+/// BatchNorm1d's running-average momentum (PyTorch default).
+pub const BN_MOMENTUM: f64 = 0.1;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Activation {
+    Relu,
+    Tanh,
+    Sigmoid,
+    Selu,
+}
+
+impl Activation {
+    pub const ALL: [Activation; 4] = [
+        Activation::Relu,
+        Activation::Tanh,
+        Activation::Sigmoid,
+        Activation::Selu,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Activation::Relu => "relu",
+            Activation::Tanh => "tanh",
+            Activation::Sigmoid => "sigmoid",
+            Activation::Selu => "selu",
+        }
+    }
+
+    pub fn parse(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|a| a.name() == name)
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Architecture {
+    pub inputs: usize,
+    pub hidden: Vec<usize>,
+    pub outputs: usize,
+    pub activation: Activation,
+    pub batchnorm: bool,
+}
+
+/// Where one layer's parameters sit in the flat parameter vector.
+#[derive(Clone, Debug)]
+pub(crate) struct Layer {
+    pub inputs: usize,
+    pub outputs: usize,
+    /// outputs × inputs, row-major (PyTorch's `weight`).
+    pub w: usize,
+    pub b: usize,
+    /// BatchNorm's γ and β (hidden layers with batch normalisation only).
+    pub bn: Option<(usize, usize)>,
+}
+
+/// A multilayer perceptron: `hidden.len()` blocks of Linear → [BatchNorm1d] → activation,
+/// then a Linear output layer (AutoMPC's `ForwardNet`). All trainable parameters live in one
+/// flat vector so the optimiser is a single loop.
+#[derive(Clone, Debug)]
+pub struct Network {
+    pub(crate) arch: Architecture,
+    /// Hidden layers, then the output layer.
+    pub(crate) layers: Vec<Layer>,
+    pub(crate) params: Vec<f64>,
+    /// Per hidden layer (batch normalisation only).
+    pub(crate) running_mean: Vec<Vec<f64>>,
+    pub(crate) running_var: Vec<Vec<f64>>,
+}
+
+impl Network {
+    /// Parameters laid out, all zero (BatchNorm γ one), running statistics at (0, 1).
+    fn zeroed(arch: &Architecture) -> Network {
+        let mut layers = Vec::new();
+        let mut size = 0;
+        let mut inputs = arch.inputs;
+        let sizes = arch.hidden.iter().copied().chain([arch.outputs]);
+        for (l, outputs) in sizes.enumerate() {
+            let hidden = l < arch.hidden.len();
+            let w = size;
+            let b = w + outputs * inputs;
+            size = b + outputs;
+            let bn = (hidden && arch.batchnorm).then(|| {
+                size += 2 * outputs;
+                (b + outputs, b + 2 * outputs)
+            });
+            layers.push(Layer {
+                inputs,
+                outputs,
+                w,
+                b,
+                bn,
+            });
+            inputs = outputs;
+        }
+        let mut params = vec![0.0; size];
+        for layer in &layers {
+            if let Some((gamma, _)) = layer.bn {
+                params[gamma..gamma + layer.outputs].fill(1.0);
+            }
+        }
+        let stats = |v: f64| {
+            if arch.batchnorm {
+                arch.hidden.iter().map(|&h| vec![v; h]).collect()
+            } else {
+                Vec::new()
+            }
+        };
+        Network {
+            arch: arch.clone(),
+            layers,
+            params,
+            running_mean: stats(0.0),
+            running_var: stats(1.0),
+        }
+    }
+
+    /// PyTorch's default initialisation: `nn.Linear.reset_parameters` draws the weight by
+    /// `kaiming_uniform_(a=√5)`, i.e. U(−b, b) with b = gain·√(3/fan_in), gain = √(2/(1+a²)),
+    /// so b = 1/√fan_in, and the bias from U(−1/√fan_in, 1/√fan_in); BatchNorm1d starts at
+    /// γ = 1, β = 0, running mean 0 and variance 1.
+    pub fn new(arch: &Architecture, rng: &mut mpcfolio_core::rng::Rng) -> Network {
+        let mut net = Network::zeroed(arch);
+        for layer in &net.layers {
+            let bound = 1.0 / (layer.inputs as f64).sqrt();
+            let end = layer.b + layer.outputs;
+            for p in &mut net.params[layer.w..end] {
+                *p = rng.random_range(-bound..bound);
+            }
+        }
+        net
+    }
+
+    pub fn architecture(&self) -> &Architecture {
+        &self.arch
+    }
+
+    pub fn parameter_count(&self) -> usize {
+        self.params.len()
+    }
+
+    /// Every parameter and running statistic is finite (a diverged fit is not).
+    pub fn is_finite(&self) -> bool {
+        self.params
+            .iter()
+            .chain(self.running_mean.iter().flatten())
+            .chain(self.running_var.iter().flatten())
+            .all(|v| v.is_finite())
+    }
+
+    fn hidden(&self) -> &[Layer] {
+        &self.layers[..self.layers.len() - 1]
+    }
+
+    fn output(&self) -> &Layer {
+        self.layers.last().expect("a network has an output layer")
+    }
+
+    pub(crate) fn weight(&self, layer: &Layer) -> &[f64] {
+        &self.params[layer.w..layer.w + layer.outputs * layer.inputs]
+    }
+
+    pub(crate) fn bias(&self, layer: &Layer) -> &[f64] {
+        &self.params[layer.b..layer.b + layer.outputs]
+    }
+
+    /// Eval-mode batch normalisation as an affine map per channel, as PyTorch's CPU kernel
+    /// computes it: α = γ/√(running_var + ε), y = z·α + (β − running_mean·α).
+    fn eval_affine(&self, l: usize, scale: &mut Vec<f64>, shift: &mut Vec<f64>) {
+        let layer = &self.layers[l];
+        scale.clear();
+        shift.clear();
+        if let Some((g, b)) = layer.bn {
+            for j in 0..layer.outputs {
+                let alpha = self.params[g + j] / (self.running_var[l][j] + BN_EPS).sqrt();
+                scale.push(alpha);
+                shift.push(self.params[b + j] - self.running_mean[l][j] * alpha);
+            }
+        }
+    }
+
+    /// Eval-mode forward pass of `rows` inputs (rows × inputs, row-major) into `out`
+    /// (rows × outputs); the hidden activations stay in `scratch` for `input_jacobian`.
+    pub fn predict(&self, x: &[f64], rows: usize, out: &mut [f64], scratch: &mut Scratch) {
+        let hidden = self.hidden().len();
+        scratch.acts.resize_with(hidden, Vec::new);
+        for l in 0..hidden {
+            let layer = &self.layers[l];
+            let (done, rest) = scratch.acts.split_at_mut(l);
+            let input = if l == 0 { x } else { &done[l - 1][..] };
+            let z = &mut rest[0];
+            z.resize(rows * layer.outputs, 0.0);
+            gemm(
+                rows,
+                layer.inputs,
+                layer.outputs,
+                View::rows(input, layer.inputs),
+                View::transposed(self.weight(layer), layer.inputs),
+                0.0,
+                z,
+                layer.outputs,
+            );
+            self.eval_affine(l, &mut scratch.scale, &mut scratch.shift);
+            let affine = layer.bn.map(|_| (&scratch.scale[..], &scratch.shift[..]));
+            kernels::bias_activation(z, self.bias(layer), affine, self.arch.activation);
+        }
+        let layer = self.output();
+        let input = if hidden == 0 {
+            x
+        } else {
+            &scratch.acts[hidden - 1][..]
+        };
+        gemm(
+            rows,
+            layer.inputs,
+            layer.outputs,
+            View::rows(input, layer.inputs),
+            View::transposed(self.weight(layer), layer.inputs),
+            0.0,
+            out,
+            layer.outputs,
+        );
+        kernels::add_bias(&mut out[..rows * layer.outputs], self.bias(layer));
+    }
+
+    /// ∂output/∂input (outputs × inputs, row-major) at the single input of the last
+    /// `predict` call with one row, by the chain rule from the output back:
+    /// J = W_L · diag(f′_L ⊙ α_L) · W_{L−1} ⋯ diag(f′_1 ⊙ α_1) · W_1, with α the eval-mode
+    /// batch-normalisation scale (1 without it).
+    pub fn input_jacobian(&self, scratch: &mut Scratch, jac: &mut [f64]) {
+        let out = self.output();
+        let n = out.outputs;
+        let Scratch {
+            acts,
+            scale,
+            shift,
+            g,
+            tmp,
+        } = scratch;
+        g.clear();
+        g.extend_from_slice(self.weight(out));
+        for l in (0..self.hidden().len()).rev() {
+            let layer = &self.layers[l];
+            let h = layer.outputs;
+            self.eval_affine(l, scale, shift);
+            for row in g.chunks_exact_mut(h) {
+                kernels::activation_backward(&acts[l][..h], row, self.arch.activation);
+                if layer.bn.is_some() {
+                    row.iter_mut().zip(&*scale).for_each(|(v, a)| *v *= a);
+                }
+            }
+            tmp.resize(n * layer.inputs, 0.0);
+            gemm(
+                n,
+                h,
+                layer.inputs,
+                View::rows(g, h),
+                View::rows(self.weight(layer), layer.inputs),
+                0.0,
+                tmp,
+                layer.inputs,
+            );
+            std::mem::swap(g, tmp);
+        }
+        jac.copy_from_slice(&g[..n * self.arch.inputs]);
+    }
+
+    pub fn to_json(&self) -> serde_json::Value {
+        let layers = self
+            .layers
+            .iter()
+            .enumerate()
+            .map(|(l, layer)| {
+                let bn = layer.bn.map(|(g, b)| SavedNorm {
+                    weight: self.params[g..g + layer.outputs].to_vec(),
+                    bias: self.params[b..b + layer.outputs].to_vec(),
+                    running_mean: self.running_mean[l].clone(),
+                    running_var: self.running_var[l].clone(),
+                });
+                SavedLayer {
+                    weight: self.weight(layer).to_vec(),
+                    bias: self.bias(layer).to_vec(),
+                    batchnorm: bn,
+                }
+            })
+            .collect();
+        serde_json::to_value(Saved {
+            architecture: self.arch.clone(),
+            layers,
+        })
+        .expect("network parameters serialise")
+    }
+
+    pub fn from_json(value: &serde_json::Value) -> Result<Network, String> {
+        let saved = Saved::deserialize(value).map_err(|e| e.to_string())?;
+        let mut net = Network::zeroed(&saved.architecture);
+        if saved.layers.len() != net.layers.len() {
+            return Err(format!(
+                "{} layers saved, the architecture has {}",
+                saved.layers.len(),
+                net.layers.len()
+            ));
+        }
+        let check = |what: &str, l: usize, got: usize, want: usize| {
+            if got == want {
+                Ok(())
+            } else {
+                Err(format!("layer {l} {what}: {got} values, expected {want}"))
+            }
+        };
+        for (l, saved) in saved.layers.iter().enumerate() {
+            let layer = net.layers[l].clone();
+            let h = layer.outputs;
+            check("weight", l, saved.weight.len(), h * layer.inputs)?;
+            check("bias", l, saved.bias.len(), h)?;
+            net.params[layer.w..layer.b].copy_from_slice(&saved.weight);
+            net.params[layer.b..layer.b + h].copy_from_slice(&saved.bias);
+            match (layer.bn, &saved.batchnorm) {
+                (Some((g, b)), Some(bn)) => {
+                    check("batchnorm weight", l, bn.weight.len(), h)?;
+                    check("batchnorm bias", l, bn.bias.len(), h)?;
+                    check("running mean", l, bn.running_mean.len(), h)?;
+                    check("running var", l, bn.running_var.len(), h)?;
+                    net.params[g..g + h].copy_from_slice(&bn.weight);
+                    net.params[b..b + h].copy_from_slice(&bn.bias);
+                    net.running_mean[l].clone_from(&bn.running_mean);
+                    net.running_var[l].clone_from(&bn.running_var);
+                }
+                (None, None) => {}
+                _ => return Err(format!("layer {l}: batch normalisation does not match")),
+            }
+        }
+        Ok(net)
+    }
+}
+
+/// Buffers of the inference pass, reusable across calls.
+#[derive(Default)]
+pub struct Scratch {
+    acts: Vec<Vec<f64>>,
+    scale: Vec<f64>,
+    shift: Vec<f64>,
+    g: Vec<f64>,
+    tmp: Vec<f64>,
+}
+
+/// The saved form mirrors PyTorch's `state_dict`: weights are outputs × inputs, row-major.
+#[derive(Serialize, Deserialize)]
+struct Saved {
+    architecture: Architecture,
+    layers: Vec<SavedLayer>,
+}
+
+#[derive(Serialize, Deserialize)]
+struct SavedLayer {
+    weight: Vec<f64>,
+    bias: Vec<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    batchnorm: Option<SavedNorm>,
+}
+
+#[derive(Serialize, Deserialize)]
+struct SavedNorm {
+    weight: Vec<f64>,
+    bias: Vec<f64>,
+    running_mean: Vec<f64>,
+    running_var: Vec<f64>,
+}

@@ -1,0 +1,397 @@
+//! End-to-end tests of model tuning from the command line: the run directory, resume, worker
+//! isolation (time-outs, killed workers), model evaluation and the bad inputs of the issue.
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn mpcfolio(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mpcfolio"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn ok(args: &[&str]) -> String {
+    let o = mpcfolio(args);
+    assert!(
+        o.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8(o.stdout).unwrap()
+}
+
+fn user_error(args: &[&str], needles: &[&str]) {
+    let o = mpcfolio(args);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {stderr}");
+    for n in needles {
+        assert!(stderr.contains(n), "`{n}` missing from: {stderr}");
+    }
+}
+
+fn p(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
+fn data(dir: &Path, name: &str, benchmark: &str, trajs: &str, seed: &str) -> PathBuf {
+    let f = dir.join(name);
+    ok(&[
+        "data",
+        "generate",
+        "--benchmark",
+        benchmark,
+        "--trajs",
+        trajs,
+        "--steps",
+        "40",
+        "--seed",
+        seed,
+        "-o",
+        p(&f),
+    ]);
+    f
+}
+
+fn trials(run: &Path) -> Vec<Value> {
+    std::fs::read_to_string(run.join("trials.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+#[test]
+fn tune_evaluate_and_resume() {
+    let tmp = tempfile::tempdir().unwrap();
+    let train = data(tmp.path(), "train.npz", "cartpole-swingup", "12", "1");
+    let test = data(tmp.path(), "test.npz", "cartpole-swingup", "4", "2");
+    let run = tmp.path().join("run");
+    let out = ok(&[
+        "tune",
+        "model",
+        "--data",
+        p(&train),
+        "--models",
+        "arx,sindy,koopman",
+        "--iters",
+        "10",
+        "--jobs",
+        "2",
+        "--out",
+        p(&run),
+    ]);
+    assert!(out.contains("incumbent: trial"), "{out}");
+    assert!(out.contains("model saved to"), "{out}");
+    for f in [
+        "run.json",
+        "proposals.jsonl",
+        "trials.jsonl",
+        "incumbent.json",
+        "model.json",
+        "report.md",
+    ] {
+        assert!(run.join(f).exists(), "{f}");
+    }
+    let records = trials(&run);
+    assert_eq!(records.len(), 10);
+    let classes: std::collections::BTreeSet<&str> = records
+        .iter()
+        .map(|t| t["class"].as_str().unwrap())
+        .collect();
+    assert!(
+        classes
+            .iter()
+            .all(|c| ["ARX", "SINDy", "Koopman"].contains(c)),
+        "{classes:?}"
+    );
+    let incumbent: Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("incumbent.json")).unwrap())
+            .unwrap();
+    let best = records
+        .iter()
+        .filter_map(|t| t["score"].as_f64())
+        .fold(f64::INFINITY, f64::min);
+    assert_eq!(incumbent["score"].as_f64().unwrap(), best);
+
+    // The saved model scores on held-out data, per horizon and dimension.
+    let eval: Value = serde_json::from_str(&ok(&[
+        "model",
+        "eval",
+        "--model",
+        p(&run),
+        "--data",
+        p(&test),
+        "--horizons",
+        "1,5",
+        "--json",
+    ]))
+    .unwrap();
+    let results = eval["results"].as_array().unwrap();
+    assert_eq!(results.len(), 2);
+    assert_eq!(results[0]["per_dim"].as_array().unwrap().len(), 4);
+    assert!(results[0]["rmse"].as_f64().unwrap() <= results[1]["rmse"].as_f64().unwrap());
+    let text = ok(&[
+        "model",
+        "eval",
+        "--model",
+        p(&run.join("model.json")),
+        "--data",
+        p(&test),
+    ]);
+    assert!(text.contains("theta") && text.contains("20"), "{text}");
+
+    // Resume: refused without the flag, continues with it, keeps every finished trial.
+    user_error(
+        &[
+            "tune",
+            "model",
+            "--data",
+            p(&train),
+            "--models",
+            "arx,sindy,koopman",
+            "--iters",
+            "12",
+            "--out",
+            p(&run),
+        ],
+        &["--resume"],
+    );
+    let out = ok(&[
+        "tune",
+        "model",
+        "--data",
+        p(&train),
+        "--models",
+        "arx,sindy,koopman",
+        "--iters",
+        "12",
+        "--out",
+        p(&run),
+        "--resume",
+    ]);
+    assert!(out.contains("10 resumed"), "{out}");
+    let again = trials(&run);
+    assert_eq!(again.len(), 12);
+    assert_eq!(&again[..10], &records[..]);
+    user_error(
+        &[
+            "tune",
+            "model",
+            "--data",
+            p(&train),
+            "--models",
+            "arx",
+            "--iters",
+            "12",
+            "--out",
+            p(&run),
+            "--resume",
+        ],
+        &["classes"],
+    );
+
+    // A model from another system is refused, naming the systems.
+    let other = data(tmp.path(), "pendulum.npz", "pendulum-swingup", "4", "3");
+    user_error(
+        &["model", "eval", "--model", p(&run), "--data", p(&other)],
+        &["model.json", "system"],
+    );
+}
+
+#[test]
+fn space_show_lists_the_autoselect_space() {
+    let json: Value = serde_json::from_str(&ok(&["space", "show"])).unwrap();
+    let text = json.to_string();
+    for name in [
+        "MLP:lr",
+        "ARX:history",
+        "SINDy:threshold",
+        "Koopman:method",
+        "ApproximateGP:induce_count",
+    ] {
+        assert!(text.contains(name), "{name} missing");
+    }
+    let count = |v: &Value| v["hyperparameters"].as_array().unwrap().len();
+    assert_eq!(
+        count(&json),
+        28,
+        "the reference's AutoSelect space has 28 hyperparameters"
+    );
+    let all: Value = serde_json::from_str(&ok(&["space", "show", "--models", "all"])).unwrap();
+    assert!(all.to_string().contains("GP:kernel") && all.to_string().contains("ARMLP:history"));
+    let cs: Value = serde_json::from_str(&ok(&[
+        "space",
+        "show",
+        "--models",
+        "arx,mlp",
+        "--configspace",
+    ]))
+    .unwrap();
+    let names: Vec<&str> = cs["hyperparameters"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|h| h["name"].as_str().unwrap())
+        .collect();
+    assert!(
+        names.contains(&"model")
+            && names.contains(&"ARX:history")
+            && !names.iter().any(|n| n.starts_with("SINDy"))
+    );
+    user_error(
+        &["space", "show", "--models", "arx,transformer"],
+        &["transformer", "unknown model class"],
+    );
+}
+
+#[test]
+fn failures_are_trials_not_crashes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let train = data(tmp.path(), "train.npz", "cartpole-swingup", "20", "1");
+    // MLP trials cannot finish 200 epochs in 0.05 s: each is stopped and recorded as timed out.
+    let run = tmp.path().join("slow");
+    let o = mpcfolio(&[
+        "tune",
+        "model",
+        "--data",
+        p(&train),
+        "--models",
+        "mlp",
+        "--iters",
+        "2",
+        "--jobs",
+        "2",
+        "--timeout",
+        "0.05",
+        "--out",
+        p(&run),
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "no trial succeeded: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let records = trials(&run);
+    assert_eq!(records.len(), 2);
+    assert!(
+        records.iter().all(|t| t["status"] == "timeout"),
+        "{records:?}"
+    );
+
+    // Too few trajectories for the folds, and bad counts, are refused before any trial.
+    user_error(
+        &[
+            "tune",
+            "model",
+            "--data",
+            p(&train),
+            "--folds",
+            "21",
+            "--out",
+            p(&tmp.path().join("x")),
+        ],
+        &["21 folds", "20"],
+    );
+    user_error(
+        &[
+            "tune",
+            "model",
+            "--data",
+            p(&train),
+            "--iters",
+            "0",
+            "--out",
+            p(&tmp.path().join("y")),
+        ],
+        &["--iters"],
+    );
+    user_error(
+        &[
+            "tune",
+            "model",
+            "--data",
+            p(&tmp.path().join("none.npz")),
+            "--out",
+            p(&tmp.path().join("z")),
+        ],
+        &["none.npz"],
+    );
+}
+
+#[test]
+fn a_killed_worker_is_a_crashed_trial_and_the_run_goes_on() {
+    let tmp = tempfile::tempdir().unwrap();
+    let train = data(tmp.path(), "train.npz", "cartpole-swingup", "6", "1");
+    let run = tmp.path().join("run");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mpcfolio"))
+        .args([
+            "tune",
+            "model",
+            "--data",
+            p(&train),
+            "--models",
+            "mlp,arx",
+            "--iters",
+            "6",
+            "--jobs",
+            "1",
+            "--init",
+            "default",
+            "--out",
+            p(&run),
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The default configuration is an MLP, which trains for a while: kill its worker.
+    let tuner = child.id();
+    let worker = (0..200)
+        .find_map(|_| {
+            std::thread::sleep(std::time::Duration::from_millis(25));
+            children_of(tuner).into_iter().next()
+        })
+        .expect("a worker process starts");
+    std::thread::sleep(std::time::Duration::from_millis(100));
+    Command::new("kill")
+        .args(["-9", &worker.to_string()])
+        .status()
+        .unwrap();
+    let status = child.wait().unwrap();
+    assert!(status.success(), "the run survives its worker's death");
+    let records = trials(&run);
+    assert_eq!(records.len(), 6);
+    let crashed: Vec<&Value> = records
+        .iter()
+        .filter(|t| t["status"] == "crashed")
+        .collect();
+    assert_eq!(crashed.len(), 1, "{records:?}");
+    assert!(
+        crashed[0]["message"].as_str().unwrap().contains("signal 9"),
+        "{:?}",
+        crashed[0]
+    );
+    assert!(records.iter().any(|t| t["status"] == "success"));
+}
+
+fn children_of(pid: u32) -> Vec<u32> {
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(child) = entry.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{child}/stat")) else {
+            continue;
+        };
+        // Fields after the parenthesised command name: state, ppid, …
+        let after = &stat[stat.rfind(')').unwrap() + 2..];
+        let ppid: u32 = after.split(' ').nth(1).unwrap().parse().unwrap();
+        if ppid == pid {
+            out.push(child);
+        }
+    }
+    out
+}
