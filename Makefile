@@ -16,7 +16,11 @@ demo: build
 	@mkdir -p $(DEMO_DIR)
 	$(BIN) benchmarks list
 	$(BIN) data generate --benchmark cartpole-swingup --trajs 100 --steps 200 --seed 100 -o $(DEMO_DIR)/cartpole.npz
+	$(BIN) data generate --benchmark cartpole-swingup --trajs 20 --steps 200 --seed 200 -o $(DEMO_DIR)/cartpole-test.npz
 	$(BIN) data info $(DEMO_DIR)/cartpole.npz
+	$(BIN) tune model --data $(DEMO_DIR)/cartpole.npz --iters 20 --jobs 2 --timeout 120 --seed 0 \
+		--out $(DEMO_DIR)/tune-$$(date +%Y%m%d-%H%M%S)
+	$(BIN) model eval --model $$(ls -d $(DEMO_DIR)/tune-* | tail -1) --data $(DEMO_DIR)/cartpole-test.npz
 
 lint:
 	$(CARGO) fmt --all -- --check

@@ -12,9 +12,14 @@ OUT=bench/results
 mkdir -p "$OUT"
 SEEDS="${SEEDS:-0-9}"
 cargo bench --bench bo --locked -- quality --seeds "$SEEDS" --n-trials 50 --out "$OUT/mpcfolio_bo.jsonl"
-"$PY" bench/peers/smac_bench.py --problem all --seeds "$SEEDS" --n-trials 50 --out "$OUT/smac_hpo.jsonl"
+for rf in sklearn pyrfr; do
+    rm -f "$OUT/smac_hpo_$rf.jsonl"
+    "$PY" bench/peers/smac_bench.py --problem all --seeds "$SEEDS" --n-trials 50 --rf "$rf" --out "$OUT/smac_hpo_$rf.jsonl"
+done
 cargo bench --bench bo --locked -- overhead --observed 100 --asks 20 --out "$OUT/mpcfolio_overhead.jsonl"
 rm -f "$OUT/smac_overhead.jsonl"
-"$PY" bench/peers/smac_overhead.py --out "$OUT/smac_overhead.jsonl"
-"$PY" bench/peers/smac_overhead.py --retrain-after 1 --out "$OUT/smac_overhead.jsonl"
+for rf in sklearn pyrfr; do
+    "$PY" bench/peers/smac_overhead.py --rf "$rf" --out "$OUT/smac_overhead.jsonl"
+    "$PY" bench/peers/smac_overhead.py --rf "$rf" --retrain-after 1 --out "$OUT/smac_overhead.jsonl"
+done
 python3 bench/compare_bo.py "$OUT"

@@ -22,24 +22,25 @@ def median_best(rs, k):
 
 def main():
     out = Path(sys.argv[1] if len(sys.argv) > 1 else "bench/results")
-    ours, smac = runs(out / "mpcfolio_bo.jsonl"), runs(out / "smac_hpo.jsonl")
-    print("| problem | known min | mpcfolio median best @10 / @25 / @50 | SMAC3 median best @10 / @25 / @50 | ours ≤ SMAC3 @50 | wall per run, ours / SMAC3 |")
+    ours = runs(out / "mpcfolio_bo.jsonl")
+    smac = {rf: runs(out / f"smac_hpo_{rf}.jsonl") for rf in ("sklearn", "pyrfr")}
+    print("| problem | known min | optimiser | median best @10 / @25 / @50 | ours ≤ it @50 | median wall per run |")
     print("|---|---|---|---|---|---|")
     for p in ["branin", "hartmann6", "mixed10", "autoselect"]:
-        a, b = ours[p], smac[p]
+        a = ours[p]
         fa = [median_best(a, k) for k in (10, 25, 50)]
-        fb = [median_best(b, k) for k in (10, 25, 50)]
-        wa = statistics.median(r["wall_s"] for r in a)
-        wb = statistics.median(r["wall_s"] for r in b)
-        print(f"| {p} | {a[0]['known_min']:.5g} | {' / '.join(f'{v:.4g}' for v in fa)} | "
-              f"{' / '.join(f'{v:.4g}' for v in fb)} | {'yes' if fa[2] <= fb[2] else 'NO'} | {wa:.2f} s / {wb:.2f} s |")
+        rows = [("mpcfolio", a, fa)] + [(f"SMAC3 ({rf} forest)", smac[rf][p], [median_best(smac[rf][p], k) for k in (10, 25, 50)]) for rf in smac]
+        for name, rs, f in rows:
+            verdict = "" if name == "mpcfolio" else ("yes" if fa[2] <= f[2] else "NO")
+            wall = statistics.median(r["wall_s"] for r in rs)
+            print(f"| {p} | {a[0]['known_min']:.5g} | {name} | {' / '.join(f'{v:.4g}' for v in f)} | {verdict} | {wall:.2f} s |")
     mine = [json.loads(l) for l in open(out / "mpcfolio_overhead.jsonl") if l.strip()][-1]
     print()
     print("| ask() + tell() with 100 observed trials, 28-hyperparameter AutoSelect space | median | mean |")
     print("|---|---|---|")
     print(f"| mpcfolio (surrogate refitted every ask) | {mine['median_s'] * 1e3:.1f} ms | {mine['mean_s'] * 1e3:.1f} ms |")
     for r in (json.loads(l) for l in open(out / "smac_overhead.jsonl") if l.strip()):
-        print(f"| SMAC3 {r['smac_version']} HPO facade, retrain_after={r['retrain_after']} | "
+        print(f"| SMAC3 {r['smac_version']} HPO facade, {r['rf']} forest, retrain_after={r['retrain_after']} | "
               f"{r['median_ask_tell_s'] * 1e3:.1f} ms | {r['mean_ask_tell_s'] * 1e3:.1f} ms "
               f"(ratio of means: {r['mean_ask_tell_s'] / mine['mean_s']:.0f}×) |")
 

@@ -368,3 +368,72 @@ fn worker_pool_turns_hangs_and_signals_into_failed_trials() {
         other => panic!("{other:?}"),
     }
 }
+
+#[test]
+fn a_used_up_space_ends_the_run_early() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data_path = tmp.path().join("d.npz");
+    let data = dataset();
+    write_npz(&data, &data_path).unwrap();
+    let mut registry = Registry::new();
+    registry
+        .register_model_class(Arc::new(Tiny), Source::BuiltIn("test"))
+        .unwrap();
+    let classes: Vec<Arc<dyn ModelClass>> = vec![Arc::new(Tiny)];
+    let mut s = spec(20);
+    s.classes = vec!["Tiny".into()];
+    s.initial_design = InitialDesign::Default;
+    let summary = tune_models(
+        &tmp.path().join("run"),
+        false,
+        &s,
+        &classes,
+        &data,
+        &data_path,
+        &mut InProcess::new(&registry),
+        &mut |_| {},
+    )
+    .unwrap();
+    assert_eq!(
+        summary.trials.len(),
+        3,
+        "all three configurations, then stop"
+    );
+}
+
+/// Ridge with only three configurations.
+struct Tiny;
+
+impl ModelClass for Tiny {
+    fn name(&self) -> &str {
+        "Tiny"
+    }
+    fn version(&self) -> &str {
+        "1"
+    }
+    fn description(&self) -> &str {
+        "three ridge strengths"
+    }
+    fn space(&self) -> ConfigSpace {
+        ConfigSpace::builder()
+            .add(Hyperparameter::int("ridge_exponent", -2, 0))
+            .build()
+            .unwrap()
+    }
+    fn capabilities(&self) -> ModelCapabilities {
+        ModelCapabilities::default()
+    }
+    fn fit(&self, train: &Dataset, config: &Configuration, seed: u64) -> Result<Box<dyn Model>> {
+        let ridge = 10f64.powi(config["ridge_exponent"].as_i64().unwrap() as i32);
+        let c = Configuration::new().with("ridge", ridge).with("fail", "no");
+        Ridge.fit(train, &c, seed)
+    }
+    fn load(
+        &self,
+        system: &System,
+        config: &Configuration,
+        p: &serde_json::Value,
+    ) -> Result<Box<dyn Model>> {
+        Ridge.load(system, config, p)
+    }
+}

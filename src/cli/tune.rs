@@ -155,7 +155,14 @@ fn tune_model(a: ModelArgs) -> Result<()> {
     };
     std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;
     let log_path = a.out.join("workers.log");
-    let exe = std::env::current_exe().map_err(|e| Error::io("mpcfolio", e))?;
+    // /proc/self/exe names the running binary even after it was replaced on disk (a rebuild
+    // or reinstall during a long run); elsewhere the path it was started from.
+    let proc_exe = std::path::Path::new("/proc/self/exe");
+    let exe = if proc_exe.exists() {
+        proc_exe.to_path_buf()
+    } else {
+        std::env::current_exe().map_err(|e| Error::io("mpcfolio", e))?
+    };
     let mut pool = WorkerPool::new(
         a.jobs,
         Duration::from_secs_f64(a.timeout),

@@ -36,6 +36,9 @@ use std::collections::HashSet;
 
 const CONTEXT: &str = "optimiser";
 
+/// Random draws without a new configuration after which a space counts as used up.
+const EXHAUSTION_DRAWS: usize = 10_000;
+
 /// Random acquisition candidates per parallel chunk.
 const RANDOM_CHUNK: usize = 1024;
 
@@ -272,10 +275,25 @@ impl Optimizer {
         self.proposals
     }
 
-    /// The next configuration to evaluate, registered as pending.
+    /// The next configuration to evaluate, registered as pending. An error when the space has
+    /// no unevaluated configuration left (see `try_ask`).
     pub fn ask(&mut self) -> Result<Trial> {
+        self.try_ask()?.ok_or_else(|| {
+            Error::invalid(
+                CONTEXT,
+                "space",
+                format!(
+                    "no unevaluated configuration found after {EXHAUSTION_DRAWS} draws ({} evaluated): the space may be exhausted",
+                    self.trials.len()
+                ),
+            )
+        })
+    }
+
+    /// As `ask`, but `None` when no unevaluated configuration can be found (a small discrete
+    /// space that is used up), so a tuner can stop early.
+    pub fn try_ask(&mut self) -> Result<Option<Trial>> {
         let mut rng = rng::stream(self.settings.seed, self.proposals);
-        self.proposals += 1;
         let (vector, origin) = match self.next_initial() {
             Some(v) => (v, Origin::Initial),
             None => {
@@ -288,14 +306,18 @@ impl Optimizer {
                 };
                 match acquired {
                     Some(v) => (v, Origin::Acquisition),
-                    None => (self.random_unseen(&mut rng)?, Origin::Random),
+                    None => match self.random_unseen(&mut rng) {
+                        Some(v) => (v, Origin::Random),
+                        None => return Ok(None),
+                    },
                 }
             }
         };
+        self.proposals += 1;
         let config = self.space.from_vector(&vector)?;
         // The canonical encoding (ints on their grid) identifies the configuration.
         let vector = self.space.to_vector(&config)?;
-        Ok(self.push(config, vector, origin, None, None))
+        Ok(Some(self.push(config, vector, origin, None, None)))
     }
 
     /// `k` proposals at once for parallel workers (constant liar; see the module docs).
@@ -412,22 +434,11 @@ impl Optimizer {
         None
     }
 
-    fn random_unseen(&self, rng: &mut Rng) -> Result<Vec<f64>> {
-        // Small discrete spaces can run out: give up after many draws, with a clear error.
-        for _ in 0..10_000 {
-            let v = self.space.sample_vector(rng);
-            if !self.seen.contains(&key(&v)) {
-                return Ok(v);
-            }
-        }
-        Err(Error::invalid(
-            CONTEXT,
-            "space",
-            format!(
-                "no unevaluated configuration found after 10,000 draws ({} evaluated): the space may be exhausted",
-                self.trials.len()
-            ),
-        ))
+    fn random_unseen(&self, rng: &mut Rng) -> Option<Vec<f64>> {
+        // Small discrete spaces run out: give up after many draws.
+        (0..EXHAUSTION_DRAWS)
+            .map(|_| self.space.sample_vector(rng))
+            .find(|v| !self.seen.contains(&key(v)))
     }
 
     /// Training rows and SMAC log-scaled responses; pending trials enter at the liar value.

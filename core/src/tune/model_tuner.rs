@@ -235,12 +235,19 @@ pub fn tune_models(
 
     let total = spec.iterations;
     let mut asked = opt.trials().len();
+    let mut exhausted = false;
     while records.len() < total {
-        while executor.running() < executor.capacity() && (asked < total || !requeue.is_empty()) {
+        while executor.running() < executor.capacity()
+            && ((asked < total && !exhausted) || !requeue.is_empty())
+        {
             let trial = match requeue.pop_front() {
                 Some(t) => t,
                 None => {
-                    let t = opt.ask()?;
+                    let Some(t) = opt.try_ask()? else {
+                        // A small space is used up: every configuration has been proposed.
+                        exhausted = true;
+                        break;
+                    };
                     proposals.append(&Proposal {
                         id: t.id,
                         config: t.config.clone(),
