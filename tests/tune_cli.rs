@@ -395,3 +395,87 @@ fn children_of(pid: u32) -> Vec<u32> {
     }
     out
 }
+
+#[test]
+fn portfolio_warm_start_skips_members_that_do_not_fit() {
+    let tmp = tempfile::tempdir().unwrap();
+    let train = data(tmp.path(), "train.npz", "cartpole-swingup", "9", "1");
+    let matrix = tmp.path().join("m.csv");
+    std::fs::write(&matrix, "dataset,a,b,c\nd0,1,2,3\nd1,3,1,2\nd2,2,3,1\n").unwrap();
+    let configs = tmp.path().join("c.json");
+    std::fs::write(
+        &configs,
+        r#"{"a": {"model": "ARX", "ARX:history": 2},
+            "b": {"model": "ARX", "ARX:history": 99},
+            "c": {"model": "Koopman", "Koopman:method": "lasso", "Koopman:lasso_alpha": 0.01,
+                  "Koopman:poly_basis": "false", "Koopman:trig_basis": "false"}}"#,
+    )
+    .unwrap();
+    let portfolio = tmp.path().join("p.json");
+    ok(&[
+        "portfolio",
+        "build",
+        "--matrix",
+        p(&matrix),
+        "--configs",
+        p(&configs),
+        "--size",
+        "3",
+        "-o",
+        p(&portfolio),
+    ]);
+    let run = tmp.path().join("run");
+    let o = mpcfolio(&[
+        "tune",
+        "model",
+        "--data",
+        p(&train),
+        "--models",
+        "arx,koopman",
+        "--portfolio",
+        p(&portfolio),
+        "--iters",
+        "4",
+        "--out",
+        p(&run),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("`b`") && stderr.contains("skipped"),
+        "{stderr}"
+    );
+    let mut records = trials(&run);
+    records.sort_by_key(|t| t["id"].as_u64().unwrap());
+    let first: Vec<&Value> = records.iter().take(2).map(|t| &t["config"]).collect();
+    let members: Value =
+        serde_json::from_str(&std::fs::read_to_string(&portfolio).unwrap()).unwrap();
+    let fitting: Vec<&Value> = members["members"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|m| m["name"] != "b")
+        .map(|m| &m["config"])
+        .collect();
+    assert_eq!(
+        first, fitting,
+        "the fitting members are evaluated first, in order"
+    );
+    assert!(records.iter().take(2).all(|t| t["origin"] == "initial"));
+    user_error(
+        &[
+            "tune",
+            "model",
+            "--data",
+            p(&train),
+            "--models",
+            "arx,koopman",
+            "--portfolio",
+            p(&portfolio),
+            "--strict",
+            "--out",
+            p(&tmp.path().join("strict")),
+        ],
+        &["p.json", "`b`", "ARX:history"],
+    );
+}

@@ -294,24 +294,25 @@ impl Optimizer {
     /// space that is used up), so a tuner can stop early.
     pub fn try_ask(&mut self) -> Result<Option<Trial>> {
         let mut rng = rng::stream(self.settings.seed, self.proposals);
-        let (vector, origin) = match self.next_initial() {
-            Some(v) => (v, Origin::Initial),
-            None => {
-                let any_success = self.trials.iter().any(|t| t.success_cost().is_some());
-                let random = !any_success || rng.random_bool(self.settings.random_fraction);
-                let acquired = if random {
-                    None
-                } else {
-                    self.maximise_acquisition(&mut rng)?
-                };
-                match acquired {
-                    Some(v) => (v, Origin::Acquisition),
-                    None => match self.random_unseen(&mut rng) {
-                        Some(v) => (v, Origin::Random),
-                        None => return Ok(None),
-                    },
-                }
-            }
+        // Initial-design members keep their exact values (a portfolio's 0.01 stays 0.01, not
+        // its round trip through the log-scaled encoding).
+        if let Some((config, vector)) = self.next_initial() {
+            self.proposals += 1;
+            return Ok(Some(self.push(config, vector, Origin::Initial, None, None)));
+        }
+        let any_success = self.trials.iter().any(|t| t.success_cost().is_some());
+        let random = !any_success || rng.random_bool(self.settings.random_fraction);
+        let acquired = if random {
+            None
+        } else {
+            self.maximise_acquisition(&mut rng)?
+        };
+        let (vector, origin) = match acquired {
+            Some(v) => (v, Origin::Acquisition),
+            None => match self.random_unseen(&mut rng) {
+                Some(v) => (v, Origin::Random),
+                None => return Ok(None),
+            },
         };
         self.proposals += 1;
         let config = self.space.from_vector(&vector)?;
@@ -419,16 +420,16 @@ impl Optimizer {
         trial
     }
 
-    fn next_initial(&mut self) -> Option<Vec<f64>> {
+    fn next_initial(&mut self) -> Option<(Configuration, Vec<f64>)> {
         while self.initial_cursor < self.initial.len() {
-            let config = &self.initial[self.initial_cursor];
+            let config = self.initial[self.initial_cursor].clone();
             self.initial_cursor += 1;
             let vector = self
                 .space
-                .to_vector(config)
+                .to_vector(&config)
                 .expect("initial designs are valid");
             if !self.seen.contains(&key(&vector)) {
-                return Some(vector);
+                return Some((config, vector));
             }
         }
         None
