@@ -1,39 +1,11 @@
 //! End-to-end tests of `mpcfolio opt` (ask/tell BO of an external program) and
 //! `mpcfolio portfolio`.
 
+mod common;
+
+use common::{ok, p, user_error};
 use serde_json::Value;
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn mpcfolio(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mpcfolio"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn ok(args: &[&str]) -> String {
-    let o = mpcfolio(args);
-    assert!(
-        o.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8(o.stdout).unwrap()
-}
-
-fn user_error(args: &[&str], needles: &[&str]) {
-    let o = mpcfolio(args);
-    let stderr = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{args:?}: {stderr}");
-    for n in needles {
-        assert!(stderr.contains(n), "`{n}` missing from: {stderr}");
-    }
-}
-
-fn p(path: &Path) -> &str {
-    path.to_str().unwrap()
-}
 
 const SPACE: &str = r#"{
   "hyperparameters": [

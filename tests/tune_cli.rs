@@ -1,39 +1,12 @@
 //! End-to-end tests of model tuning from the command line: the run directory, resume, worker
 //! isolation (time-outs, killed workers), model evaluation and the bad inputs of the issue.
 
+mod common;
+
+use common::{mpcfolio, ok, p, user_error};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn mpcfolio(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mpcfolio"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn ok(args: &[&str]) -> String {
-    let o = mpcfolio(args);
-    assert!(
-        o.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8(o.stdout).unwrap()
-}
-
-fn user_error(args: &[&str], needles: &[&str]) {
-    let o = mpcfolio(args);
-    let stderr = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{args:?}: {stderr}");
-    for n in needles {
-        assert!(stderr.contains(n), "`{n}` missing from: {stderr}");
-    }
-}
-
-fn p(path: &Path) -> &str {
-    path.to_str().unwrap()
-}
+use std::process::Command;
 
 fn data(dir: &Path, name: &str, benchmark: &str, trajs: &str, seed: &str) -> PathBuf {
     let f = dir.join(name);

@@ -1,0 +1,34 @@
+//! Helpers the end-to-end tests share: run the binary, expect success or a user error.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+pub fn mpcfolio(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mpcfolio"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+pub fn ok(args: &[&str]) -> String {
+    let o = mpcfolio(args);
+    assert!(
+        o.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8(o.stdout).unwrap()
+}
+
+pub fn user_error(args: &[&str], needles: &[&str]) {
+    let o = mpcfolio(args);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {stderr}");
+    for n in needles {
+        assert!(stderr.contains(n), "`{n}` missing from: {stderr}");
+    }
+}
+
+pub fn p(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
