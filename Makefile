@@ -4,10 +4,13 @@ CARGO ?= cargo
 DEMO_DIR ?= demo-out
 BIN := target/release/mpcfolio
 
-.PHONY: setup build demo test lint
+.PHONY: setup assets build demo test lint
 
 setup:
 	@bash scripts/setup.sh
+
+assets:
+	@bash scripts/fetch-gym-assets.sh
 
 build: setup
 	$(CARGO) build --release --locked

@@ -2,8 +2,9 @@
 # Installs what mpcfolio's build, demo and tests need when it is missing. Safe to run twice.
 set -euo pipefail
 
-# Debian packages the build and tests need (none of the crates link system libraries yet).
-APT_PACKAGES=(pkg-config)
+# Debian packages the build and tests need: MuJoCo 2.2.2 (headers and library) and a C
+# compiler for our shim and the C peer of the benchmarks.
+APT_PACKAGES=(pkg-config libmujoco-dev gcc)
 # Python packages the tests use to check our files from the Python side.
 PIP_PACKAGES=(numpy)
 
@@ -36,5 +37,11 @@ if command -v python3 >/dev/null 2>&1; then
     done
 else
     log "python3 is missing: the NumPy cross-checks will be skipped"
+fi
+# The Gym robot models (not committed; verified by SHA-256 when loaded).
+if command -v python3 >/dev/null 2>&1; then
+    bash "$(dirname "$0")/fetch-gym-assets.sh"
+else
+    log "python3 is missing: cannot fetch the Gym robot models (MuJoCo benchmarks unavailable)"
 fi
 log "ready"

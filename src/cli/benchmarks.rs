@@ -16,7 +16,21 @@ pub fn run(cmd: BenchmarksCommand) -> Result<()> {
     match cmd {
         BenchmarksCommand::List { json } => {
             for (b, source) in registry.benchmarks() {
-                let sim = b.simulator();
+                let sim = match b.simulator() {
+                    Ok(sim) => sim,
+                    Err(e) => {
+                        if json {
+                            let line = serde_json::json!({
+                                "name": b.name(), "description": b.description(),
+                                "source": source.to_string(), "unavailable": e.to_string(),
+                            });
+                            println!("{line}");
+                        } else {
+                            println!("{}\n  {}\n  unavailable: {e}", b.name(), b.description());
+                        }
+                        continue;
+                    }
+                };
                 let system = sim.system();
                 let task = b.task();
                 let bounds: Vec<String> = system

@@ -1,6 +1,6 @@
 use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
-use mpcfolio_benchmarks::generate::{generate, GenerateSpec};
+use mpcfolio_benchmarks::generate::{generate, GenerateSpec, OnUnstable};
 use mpcfolio_benchmarks::inputs::InputKind;
 use mpcfolio_core::data::{self, CsvImport, Dataset};
 use mpcfolio_core::{Error, Result};
@@ -19,6 +19,22 @@ pub enum DataCommand {
     },
     /// Import recorded trajectories from CSV (one file per trajectory, or a trajectory column).
     ImportCsv(ImportArgs),
+    /// Generate every dataset of the paper's meta-training and meta-test lists that can be
+    /// simulated here, with a manifest; finished datasets are kept, so a rerun resumes.
+    Paper(PaperArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct PaperArgs {
+    /// Output directory (created; holds NAME.npz and manifest.json).
+    #[arg(long)]
+    out: PathBuf,
+    /// `reference` (100×200, small 10×20) or `paper` (1000×200, small 100×20).
+    #[arg(long, default_value = "reference")]
+    sizes: String,
+    /// Worker threads (default: every core).
+    #[arg(long)]
+    jobs: Option<usize>,
 }
 
 #[derive(Args, Debug)]
@@ -37,9 +53,38 @@ pub struct GenerateArgs {
     /// Excitation: uniform, prbs, random-walk or multisine.
     #[arg(long, default_value = "uniform", value_parser = parse_input)]
     input: InputKind,
+    /// Simulator steps per time step (MuJoCo robots; default: the robot's Gym frame skip).
+    #[arg(long)]
+    substeps: Option<usize>,
+    /// Worker threads (default: every core); the data do not depend on it.
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// A trajectory whose simulation goes unstable: fail, drop it, or truncate it before the
+    /// unstable step. Dropped and truncated ones are listed in the dataset's provenance.
+    #[arg(long, default_value = "fail", value_parser = parse_on_unstable)]
+    on_unstable: OnUnstable,
     /// Output .npz file.
     #[arg(short, long)]
     out: PathBuf,
+}
+
+fn parse_on_unstable(s: &str) -> std::result::Result<OnUnstable, String> {
+    s.parse()
+}
+
+/// Runs `f` on a pool of `jobs` threads (None: rayon's default, one per core).
+pub fn with_jobs<T: Send>(jobs: Option<usize>, f: impl FnOnce() -> T + Send) -> Result<T> {
+    let Some(jobs) = jobs else {
+        return Ok(f());
+    };
+    if jobs == 0 {
+        return Err(Error::invalid("--jobs", "0", "must be at least 1"));
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .build()
+        .map_err(|e| Error::invalid("--jobs", jobs.to_string(), e.to_string()))?;
+    Ok(pool.install(f))
 }
 
 fn parse_input(s: &str) -> std::result::Result<InputKind, String> {
@@ -75,14 +120,19 @@ pub fn run(cmd: DataCommand) -> Result<()> {
     match cmd {
         DataCommand::Generate(a) => {
             let registry = crate::wiring::registry()?;
-            let benchmark = registry.benchmark(&a.benchmark)?;
+            let mut benchmark = registry.benchmark(&a.benchmark)?;
+            if let Some(k) = a.substeps {
+                benchmark = benchmark.with_substeps(k)?;
+            }
             let spec = GenerateSpec {
                 trajectories: a.trajs,
                 steps: a.steps,
                 seed: a.seed,
                 input: a.input,
+                on_unstable: a.on_unstable,
             };
             spec.validate()?;
+            benchmark.simulator()?;
             let bar = ProgressBar::new(a.trajs as u64).with_style(
                 ProgressStyle::with_template(
                     "{msg} [{bar:30}] {pos}/{len} trajectories ({elapsed})",
@@ -91,20 +141,38 @@ pub fn run(cmd: DataCommand) -> Result<()> {
             );
             bar.set_message(format!("generating {}", a.benchmark));
             let started = std::time::Instant::now();
-            let dataset = generate(benchmark.as_ref(), &spec, &|| bar.inc(1))?;
+            let generated = with_jobs(a.jobs, || {
+                generate(benchmark.as_ref(), &spec, &|| bar.inc(1))
+            })??;
             bar.finish_and_clear();
+            for u in &generated.unstable {
+                eprintln!(
+                    "warning: {}: trajectory {}, step {}: simulation became unstable ({}); {}",
+                    a.benchmark,
+                    u.trajectory,
+                    u.step,
+                    u.reason,
+                    if u.action == "drop" {
+                        "dropped"
+                    } else {
+                        "truncated"
+                    }
+                );
+            }
+            let dataset = generated.dataset;
             let elapsed = started.elapsed();
             data::write_npz(&dataset, &a.out)?;
             println!(
                 "wrote {}: {} trajectories × {} steps of {} in {:.3} s (hash {})",
                 a.out.display(),
-                a.trajs,
+                dataset.trajectories().len(),
                 a.steps,
                 a.benchmark,
                 elapsed.as_secs_f64(),
                 &dataset.content_hash()[..16]
             );
         }
+        DataCommand::Paper(a) => crate::cli::paper::run(a.out, &a.sizes, a.jobs)?,
         DataCommand::Info { file, json } => {
             let d = data::read_npz(&file)?;
             if json {

@@ -2,9 +2,11 @@ mod benchmarks;
 mod data;
 mod model;
 mod opt;
+mod paper;
 mod portfolio;
 mod space;
 mod tune;
+mod variants;
 
 use clap::{Parser, Subcommand};
 use mpcfolio_core::Result;
@@ -37,6 +39,9 @@ enum Command {
     /// Evaluate saved models.
     #[command(subcommand)]
     Model(model::ModelCommand),
+    /// Gravity and morphology variants of the robots.
+    #[command(subcommand)]
+    Variants(variants::VariantsCommand),
     /// Show configuration spaces.
     #[command(subcommand)]
     Space(space::SpaceCommand),
@@ -54,6 +59,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Tune(c) => tune::run(c),
         Command::Model(c) => model::run(c),
         Command::Space(c) => space::run(c),
+        Command::Variants(c) => variants::run(c),
         Command::Worker => {
             let registry = crate::wiring::registry()?;
             let stdin = std::io::stdin().lock();

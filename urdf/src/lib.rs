@@ -1,3 +1,9 @@
-//! Reading and rewriting URDF and MJCF files into morphology and gravity variants.
+//! Reading and rewriting robot descriptions into morphology and gravity variants.
 //!
-//! Not built yet: this crate holds no rewriter, and nothing in the command line reaches it.
+//! MJCF (MuJoCo XML) rewriting is built: [`rewrite_mjcf`] scales the `size` of named geoms and
+//! sets `<option gravity>`, changing only those bytes. URDF rewriting is not built yet, and
+//! nothing in the command line reaches this crate so far.
+
+pub mod mjcf;
+
+pub use mjcf::{geom_names, rewrite_mjcf, MjcfEdits};

@@ -1,5 +1,6 @@
 //! Tasks and their scores. (Costs, OCPs and closed-loop simulation grow here.)
 
+use crate::plugin::StepReward;
 use serde::Serialize;
 
 /// How a finished closed-loop trajectory is scored; lower is better.
@@ -15,12 +16,16 @@ pub enum TaskScore {
     },
     /// One per step whose state leaves the box lower ≤ x ≤ upper.
     StepsOutsideBox { lower: Vec<f64>, upper: Vec<f64> },
+    /// offset − Σ_t r(x_t, u_t, x_{t+1}) with the benchmark's `StepReward` (the Gym robots:
+    /// offset 200 over 200 steps).
+    RewardSum { offset: f64 },
 }
 
 impl TaskScore {
-    /// The score's contribution of one visited state.
-    pub fn stage(&self, x: &[f64], dt: f64) -> f64 {
-        match self {
+    /// The score's contribution of one visited state; None for reward-scored tasks, whose
+    /// stages need the controls and the next state (`Task::score_rollout`).
+    pub fn stage(&self, x: &[f64], dt: f64) -> Option<f64> {
+        Some(match self {
             TaskScore::ThresholdSeconds {
                 dims,
                 goal,
@@ -43,7 +48,8 @@ impl TaskScore {
                     .any(|(v, (lo, hi))| v < lo || v > hi);
                 f64::from(u8::from(outside))
             }
-        }
+            TaskScore::RewardSum { .. } => return None,
+        })
     }
 
     pub fn describe(&self, state_names: &[String]) -> String {
@@ -63,6 +69,7 @@ impl TaskScore {
                     .collect();
                 format!("steps outside {}", parts.join(", "))
             }
+            TaskScore::RewardSum { offset } => format!("{offset} − Σ reward"),
         }
     }
 }
@@ -77,12 +84,39 @@ pub struct Task {
 
 impl Task {
     /// Score of visited states x_0..x_{steps−1} (row-major, n per row): the first `steps` rows.
-    pub fn score_states(&self, states: &[f64], n: usize, dt: f64) -> f64 {
+    /// None for reward-scored tasks (use `score_rollout`).
+    pub fn score_states(&self, states: &[f64], n: usize, dt: f64) -> Option<f64> {
         states
             .chunks(n)
             .take(self.steps)
             .map(|x| self.score.stage(x, dt))
             .sum()
+    }
+
+    /// Score of a rollout: states x_0..x_T (T+1 rows) and controls u_0..u_{T−1}. A reward-scored
+    /// task needs the benchmark's reward; it sums the first `steps` transitions.
+    pub fn score_rollout(
+        &self,
+        states: &[f64],
+        controls: &[f64],
+        (n, m): (usize, usize),
+        dt: f64,
+        reward: Option<&mut dyn StepReward>,
+    ) -> Option<f64> {
+        match (&self.score, reward) {
+            (TaskScore::RewardSum { offset }, Some(r)) => {
+                let total: f64 = states
+                    .chunks(n)
+                    .zip(states.chunks(n).skip(1))
+                    .zip(controls.chunks(m))
+                    .take(self.steps)
+                    .map(|((x, x_next), u)| r.reward(x, u, x_next))
+                    .sum();
+                Some(offset - total)
+            }
+            (TaskScore::RewardSum { .. }, None) => None,
+            _ => self.score_states(states, n, dt),
+        }
     }
 }
 
@@ -103,7 +137,33 @@ mod tests {
         };
         // Outside, inside, outside (second dim), then a fourth row beyond `steps`.
         let states = [3.1, 0.0, 0.1, -0.1, 0.0, 0.3, 9.0, 9.0];
-        assert!((task.score_states(&states, 2, 0.05) - 0.1).abs() < 1e-12);
+        assert!((task.score_states(&states, 2, 0.05).unwrap() - 0.1).abs() < 1e-12);
+    }
+
+    struct Progress;
+    impl StepReward for Progress {
+        fn reward(&mut self, x: &[f64], u: &[f64], x_next: &[f64]) -> f64 {
+            x_next[0] - x[0] - u[0] * u[0]
+        }
+    }
+
+    #[test]
+    fn reward_sum_scores_transitions() {
+        let task = Task {
+            initial_state: vec![0.0],
+            steps: 2,
+            score: TaskScore::RewardSum { offset: 200.0 },
+        };
+        let states = [0.0, 1.0, 3.0, 10.0];
+        let controls = [1.0, 0.5, 7.0];
+        // (1 − 1) + (2 − 0.25); the third transition is beyond `steps`.
+        let score = task.score_rollout(&states, &controls, (1, 1), 0.05, Some(&mut Progress));
+        assert_eq!(score, Some(200.0 - 1.75));
+        assert_eq!(
+            task.score_rollout(&states, &controls, (1, 1), 0.05, None),
+            None
+        );
+        assert_eq!(task.score_states(&states, 1, 0.05), None);
     }
 
     #[test]
@@ -112,8 +172,8 @@ mod tests {
             lower: vec![-0.2, f64::NEG_INFINITY],
             upper: vec![0.2, 1.0],
         };
-        assert_eq!(s.stage(&[0.0, -100.0], 0.05), 0.0);
-        assert_eq!(s.stage(&[0.3, 0.0], 0.05), 1.0);
-        assert_eq!(s.stage(&[0.0, 1.5], 0.05), 1.0);
+        assert_eq!(s.stage(&[0.0, -100.0], 0.05), Some(0.0));
+        assert_eq!(s.stage(&[0.3, 0.0], 0.05), Some(1.0));
+        assert_eq!(s.stage(&[0.0, 1.5], 0.05), Some(1.0));
     }
 }

@@ -37,14 +37,37 @@ pub trait SimSession {
     fn step(&mut self, x: &[f64], u: &[f64], x_next: &mut [f64]) -> StepStatus;
 }
 
+/// The per-step reward r(x_t, u_t, x_{t+1}) of a task scored as offset − Σ r; it may hold
+/// per-thread scratch (e.g. simulator data for forward kinematics).
+pub trait StepReward {
+    fn reward(&mut self, x: &[f64], u: &[f64], x_next: &[f64]) -> f64;
+}
+
 /// A robot with its task and its data-generation distribution.
 pub trait Benchmark: Send + Sync {
     fn name(&self) -> &str;
     fn description(&self) -> &str;
-    fn simulator(&self) -> &dyn Simulator;
+    /// The true dynamics. May fail when it needs files that are missing (e.g. robot models).
+    fn simulator(&self) -> Result<&dyn Simulator>;
     fn task(&self) -> Task;
     /// Initial state of a trajectory in a generated dataset.
     fn sample_data_initial_state(&self, rng: &mut Rng, x0: &mut [f64]);
+    /// The reward of a `TaskScore::RewardSum` task; None for tasks scored on states alone.
+    fn step_reward(&self) -> Result<Option<Box<dyn StepReward + '_>>> {
+        Ok(None)
+    }
+    /// The family this benchmark belongs to and its change, e.g. ("Hopper", "BigThigh").
+    fn variant_of(&self) -> Option<(&str, &str)> {
+        None
+    }
+    /// The same benchmark with `substeps` simulator steps per time step (dt changes with it).
+    fn with_substeps(&self, substeps: usize) -> Result<Arc<dyn Benchmark>> {
+        Err(Error::invalid(
+            self.name(),
+            "--substeps",
+            format!("this benchmark has a fixed integration, cannot use {substeps} substeps"),
+        ))
+    }
 }
 
 /// Where a registered plugin came from, for listings and clash messages.

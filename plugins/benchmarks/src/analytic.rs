@@ -21,8 +21,8 @@ impl Benchmark for AnalyticBenchmark {
     fn description(&self) -> &str {
         self.description
     }
-    fn simulator(&self) -> &dyn Simulator {
-        self.simulator.as_ref()
+    fn simulator(&self) -> mpcfolio_core::Result<&dyn Simulator> {
+        Ok(self.simulator.as_ref())
     }
     fn task(&self) -> Task {
         self.task.clone()

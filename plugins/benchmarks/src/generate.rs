@@ -15,6 +15,51 @@ pub struct GenerateSpec {
     pub steps: usize,
     pub seed: u64,
     pub input: InputKind,
+    pub on_unstable: OnUnstable,
+}
+
+/// What to do with a trajectory whose simulation goes unstable. Whatever is chosen is recorded
+/// in the dataset's provenance (`unstable`), never silent.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum OnUnstable {
+    /// Stop with an error naming the trajectory and step.
+    #[default]
+    Fail,
+    /// Leave the trajectory out.
+    Drop,
+    /// Keep the rows up to the last stable state (at least 2, else drop it).
+    Truncate,
+}
+
+impl std::str::FromStr for OnUnstable {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "fail" => Ok(OnUnstable::Fail),
+            "drop" => Ok(OnUnstable::Drop),
+            "truncate" => Ok(OnUnstable::Truncate),
+            other => Err(format!("`{other}`: expected fail, drop or truncate")),
+        }
+    }
+}
+
+impl OnUnstable {
+    pub fn name(self) -> &'static str {
+        match self {
+            OnUnstable::Fail => "fail",
+            OnUnstable::Drop => "drop",
+            OnUnstable::Truncate => "truncate",
+        }
+    }
+}
+
+/// One trajectory that went unstable.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct UnstableTrajectory {
+    pub trajectory: usize,
+    pub step: usize,
+    pub reason: String,
+    pub action: &'static str,
 }
 
 impl GenerateSpec {
@@ -42,15 +87,15 @@ pub fn generate(
     benchmark: &dyn Benchmark,
     spec: &GenerateSpec,
     progress: &(dyn Fn() + Sync),
-) -> Result<Dataset> {
+) -> Result<GeneratedData> {
     spec.validate()?;
-    let sim = benchmark.simulator();
+    let sim = benchmark.simulator()?;
     let system = sim.system().clone();
     let (n, m) = (system.n(), system.m());
     let bounds = sim.control_bounds().to_vec();
-    let trajectories = (0..spec.trajectories)
+    let outcomes = (0..spec.trajectories)
         .into_par_iter()
-        .map(|i| -> Result<Trajectory> {
+        .map(|i| -> Result<Outcome> {
             let mut rng = rng::stream(spec.seed, i as u64);
             let mut states = vec![0.0; spec.steps * n];
             let mut controls = vec![0.0; spec.steps * m];
@@ -64,17 +109,30 @@ pub fn generate(
                     &controls[t * m..(t + 1) * m],
                     &mut next[..n],
                 ) {
-                    return Err(Error::invalid(
-                        benchmark.name(),
-                        format!("trajectory {i}, step {t}"),
-                        format!("simulation became unstable: {why}"),
-                    ));
+                    progress();
+                    return unstable(benchmark.name(), spec, &system, i, t, why, states, controls);
                 }
             }
             progress();
-            Trajectory::new(&system, states, controls)
+            Trajectory::new(&system, states, controls).map(|t| (Some(t), None))
         })
         .collect::<Result<Vec<_>>>()?;
+    let mut trajectories = Vec::with_capacity(outcomes.len());
+    let mut unstable = Vec::new();
+    for (trajectory, instability) in outcomes {
+        trajectories.extend(trajectory);
+        unstable.extend(instability);
+    }
+    if trajectories.is_empty() {
+        return Err(Error::invalid(
+            benchmark.name(),
+            "--on-unstable",
+            format!(
+                "every one of the {} trajectories went unstable (first: trajectory {}, step {}: {})",
+                spec.trajectories, unstable[0].trajectory, unstable[0].step, unstable[0].reason
+            ),
+        ));
+    }
     let provenance = Provenance {
         benchmark: Some(benchmark.name().to_string()),
         variant: None,
@@ -82,7 +140,65 @@ pub fn generate(
         seed: Some(spec.seed),
         extra: Default::default(),
     };
-    Dataset::new(system, trajectories, provenance)
+    let mut dataset = Dataset::new(system, trajectories, provenance)?;
+    if !unstable.is_empty() {
+        dataset.provenance.extra.insert(
+            "unstable".into(),
+            serde_json::to_value(&unstable).expect("serialises"),
+        );
+    }
+    Ok(GeneratedData { dataset, unstable })
+}
+
+/// A finished trajectory and/or the record of its instability.
+type Outcome = (Option<Trajectory>, Option<UnstableTrajectory>);
+
+#[derive(Debug)]
+pub struct GeneratedData {
+    pub dataset: Dataset,
+    /// Trajectories that went unstable and were dropped or truncated (also in the provenance).
+    pub unstable: Vec<UnstableTrajectory>,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn unstable(
+    benchmark: &str,
+    spec: &GenerateSpec,
+    system: &mpcfolio_core::data::System,
+    trajectory: usize,
+    step: usize,
+    reason: String,
+    mut states: Vec<f64>,
+    mut controls: Vec<f64>,
+) -> Result<Outcome> {
+    let (n, m) = (system.n(), system.m());
+    let mut record = UnstableTrajectory {
+        trajectory,
+        step,
+        reason,
+        action: spec.on_unstable.name(),
+    };
+    match spec.on_unstable {
+        OnUnstable::Fail => Err(Error::invalid(
+            benchmark,
+            format!("trajectory {trajectory}, step {step}"),
+            format!(
+                "simulation became unstable: {} (choose --on-unstable drop or truncate to keep \
+                 the rest)",
+                record.reason
+            ),
+        )),
+        OnUnstable::Truncate if step + 1 >= 2 => {
+            // Rows 0..=step are the states before the failed step.
+            states.truncate((step + 1) * n);
+            controls.truncate((step + 1) * m);
+            Trajectory::new(system, states, controls).map(|t| (Some(t), Some(record)))
+        }
+        OnUnstable::Truncate | OnUnstable::Drop => {
+            record.action = "drop";
+            Ok((None, Some(record)))
+        }
+    }
 }
 
 #[cfg(test)]
@@ -99,11 +215,12 @@ mod tests {
                 steps: 20,
                 seed: 100,
                 input: InputKind::Uniform,
+                on_unstable: OnUnstable::Fail,
             };
-            let d = generate(b, &spec, &|| {}).unwrap();
+            let d = generate(b, &spec, &|| {}).unwrap().dataset;
             assert_eq!(d.trajectories().len(), 5);
             assert_eq!(d.total_steps(), 100);
-            let again = generate(b, &spec, &|| {}).unwrap();
+            let again = generate(b, &spec, &|| {}).unwrap().dataset;
             assert_eq!(d.content_hash(), again.content_hash());
             let other = generate(
                 b,
@@ -113,10 +230,11 @@ mod tests {
                 },
                 &|| {},
             )
-            .unwrap();
+            .unwrap()
+            .dataset;
             assert_ne!(d.content_hash(), other.content_hash());
             // Re-simulate one step of every trajectory: the data are the simulator's.
-            let mut s = b.simulator().session().unwrap();
+            let mut s = b.simulator().unwrap().session().unwrap();
             let n = d.system().n();
             for t in d.trajectories() {
                 let mut x1 = vec![0.0; n];
@@ -138,8 +256,9 @@ mod tests {
             steps: 2,
             seed: 1,
             input: InputKind::Uniform,
+            on_unstable: OnUnstable::Fail,
         };
-        let d = generate(&b, &spec, &|| {}).unwrap();
+        let d = generate(&b, &spec, &|| {}).unwrap().dataset;
         for t in d.trajectories() {
             let x0 = t.state(0);
             assert!(x0[0].abs() <= 1.0 && x0[1..].iter().all(|v| *v == 0.0));
@@ -154,6 +273,7 @@ mod tests {
             steps: 10,
             seed: 0,
             input: InputKind::Uniform,
+            on_unstable: OnUnstable::Fail,
         };
         assert!(generate(b, &bad, &|| {})
             .unwrap_err()

@@ -3,7 +3,10 @@
 
 pub mod analytic;
 pub mod generate;
+pub mod gym_assets;
 pub mod inputs;
+pub mod mujoco;
+pub mod paper;
 
 use mpcfolio_core::plugin::{Registry, Source};
 use mpcfolio_core::Result;
@@ -12,6 +15,9 @@ use std::sync::Arc;
 /// Registers every built-in benchmark.
 pub fn register(registry: &mut Registry) -> Result<()> {
     for b in analytic::all() {
+        registry.register_benchmark(Arc::new(b), Source::BuiltIn(env!("CARGO_PKG_NAME")))?;
+    }
+    for b in mujoco::all() {
         registry.register_benchmark(Arc::new(b), Source::BuiltIn(env!("CARGO_PKG_NAME")))?;
     }
     Ok(())

@@ -46,8 +46,11 @@ fn cartpole(trajectories: usize, steps: usize, seed: u64) -> Dataset {
         steps,
         seed,
         input: Default::default(),
+        on_unstable: Default::default(),
     };
-    generate(&bench, &spec, &|| {}).expect("generation works")
+    generate(&bench, &spec, &|| {})
+        .expect("generation works")
+        .dataset
 }
 
 /// A 2-d float64 array in NumPy's .npy format (version 1.0).

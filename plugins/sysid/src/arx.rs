@@ -288,10 +288,12 @@ pub(crate) mod tests {
                 steps,
                 seed: 11,
                 input: Default::default(),
+                on_unstable: Default::default(),
             },
             &|| {},
         )
         .unwrap()
+        .dataset
     }
 
     /// Seconds per 3-fold CV evaluation (3 fits on 2/3 of the trajectories, one-step

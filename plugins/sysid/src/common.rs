@@ -133,8 +133,10 @@ pub fn cartpole(trajectories: usize, steps: usize, seed: u64) -> Dataset {
             steps,
             seed,
             input: Default::default(),
+            on_unstable: Default::default(),
         },
         &|| {},
     )
     .expect("generation works")
+    .dataset
 }

@@ -865,10 +865,12 @@ mod tests {
                 steps,
                 seed: 3,
                 input: Default::default(),
+                on_unstable: Default::default(),
             },
             &|| {},
         )
         .unwrap()
+        .dataset
     }
 
     #[test]
