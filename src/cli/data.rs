@@ -159,7 +159,10 @@ pub fn run(cmd: DataCommand) -> Result<()> {
                     }
                 );
             }
-            let dataset = generated.dataset;
+            let mut dataset = generated.dataset;
+            if let Some(k) = a.substeps {
+                dataset.provenance.extra.insert("substeps".into(), k.into());
+            }
             let elapsed = started.elapsed();
             data::write_npz(&dataset, &a.out)?;
             println!(

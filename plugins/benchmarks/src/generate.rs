@@ -135,7 +135,9 @@ pub fn generate(
     }
     let provenance = Provenance {
         benchmark: Some(benchmark.name().to_string()),
-        variant: None,
+        variant: benchmark
+            .variant_of()
+            .map(|(base, change)| format!("{base}/{change}")),
         generator: Some(spec.input.name().to_string()),
         seed: Some(spec.seed),
         extra: Default::default(),

@@ -278,7 +278,8 @@ impl Variant {
         match self {
             Variant::Stock => "stock model".into(),
             Variant::Gravity { factor, .. } => {
-                format!("gravity × {factor} ({} m/s²)", -factor * STANDARD_GRAVITY)
+                let g = -factor * STANDARD_GRAVITY;
+                format!("gravity × {factor} ({g:.4} m/s²)")
             }
             Variant::Morphology { geoms, factor, .. } => {
                 format!("size of {} × {factor}", geoms.join(", "))
