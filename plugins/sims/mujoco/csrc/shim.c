@@ -83,51 +83,32 @@ mjModel *mpcf_load_xml_file(const char *path, char *err, int err_sz) {
   return m;
 }
 
-// `substeps` calls of mj_step. Returns 0, or 1 after a MuJoCo error (message in mpcf_last_error;
-// the data must then be reset before further use).
+// Runs BODY with the error handler armed; evaluates to 0, or 1 after a MuJoCo error (message in
+// mpcf_last_error; the data must then be reset before further use).
+#define GUARDED(BODY)                                                                        \
+  do {                                                                                       \
+    jmp_buf here;                                                                            \
+    jmp_buf *outer = armed;                                                                  \
+    armed = &here;                                                                           \
+    int failed = 0;                                                                          \
+    if (setjmp(here) == 0) {                                                                 \
+      BODY;                                                                                  \
+    } else {                                                                                 \
+      failed = 1;                                                                            \
+    }                                                                                        \
+    armed = outer;                                                                           \
+    return failed;                                                                           \
+  } while (0)
+
+// `substeps` calls of mj_step.
 int mpcf_step(const mjModel *m, mjData *d, int substeps) {
-  jmp_buf here;
-  jmp_buf *outer = armed;
-  armed = &here;
-  int failed = 0;
-  if (setjmp(here) == 0) {
-    for (int k = 0; k < substeps; k++) {
-      mj_step(m, d);
-    }
-  } else {
-    failed = 1;
-  }
-  armed = outer;
-  return failed;
+  GUARDED(for (int k = 0; k < substeps; k++) mj_step(m, d));
 }
 
 // Position-dependent quantities (body and site poses, centres of mass) of d's qpos.
 int mpcf_kinematics(const mjModel *m, mjData *d) {
-  jmp_buf here;
-  jmp_buf *outer = armed;
-  armed = &here;
-  int failed = 0;
-  if (setjmp(here) == 0) {
-    mj_kinematics(m, d);
-    mj_comPos(m, d);
-  } else {
-    failed = 1;
-  }
-  armed = outer;
-  return failed;
+  GUARDED(mj_kinematics(m, d); mj_comPos(m, d));
 }
 
-// mj_forward under the guard (a model's compiled quantities, e.g. for tests).
-int mpcf_forward(const mjModel *m, mjData *d) {
-  jmp_buf here;
-  jmp_buf *outer = armed;
-  armed = &here;
-  int failed = 0;
-  if (setjmp(here) == 0) {
-    mj_forward(m, d);
-  } else {
-    failed = 1;
-  }
-  armed = outer;
-  return failed;
-}
+// mj_forward under the guard.
+int mpcf_forward(const mjModel *m, mjData *d) { GUARDED(mj_forward(m, d)); }

@@ -172,3 +172,56 @@ fn unlimited_controls_need_bounds() {
     .unwrap();
     assert_eq!(s.control_bounds(), [(-1.0, 1.0)]);
 }
+
+/// Ten free boxes, apart at load time; the stack is sized so that MuJoCo compiles the model
+/// but overflows once every box overlaps every other.
+fn crowded(nstack: usize) -> String {
+    let boxes: String = (0..10)
+        .map(|i| {
+            format!(
+                r#"<body pos="{} 0 1"><freejoint/><geom type="box" size="0.1 0.1 0.1"/></body>"#,
+                i
+            )
+        })
+        .collect();
+    format!(
+        r#"<mujoco model="crowded"><size nstack="{nstack}"/><worldbody>{boxes}</worldbody></mujoco>"#
+    )
+}
+
+#[test]
+fn a_mujoco_error_mid_step_returns_instead_of_exiting() {
+    // The smallest stack that compiles (MuJoCo's compiler reports its own overflow as a load
+    // error, which is tested here too).
+    let (model, nstack) = (100..20_000)
+        .step_by(100)
+        .find_map(|n| {
+            Model::from_xml("crowded.xml", &crowded(n))
+                .ok()
+                .map(|m| (m, n))
+        })
+        .expect("some stack size compiles");
+    let e = Model::from_xml("crowded.xml", &crowded(nstack - 100)).unwrap_err();
+    assert!(e.to_string().contains("Stack overflow"), "{e}");
+    let mut d = Data::new(&model).unwrap();
+    d.step(1).expect("apart, the boxes fit the stack");
+    // Stack all boxes in one place: 45 box pairs collide.
+    let nq = model.nq();
+    let mut x = vec![0.0; model.state_len()];
+    for b in 0..10 {
+        x[7 * b + 2] = 1.0;
+        x[7 * b + 3] = 1.0;
+    }
+    assert_eq!(nq, 70);
+    d.set_state(&x);
+    match d.step(1) {
+        Err(Instability::Error(message)) => {
+            assert!(message.to_lowercase().contains("stack"), "{message}")
+        }
+        other => panic!("expected a MuJoCo error, got {other:?}"),
+    }
+    // The data was reset and stays usable.
+    d.step(1)
+        .expect("after the reset the boxes are apart again");
+    assert!(!std::path::Path::new("MUJOCO_LOG.TXT").exists());
+}
