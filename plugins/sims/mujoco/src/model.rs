@@ -197,6 +197,19 @@ impl Model {
         Ok(())
     }
 
+    /// MuJoCo's integration step in seconds (`<option timestep>`).
+    pub fn set_timestep(&mut self, timestep: f64) -> Result<()> {
+        if !(timestep.is_finite() && timestep > 0.0) {
+            return Err(Error::invalid(
+                &self.source,
+                "option timestep",
+                format!("must be a finite number > 0, got {timestep}"),
+            ));
+        }
+        unsafe { self.ptr.as_mut() }.opt.timestep = timestep;
+        Ok(())
+    }
+
     fn slice(&self, p: *const f64, len: usize) -> &[f64] {
         if len == 0 {
             return &[];

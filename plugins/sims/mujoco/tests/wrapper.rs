@@ -64,12 +64,15 @@ fn load_errors_carry_mujoco_text() {
 }
 
 #[test]
-fn gravity_must_be_finite() {
+fn options_must_be_valid() {
     let mut m = Model::from_xml("pendulum.xml", PENDULUM).unwrap();
     m.set_gravity([0.0, 0.0, -4.905]).unwrap();
     assert_eq!(m.gravity(), [0.0, 0.0, -4.905]);
     let e = m.set_gravity([0.0, 0.0, f64::NAN]).unwrap_err();
     assert!(e.to_string().contains("gravity"), "{e}");
+    m.set_timestep(0.005).unwrap();
+    assert_eq!(m.timestep(), 0.005);
+    assert!(m.set_timestep(0.0).is_err() && m.set_timestep(f64::INFINITY).is_err());
 }
 
 #[test]
