@@ -2,6 +2,7 @@ use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use mpcfolio_benchmarks::generate::{generate, GenerateSpec, OnUnstable};
 use mpcfolio_benchmarks::inputs::InputKind;
+use mpcfolio_benchmarks::urdf_robots;
 use mpcfolio_core::data::{self, CsvImport, Dataset};
 use mpcfolio_core::{Error, Result};
 use std::path::PathBuf;
@@ -40,8 +41,24 @@ pub struct PaperArgs {
 #[derive(Args, Debug)]
 pub struct GenerateArgs {
     /// Benchmark name (see `mpcfolio benchmarks list`).
-    #[arg(long)]
-    benchmark: String,
+    #[arg(long, required_unless_present = "urdf", conflicts_with = "urdf")]
+    benchmark: Option<String>,
+    /// A URDF robot of your own, simulated on Rapier (no code needed); needs --controls.
+    #[arg(long, requires = "controls")]
+    urdf: Option<PathBuf>,
+    /// With --urdf: the joints driven by torques (forces for prismatic joints), comma-separated;
+    /// the state is their positions, then any other joints', then the velocities.
+    #[arg(long, value_delimiter = ',', requires = "urdf")]
+    controls: Option<Vec<String>>,
+    /// With --urdf: the time step, s.
+    #[arg(long, default_value_t = 0.05, requires = "urdf")]
+    dt: f64,
+    /// With --urdf: torque bounds LO,HI for every control (default: each joint's <limit effort>).
+    #[arg(long, requires = "urdf", value_parser = parse_bounds, allow_hyphen_values = true)]
+    control_bounds: Option<(f64, f64)>,
+    /// With --urdf: a ground plane at this height (default: none).
+    #[arg(long, requires = "urdf", allow_hyphen_values = true)]
+    ground: Option<f64>,
     /// Number of trajectories.
     #[arg(long, default_value_t = 100)]
     trajs: usize,
@@ -66,6 +83,25 @@ pub struct GenerateArgs {
     /// Output .npz file.
     #[arg(short, long)]
     out: PathBuf,
+}
+
+fn parse_bounds(s: &str) -> std::result::Result<(f64, f64), String> {
+    let parts: Vec<&str> = s.split(',').collect();
+    let [lo, hi] = parts.as_slice() else {
+        return Err(format!("`{s}`: expected LO,HI"));
+    };
+    let lo: f64 = lo
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{lo}` is not a number"))?;
+    let hi: f64 = hi
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{hi}` is not a number"))?;
+    if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+        return Err(format!("`{s}`: need finite LO < HI"));
+    }
+    Ok((lo, hi))
 }
 
 fn parse_on_unstable(s: &str) -> std::result::Result<OnUnstable, String> {
@@ -119,11 +155,36 @@ pub struct ImportArgs {
 pub fn run(cmd: DataCommand) -> Result<()> {
     match cmd {
         DataCommand::Generate(a) => {
-            let registry = crate::wiring::registry()?;
-            let mut benchmark = registry.benchmark(&a.benchmark)?;
-            if let Some(k) = a.substeps {
-                benchmark = benchmark.with_substeps(k)?;
-            }
+            let benchmark: std::sync::Arc<dyn mpcfolio_core::plugin::Benchmark> =
+                match (&a.benchmark, &a.urdf) {
+                    (_, Some(path)) => {
+                        if !(a.dt.is_finite() && a.dt > 0.0) {
+                            return Err(Error::invalid(
+                                "data generate",
+                                "--dt",
+                                format!("must be a finite number > 0, got {}", a.dt),
+                            ));
+                        }
+                        std::sync::Arc::new(urdf_robots::user_benchmark(&urdf_robots::UserUrdf {
+                            path,
+                            controls: a.controls.as_deref().unwrap_or_default(),
+                            dt: a.dt,
+                            substeps: a.substeps.unwrap_or(10),
+                            control_bounds: a.control_bounds,
+                            ground: a.ground,
+                        })?)
+                    }
+                    (Some(name), None) => {
+                        let registry = crate::wiring::registry()?;
+                        let b = registry.benchmark(name)?;
+                        match a.substeps {
+                            Some(k) => b.with_substeps(k)?,
+                            None => b,
+                        }
+                    }
+                    (None, None) => unreachable!("clap requires --benchmark or --urdf"),
+                };
+            let label = benchmark.name().to_string();
             let spec = GenerateSpec {
                 trajectories: a.trajs,
                 steps: a.steps,
@@ -139,7 +200,7 @@ pub fn run(cmd: DataCommand) -> Result<()> {
                 )
                 .expect("valid template"),
             );
-            bar.set_message(format!("generating {}", a.benchmark));
+            bar.set_message(format!("generating {label}"));
             let started = std::time::Instant::now();
             let generated = with_jobs(a.jobs, || {
                 generate(benchmark.as_ref(), &spec, &|| bar.inc(1))
@@ -148,7 +209,7 @@ pub fn run(cmd: DataCommand) -> Result<()> {
             for u in &generated.unstable {
                 eprintln!(
                     "warning: {}: trajectory {}, step {}: simulation became unstable ({}); {}",
-                    a.benchmark,
+                    label,
                     u.trajectory,
                     u.step,
                     u.reason,
@@ -170,7 +231,7 @@ pub fn run(cmd: DataCommand) -> Result<()> {
                 a.out.display(),
                 dataset.trajectories().len(),
                 a.steps,
-                a.benchmark,
+                label,
                 elapsed.as_secs_f64(),
                 &dataset.content_hash()[..16]
             );

@@ -1,6 +1,7 @@
 use clap::Subcommand;
 use mpcfolio_benchmarks::gym_assets;
 use mpcfolio_benchmarks::mujoco::{self, Variant, STANDARD_GRAVITY};
+use mpcfolio_benchmarks::urdf_robots;
 use mpcfolio_core::fsutil::write_atomic_bytes;
 use mpcfolio_core::{Error, Result};
 use mpcfolio_urdf::mjcf::{rewrite_mjcf, MjcfEdits};
@@ -14,15 +15,20 @@ pub enum VariantsCommand {
         #[arg(long)]
         json: bool,
     },
-    /// Write a robot's MJCF with changed gravity and/or a scaled body part.
+    /// Write a robot's MJCF with changed gravity and/or a scaled body part, or a URDF robot's
+    /// (ours or your own file) with a scaled part.
     Write {
-        /// Robot name (`hopper`, `HalfCheetah`, ...).
+        /// Robot name (`hopper`, `HalfCheetah`, `acrobot-urdf`, ...).
+        #[arg(long, required_unless_present = "urdf", conflicts_with = "urdf")]
+        robot: Option<String>,
+        /// A URDF file of your own.
         #[arg(long)]
-        robot: String,
+        urdf: Option<PathBuf>,
         /// Gravity factor s: g = s·(−9.81) along z.
         #[arg(long)]
         gravity: Option<f64>,
-        /// Body part to scale (`thigh`, `torso`, ...; see `variants list`).
+        /// Body part to scale (`thigh`, `torso`, ...; see `variants list`; for URDF robots also
+        /// any link name).
         #[arg(long, requires = "scale")]
         part: Option<String>,
         /// Factor for every number of the `size` of the part's geoms (e.g. 1.25 Big, 0.75 Small).
@@ -37,6 +43,23 @@ pub enum VariantsCommand {
 pub fn run(cmd: VariantsCommand) -> Result<()> {
     match cmd {
         VariantsCommand::List { json } => {
+            for robot in &urdf_robots::URDF_ROBOTS {
+                for v in urdf_robots::catalogue(robot) {
+                    if v == urdf_robots::UrdfVariant::Stock {
+                        continue;
+                    }
+                    let name = format!("{}{}", robot.name, v.suffix());
+                    if json {
+                        let line = serde_json::json!({
+                            "name": name, "robot": robot.name, "file": robot.file,
+                            "change": v.describe(),
+                        });
+                        println!("{line}");
+                    } else {
+                        println!("{name:<34} {:<16} {}", robot.name, v.describe());
+                    }
+                }
+            }
             for robot in &mujoco::ROBOTS {
                 for v in mujoco::catalogue(robot) {
                     if v == Variant::Stock {
@@ -57,12 +80,17 @@ pub fn run(cmd: VariantsCommand) -> Result<()> {
         }
         VariantsCommand::Write {
             robot,
+            urdf,
             gravity,
             part,
             scale,
             out,
         } => {
-            let robot = mujoco::robot(&robot)?;
+            let urdf_robot = robot.as_deref().and_then(urdf_robots::robot);
+            if urdf.is_some() || urdf_robot.is_some() {
+                return write_urdf_variant(urdf, urdf_robot, gravity, part, scale, &out);
+            }
+            let robot = mujoco::robot(robot.as_deref().unwrap_or_default())?;
             if gravity.is_none() && part.is_none() {
                 return Err(Error::invalid(
                     "variants write",
@@ -82,13 +110,7 @@ pub fn run(cmd: VariantsCommand) -> Result<()> {
                 edits.gravity = Some([0.0, 0.0, -s * STANDARD_GRAVITY]);
             }
             if let (Some(part), Some(scale)) = (part, scale) {
-                if !(scale.is_finite() && scale > 0.0) {
-                    return Err(Error::invalid(
-                        "variants write",
-                        "--scale",
-                        format!("must be a finite number > 0, got {scale}"),
-                    ));
-                }
+                check_scale(scale)?;
                 let (_, geoms) = robot
                     .parts
                     .iter()
@@ -113,5 +135,65 @@ pub fn run(cmd: VariantsCommand) -> Result<()> {
             println!("wrote {} (from {})", out.display(), path.display());
         }
     }
+    Ok(())
+}
+
+fn check_scale(scale: f64) -> Result<()> {
+    if scale.is_finite() && scale > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::invalid(
+            "variants write",
+            "--scale",
+            format!("must be a finite number > 0, got {scale}"),
+        ))
+    }
+}
+
+/// A URDF variant: gravity is a simulator option (the benchmarks' `-gravity-*` variants), so
+/// only morphology is written into the file.
+fn write_urdf_variant(
+    path: Option<PathBuf>,
+    robot: Option<&'static urdf_robots::UrdfRobot>,
+    gravity: Option<f64>,
+    part: Option<String>,
+    scale: Option<f64>,
+    out: &std::path::Path,
+) -> Result<()> {
+    if gravity.is_some() {
+        return Err(Error::invalid(
+            "variants write",
+            "--gravity",
+            "gravity is a simulator option for URDF robots, not part of the file; use a \
+             `<robot>-gravity-*` benchmark (see `variants list`)",
+        ));
+    }
+    let (Some(part), Some(scale)) = (part, scale) else {
+        return Err(Error::invalid(
+            "variants write",
+            "--part",
+            "a URDF variant needs --part and --scale",
+        ));
+    };
+    check_scale(scale)?;
+    let (source, mut urdf, parts) = match (path, robot) {
+        (Some(p), _) => (
+            p.display().to_string(),
+            mpcfolio_urdf::read_urdf(&p)?,
+            &[][..],
+        ),
+        (None, Some(r)) => (r.file.to_string(), urdf_robots::parse_robot(r)?, r.parts),
+        (None, None) => unreachable!("called with a URDF robot or file"),
+    };
+    let links = urdf_robots::part_links(&source, &urdf, parts, &part)?;
+    let names: Vec<&str> = links.iter().map(String::as_str).collect();
+    mpcfolio_urdf::scale_links(&source, &mut urdf, &names, scale)?;
+    let text = mpcfolio_urdf::write_urdf(&urdf)?;
+    write_atomic_bytes(out, text.as_bytes())?;
+    println!(
+        "wrote {} (from {source}: {} × {scale})",
+        out.display(),
+        links.join(", ")
+    );
     Ok(())
 }

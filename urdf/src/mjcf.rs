@@ -464,7 +464,7 @@ fn unescape(source_name: &str, xml: &str, value: &Range<usize>) -> Result<String
 
 /// "line L, column C (byte B)" (1-based line and column, column and byte counted in bytes) of a
 /// byte offset, for error messages.
-fn position(xml: &str, at: usize) -> String {
+pub(crate) fn position(xml: &str, at: usize) -> String {
     let before = &xml.as_bytes()[..at.min(xml.len())];
     let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
     let column = before.len()

@@ -55,10 +55,19 @@ impl TaskScore {
     pub fn describe(&self, state_names: &[String]) -> String {
         match self {
             TaskScore::ThresholdSeconds {
-                dims, threshold, ..
+                dims,
+                goal,
+                threshold,
             } => {
-                let names: Vec<&str> = dims.iter().map(|&i| state_names[i].as_str()).collect();
-                format!("seconds with max |{}| > {threshold}", names.join("|, |"))
+                let terms: Vec<String> = dims
+                    .iter()
+                    .zip(goal)
+                    .map(|(&i, g)| match *g {
+                        0.0 => format!("|{}|", state_names[i]),
+                        g => format!("|{} − {g:.4}|", state_names[i]),
+                    })
+                    .collect();
+                format!("seconds with max {} > {threshold}", terms.join(", "))
             }
             TaskScore::StepsOutsideBox { lower, upper } => {
                 let parts: Vec<String> = state_names

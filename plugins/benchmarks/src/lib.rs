@@ -7,6 +7,7 @@ pub mod gym_assets;
 pub mod inputs;
 pub mod mujoco;
 pub mod paper;
+pub mod urdf_robots;
 
 use mpcfolio_core::plugin::{Registry, Source};
 use mpcfolio_core::Result;
@@ -18,6 +19,9 @@ pub fn register(registry: &mut Registry) -> Result<()> {
         registry.register_benchmark(Arc::new(b), Source::BuiltIn(env!("CARGO_PKG_NAME")))?;
     }
     for b in mujoco::all() {
+        registry.register_benchmark(Arc::new(b), Source::BuiltIn(env!("CARGO_PKG_NAME")))?;
+    }
+    for b in urdf_robots::all()? {
         registry.register_benchmark(Arc::new(b), Source::BuiltIn(env!("CARGO_PKG_NAME")))?;
     }
     Ok(())

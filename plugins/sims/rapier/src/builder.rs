@@ -1,0 +1,963 @@
+//! URDF → an immutable description of one Rapier world (bodies, colliders, one multibody),
+//! which every session clones into its own world.
+
+use crate::session::RapierSession;
+use crate::{LinkForces, RapierOptions};
+use mpcfolio_core::data::System;
+use mpcfolio_core::plugin::{SimSession, Simulator};
+use mpcfolio_core::{Error, Result};
+use rapier3d::prelude::*;
+use std::collections::HashMap;
+use std::sync::Arc;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum DofKind {
+    Revolute,
+    Prismatic,
+}
+
+/// One moving joint (one degree of freedom), in state order.
+#[derive(Clone, Debug)]
+pub(crate) struct Dof {
+    pub joint: String,
+    pub kind: DofKind,
+    /// Multibody link ids of the joint's child and parent links.
+    pub link: usize,
+    pub parent_link: usize,
+    pub child_body: RigidBodyHandle,
+    pub parent_body: RigidBodyHandle,
+    /// False when the parent is the fixed root (a reaction on it would do nothing).
+    pub parent_moves: bool,
+    /// Index of the coordinate in Rapier's 6-vector of joint coordinates (3 = AngX, 0 = LinX).
+    pub axis: usize,
+    /// Index in the multibody's generalized velocity vector.
+    pub dof: usize,
+    /// The joint at q = 0 with its spring: setting a state copies it, then displaces it by q,
+    /// so the coordinates are exactly x whatever the session ran before.
+    pub neutral: MultibodyJoint,
+}
+
+#[derive(Clone, Debug)]
+pub(crate) struct LinkInfo {
+    pub name: String,
+    pub body: RigidBodyHandle,
+    /// Multibody link id.
+    pub link: usize,
+    /// False for the root link, fixed to the world.
+    pub moves: bool,
+}
+
+/// The world every session starts from (cloned, never stepped).
+pub(crate) struct Template {
+    pub bodies: RigidBodySet,
+    pub colliders: ColliderSet,
+    pub multibodies: MultibodyJointSet,
+    pub multibody: MultibodyIndex,
+    pub params: IntegrationParameters,
+    pub gravity: Vector,
+}
+
+/// A fixed-base URDF robot on Rapier. Shareable between threads; each `session()` clones the
+/// template world, so rollouts on different threads never share Rapier state.
+pub struct RapierSimulator {
+    name: String,
+    source: String,
+    system: System,
+    bounds: Vec<(f64, f64)>,
+    options: RapierOptions,
+    state_joints: Vec<String>,
+    pub(crate) template: Template,
+    pub(crate) links: Vec<LinkInfo>,
+    pub(crate) dofs: Vec<Dof>,
+    pub(crate) has_colliders: bool,
+    pub(crate) link_forces: Option<Arc<dyn LinkForces>>,
+}
+
+/// f64 rotation matrix of a URDF `rpy` (fixed axes x, y, z: R = Rz(yaw)·Ry(pitch)·Rx(roll)).
+fn rpy_matrix(rpy: [f64; 3]) -> [[f64; 3]; 3] {
+    let (sr, cr) = rpy[0].sin_cos();
+    let (sp, cp) = rpy[1].sin_cos();
+    let (sy, cy) = rpy[2].sin_cos();
+    [
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ]
+}
+
+fn rpy_quat(rpy: [f64; 3]) -> Rotation {
+    let (sr, cr) = (rpy[0] / 2.0).sin_cos();
+    let (sp, cp) = (rpy[1] / 2.0).sin_cos();
+    let (sy, cy) = (rpy[2] / 2.0).sin_cos();
+    Rotation::from_xyzw(
+        (sr * cp * cy - cr * sp * sy) as Real,
+        (cr * sp * cy + sr * cp * sy) as Real,
+        (cr * cp * sy - sr * sp * cy) as Real,
+        (cr * cp * cy + sr * sp * sy) as Real,
+    )
+    .normalize()
+}
+
+pub(crate) fn vector(v: [f64; 3]) -> Vector {
+    Vector::new(v[0] as Real, v[1] as Real, v[2] as Real)
+}
+
+pub(crate) fn array(v: Vector) -> [f64; 3] {
+    [v.x as f64, v.y as f64, v.z as f64]
+}
+
+fn pose(p: &urdf_rs::Pose) -> Pose {
+    Pose::from_parts(vector(p.xyz.0), rpy_quat(p.rpy.0))
+}
+
+fn finite3(v: [f64; 3]) -> bool {
+    v.iter().all(|c| c.is_finite())
+}
+
+/// The URDF inertia tensor as a symmetric matrix in its own (inertial origin) frame.
+fn inertia_matrix(i: &urdf_rs::Inertia) -> [[f64; 3]; 3] {
+    [
+        [i.ixx, i.ixy, i.ixz],
+        [i.ixy, i.iyy, i.iyz],
+        [i.ixz, i.iyz, i.izz],
+    ]
+}
+
+/// R·I·Rᵀ.
+fn rotate_inertia(r: &[[f64; 3]; 3], i: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    let mut ri = [[0.0; 3]; 3];
+    for a in 0..3 {
+        for b in 0..3 {
+            ri[a][b] = (0..3).map(|k| r[a][k] * i[k][b]).sum();
+        }
+    }
+    let mut out = [[0.0; 3]; 3];
+    for a in 0..3 {
+        for b in 0..3 {
+            out[a][b] = (0..3).map(|k| ri[a][k] * r[b][k]).sum();
+        }
+    }
+    out
+}
+
+/// Positive semi-definite, by all principal minors (with a tolerance for rounding).
+fn is_psd(m: &[[f64; 3]; 3]) -> bool {
+    let scale = m[0][0].abs() + m[1][1].abs() + m[2][2].abs();
+    let tol = 1e-9 * scale.max(f64::MIN_POSITIVE);
+    let minor = |a: usize, b: usize| m[a][a] * m[b][b] - m[a][b] * m[b][a];
+    let det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+        - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+    (0..3).all(|a| m[a][a] >= -tol)
+        && minor(0, 1) >= -tol * scale
+        && minor(0, 2) >= -tol * scale
+        && minor(1, 2) >= -tol * scale
+        && det >= -tol * scale * scale
+}
+
+/// The collider shapes of one link (in the link frame), or an error naming link and file.
+fn link_shapes(source: &str, link: &urdf_rs::Link) -> Result<Vec<(SharedShape, Pose)>> {
+    let field = || format!("link `{}` <collision>", link.name);
+    let positive = |what: &str, v: f64| {
+        if v.is_finite() && v > 0.0 {
+            Ok(v as Real)
+        } else {
+            Err(Error::invalid(
+                source,
+                field(),
+                format!("{what} must be a finite number > 0, got {v}"),
+            ))
+        }
+    };
+    let mut shapes = Vec::new();
+    for collision in &link.collision {
+        if !finite3(collision.origin.xyz.0) || !finite3(collision.origin.rpy.0) {
+            return Err(Error::invalid(source, field(), "non-finite origin"));
+        }
+        let origin = pose(&collision.origin);
+        let (shape, local) = match &collision.geometry {
+            urdf_rs::Geometry::Box { size } => (
+                SharedShape::cuboid(
+                    positive("box size x", size[0])? / 2.0,
+                    positive("box size y", size[1])? / 2.0,
+                    positive("box size z", size[2])? / 2.0,
+                ),
+                Pose::IDENTITY,
+            ),
+            // URDF cylinders and capsules lie along z; Rapier's cylinder lies along y, so a
+            // quarter turn about x takes its y axis onto z.
+            urdf_rs::Geometry::Cylinder { radius, length } => (
+                SharedShape::cylinder(
+                    positive("cylinder length", *length)? / 2.0,
+                    positive("cylinder radius", *radius)?,
+                ),
+                Pose::from_rotation(Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2)),
+            ),
+            urdf_rs::Geometry::Capsule { radius, length } => (
+                SharedShape::capsule_z(
+                    positive("capsule length", *length)? / 2.0,
+                    positive("capsule radius", *radius)?,
+                ),
+                Pose::IDENTITY,
+            ),
+            urdf_rs::Geometry::Sphere { radius } => (
+                SharedShape::ball(positive("sphere radius", *radius)?),
+                Pose::IDENTITY,
+            ),
+            urdf_rs::Geometry::Mesh { filename, .. } => {
+                return Err(Error::invalid(
+                    source,
+                    field(),
+                    format!(
+                        "mesh geometry `{filename}` is not supported by the Rapier simulator; \
+                         use box, cylinder, sphere or capsule collision shapes"
+                    ),
+                ))
+            }
+        };
+        shapes.push((shape, origin * local));
+    }
+    Ok(shapes)
+}
+
+impl RapierSimulator {
+    /// Builds the simulator of `robot`; `source` names the URDF file in errors.
+    pub fn from_urdf(
+        name: &str,
+        source: &str,
+        robot: &urdf_rs::Robot,
+        options: RapierOptions,
+    ) -> Result<RapierSimulator> {
+        validate_options(name, &options)?;
+
+        // --- The link tree. ---
+        let mut link_index = HashMap::new();
+        for (i, link) in robot.links.iter().enumerate() {
+            if link_index.insert(link.name.as_str(), i).is_some() {
+                return Err(Error::invalid(
+                    source,
+                    format!("link `{}`", link.name),
+                    "appears twice",
+                ));
+            }
+        }
+        if robot.links.is_empty() {
+            return Err(Error::invalid(source, "robot", "has no links"));
+        }
+        let mut parent_joint: Vec<Option<usize>> = vec![None; robot.links.len()];
+        let mut children: Vec<Vec<usize>> = vec![Vec::new(); robot.links.len()];
+        let mut joint_names = HashMap::new();
+        for (j, joint) in robot.joints.iter().enumerate() {
+            let field = || format!("joint `{}`", joint.name);
+            if joint_names.insert(joint.name.as_str(), j).is_some() {
+                return Err(Error::invalid(source, field(), "appears twice"));
+            }
+            let parent = *link_index.get(joint.parent.link.as_str()).ok_or_else(|| {
+                Error::invalid(
+                    source,
+                    field(),
+                    format!("parent link `{}` does not exist", joint.parent.link),
+                )
+            })?;
+            let child = *link_index.get(joint.child.link.as_str()).ok_or_else(|| {
+                Error::invalid(
+                    source,
+                    field(),
+                    format!("child link `{}` does not exist", joint.child.link),
+                )
+            })?;
+            if let Some(other) = parent_joint[child] {
+                return Err(Error::invalid(
+                    source,
+                    field(),
+                    format!(
+                        "link `{}` is already the child of joint `{}`",
+                        joint.child.link, robot.joints[other].name
+                    ),
+                ));
+            }
+            parent_joint[child] = Some(j);
+            children[parent].push(j);
+            match joint.joint_type {
+                urdf_rs::JointType::Revolute
+                | urdf_rs::JointType::Continuous
+                | urdf_rs::JointType::Prismatic
+                | urdf_rs::JointType::Fixed => {}
+                ref other => {
+                    return Err(Error::invalid(
+                        source,
+                        field(),
+                        format!(
+                            "{other:?} joints are not supported (revolute, continuous, prismatic \
+                             and fixed are)"
+                        ),
+                    ))
+                }
+            }
+            if !finite3(joint.origin.xyz.0) || !finite3(joint.origin.rpy.0) {
+                return Err(Error::invalid(source, field(), "non-finite origin"));
+            }
+        }
+        let roots: Vec<usize> = (0..robot.links.len())
+            .filter(|&l| parent_joint[l].is_none())
+            .collect();
+        let root = match roots.as_slice() {
+            [root] => *root,
+            [] => return Err(Error::invalid(source, "robot", "the joints form a loop")),
+            many => {
+                let names: Vec<&str> = many.iter().map(|&l| robot.links[l].name.as_str()).collect();
+                return Err(Error::invalid(
+                    source,
+                    "robot",
+                    format!(
+                        "several root links ({}): the links must form one tree",
+                        names.join(", ")
+                    ),
+                ));
+            }
+        };
+        // Joints from the root to the leaves (a parent's joint before its children's).
+        let mut order = Vec::with_capacity(robot.joints.len());
+        let mut queue = std::collections::VecDeque::from([root]);
+        while let Some(link) = queue.pop_front() {
+            for &j in &children[link] {
+                order.push(j);
+                queue.push_back(link_index[robot.joints[j].child.link.as_str()]);
+            }
+        }
+        if order.len() != robot.joints.len() {
+            return Err(Error::invalid(
+                source,
+                "robot",
+                "some joints are not reachable from the root link (a loop)",
+            ));
+        }
+
+        // --- Inertials. ---
+        let mut masses = vec![0.0; robot.links.len()];
+        for (l, link) in robot.links.iter().enumerate() {
+            let field = || format!("link `{}` <inertial>", link.name);
+            let inertial = &link.inertial;
+            let m = inertial.mass.value;
+            if !(m.is_finite() && m >= 0.0) {
+                return Err(Error::invalid(
+                    source,
+                    field(),
+                    format!("mass must be a finite number >= 0, got {m}"),
+                ));
+            }
+            let i = inertia_matrix(&inertial.inertia);
+            if !i.iter().flatten().all(|v| v.is_finite())
+                || !finite3(inertial.origin.xyz.0)
+                || !finite3(inertial.origin.rpy.0)
+            {
+                return Err(Error::invalid(
+                    source,
+                    field(),
+                    "non-finite inertia or origin",
+                ));
+            }
+            if !is_psd(&i) {
+                return Err(Error::invalid(
+                    source,
+                    field(),
+                    "the inertia tensor is not positive semi-definite",
+                ));
+            }
+            masses[l] = m;
+        }
+        // Mass carried by each link's subtree: a moving joint must carry some.
+        let mut subtree = masses.clone();
+        for &j in order.iter().rev() {
+            let joint = &robot.joints[j];
+            let child = link_index[joint.child.link.as_str()];
+            let parent = link_index[joint.parent.link.as_str()];
+            subtree[parent] += subtree[child];
+        }
+
+        // --- Moving joints, state order and controls. ---
+        let moving: Vec<usize> = (0..robot.joints.len())
+            .filter(|&j| robot.joints[j].joint_type != urdf_rs::JointType::Fixed)
+            .collect();
+        let moving_names = || {
+            moving
+                .iter()
+                .map(|&j| robot.joints[j].name.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let mut state_order: Vec<usize> = Vec::with_capacity(moving.len());
+        for control in &options.controls {
+            let j = joint_names
+                .get(control.as_str())
+                .copied()
+                .filter(|j| moving.contains(j))
+                .ok_or_else(|| {
+                    Error::invalid(
+                        source,
+                        format!("control `{control}`"),
+                        format!(
+                            "not a moving (non-fixed) joint of the robot; its moving joints: {}",
+                            moving_names()
+                        ),
+                    )
+                })?;
+            if state_order.contains(&j) {
+                return Err(Error::invalid(
+                    source,
+                    format!("control `{control}`"),
+                    "appears twice",
+                ));
+            }
+            state_order.push(j);
+        }
+        let others: Vec<usize> = moving
+            .iter()
+            .copied()
+            .filter(|j| !state_order.contains(j))
+            .collect();
+        state_order.extend(others);
+        if state_order.is_empty() {
+            return Err(Error::invalid(
+                source,
+                "robot",
+                "has no moving joints (revolute, continuous or prismatic)",
+            ));
+        }
+        for &j in &state_order {
+            let joint = &robot.joints[j];
+            let child = link_index[joint.child.link.as_str()];
+            if subtree[child] <= 0.0 {
+                return Err(Error::invalid(
+                    source,
+                    format!("joint `{}`", joint.name),
+                    format!(
+                        "moves link `{}` and its descendants, which have no mass",
+                        joint.child.link
+                    ),
+                ));
+            }
+            let axis = joint.axis.xyz.0;
+            if !finite3(axis) || axis.iter().all(|&a| a == 0.0) {
+                return Err(Error::invalid(
+                    source,
+                    format!("joint `{}` <axis>", joint.name),
+                    format!("must be a finite non-zero vector, got {axis:?}"),
+                ));
+            }
+            if let Some(d) = &joint.dynamics {
+                if !(d.damping.is_finite() && d.damping >= 0.0) {
+                    return Err(Error::invalid(
+                        source,
+                        format!("joint `{}` <dynamics damping>", joint.name),
+                        format!("must be a finite number >= 0, got {}", d.damping),
+                    ));
+                }
+            }
+        }
+        let bounds = match &options.control_bounds {
+            Some(bounds) => {
+                if bounds.len() != options.controls.len() {
+                    return Err(Error::invalid(
+                        name,
+                        "control_bounds",
+                        format!(
+                            "{} bounds for {} controls",
+                            bounds.len(),
+                            options.controls.len()
+                        ),
+                    ));
+                }
+                for (control, &(lo, hi)) in options.controls.iter().zip(bounds) {
+                    if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+                        return Err(Error::invalid(
+                            name,
+                            format!("control_bounds of `{control}`"),
+                            format!("need finite lower <= upper, got ({lo}, {hi})"),
+                        ));
+                    }
+                }
+                bounds.clone()
+            }
+            None => state_order[..options.controls.len()]
+                .iter()
+                .map(|&j| {
+                    let joint = &robot.joints[j];
+                    let effort = joint.limit.effort;
+                    if effort.is_finite() && effort > 0.0 {
+                        Ok((-effort, effort))
+                    } else {
+                        Err(Error::invalid(
+                            source,
+                            format!("joint `{}`", joint.name),
+                            "is a control but has no <limit effort>, and no control_bounds \
+                             were given",
+                        ))
+                    }
+                })
+                .collect::<Result<Vec<_>>>()?,
+        };
+        let mut springs: HashMap<usize, (f64, f64)> = HashMap::new();
+        for spring in &options.joint_springs {
+            let field = || format!("joint spring `{}`", spring.joint);
+            let j = joint_names
+                .get(spring.joint.as_str())
+                .copied()
+                .filter(|j| moving.contains(j))
+                .ok_or_else(|| {
+                    Error::invalid(
+                        name,
+                        field(),
+                        format!(
+                            "not a moving (non-fixed) joint of {source}; its moving joints: {}",
+                            moving_names()
+                        ),
+                    )
+                })?;
+            if !(spring.stiffness.is_finite()
+                && spring.stiffness >= 0.0
+                && spring.damping.is_finite()
+                && spring.damping >= 0.0)
+            {
+                return Err(Error::invalid(
+                    name,
+                    field(),
+                    format!(
+                        "stiffness and damping must be finite numbers >= 0, got {} and {}",
+                        spring.stiffness, spring.damping
+                    ),
+                ));
+            }
+            if springs
+                .insert(j, (spring.stiffness, spring.damping))
+                .is_some()
+            {
+                return Err(Error::invalid(name, field(), "appears twice"));
+            }
+        }
+
+        // --- Colliders (checked even without a ground, so a file fails the same way). ---
+        let shapes = robot
+            .links
+            .iter()
+            .map(|link| link_shapes(source, link))
+            .collect::<Result<Vec<_>>>()?;
+
+        // --- The Rapier world. ---
+        let mut bodies = RigidBodySet::new();
+        let mut colliders = ColliderSet::new();
+        let mut multibodies = MultibodyJointSet::new();
+        let mut handles = vec![RigidBodyHandle::invalid(); robot.links.len()];
+        let mut poses = vec![Pose::IDENTITY; robot.links.len()];
+        handles[root] = bodies.insert(link_body(
+            &robot.links[root],
+            RigidBodyBuilder::fixed(),
+            poses[root],
+        ));
+        for &j in &order {
+            let joint = &robot.joints[j];
+            let parent = link_index[joint.parent.link.as_str()];
+            let child = link_index[joint.child.link.as_str()];
+            let origin = pose(&joint.origin);
+            poses[child] = poses[parent] * origin;
+            handles[child] = bodies.insert(link_body(
+                &robot.links[child],
+                RigidBodyBuilder::dynamic(),
+                poses[child],
+            ));
+            // The joint frame's x axis is the URDF axis, on both sides, so Rapier's joint
+            // coordinate is the URDF joint position with the URDF sign.
+            let basis = Pose::from_rotation(Rotation::from_rotation_arc(
+                Vector::X,
+                vector(joint.axis.xyz.0).normalize(),
+            ));
+            let (locked, axis) = match joint.joint_type {
+                urdf_rs::JointType::Fixed => (JointAxesMask::LOCKED_FIXED_AXES, None),
+                urdf_rs::JointType::Prismatic => {
+                    (JointAxesMask::LOCKED_PRISMATIC_AXES, Some(JointAxis::LinX))
+                }
+                _ => (JointAxesMask::LOCKED_REVOLUTE_AXES, Some(JointAxis::AngX)),
+            };
+            let mut builder = GenericJointBuilder::new(locked)
+                .local_frame1(origin * basis)
+                .local_frame2(basis)
+                .contacts_enabled(false);
+            let limit = &joint.limit;
+            if let Some(axis) = axis {
+                let limited = matches!(
+                    joint.joint_type,
+                    urdf_rs::JointType::Revolute | urdf_rs::JointType::Prismatic
+                );
+                if limited && limit.lower.is_finite() && limit.upper.is_finite() {
+                    if limit.lower < limit.upper {
+                        builder = builder.limits(axis, [limit.lower as Real, limit.upper as Real]);
+                    } else if limit.lower > limit.upper {
+                        return Err(Error::invalid(
+                            source,
+                            format!("joint `{}` <limit>", joint.name),
+                            format!("lower {} > upper {}", limit.lower, limit.upper),
+                        ));
+                    }
+                    // lower == upper (urdf-rs's default for an omitted <limit>): no limit.
+                }
+            }
+            multibodies
+                .insert(handles[parent], handles[child], builder.build(), false)
+                .ok_or_else(|| {
+                    Error::invalid(
+                        source,
+                        format!("joint `{}`", joint.name),
+                        "Rapier refused the multibody joint",
+                    )
+                })?;
+        }
+        let has_colliders = options.ground.is_some();
+        if let Some(height) = options.ground {
+            for (l, shapes) in shapes.into_iter().enumerate() {
+                for (shape, local) in shapes {
+                    colliders.insert_with_parent(
+                        ColliderBuilder::new(shape)
+                            .position(local)
+                            .density(0.0)
+                            .friction(options.ground_friction as Real),
+                        handles[l],
+                        &mut bodies,
+                    );
+                }
+            }
+            let ground = bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(
+                0.0,
+                0.0,
+                height as Real,
+            )));
+            colliders.insert_with_parent(
+                ColliderBuilder::new(SharedShape::halfspace(Vector::Z))
+                    .friction(options.ground_friction as Real),
+                ground,
+                &mut bodies,
+            );
+        }
+
+        // Rapier folds the additional mass properties into a body's mass lazily (at the first
+        // step); do it now, so accessors and a state's energy see them before any step.
+        for &handle in &handles {
+            let body = bodies.get_mut(handle).expect("body exists");
+            body.recompute_mass_properties_from_colliders(&colliders);
+        }
+
+        // --- The multibody: fix the root, then find links and DoFs. ---
+        let root_id = *multibodies
+            .rigid_body_link(handles[root])
+            .expect("the root is in the multibody");
+        let index = root_id.multibody;
+        {
+            let mb = multibodies
+                .get_multibody_mut(index)
+                .expect("the multibody exists");
+            mb.set_self_contacts_enabled(false);
+            // Resolves the fixed root (its 6 free DoFs go away) and the link poses.
+            mb.forward_kinematics(&bodies, true);
+            mb.update_rigid_bodies(&mut bodies, true);
+        }
+        let dofs: Vec<(usize, DofKind, usize, usize, usize)> = state_order
+            .iter()
+            .map(|&j| {
+                let joint = &robot.joints[j];
+                let parent = link_index[joint.parent.link.as_str()];
+                let child = link_index[joint.child.link.as_str()];
+                if joint.joint_type == urdf_rs::JointType::Prismatic {
+                    (j, DofKind::Prismatic, 0, child, parent)
+                } else {
+                    (j, DofKind::Revolute, 3, child, parent)
+                }
+            })
+            .collect();
+        let mut built = Vec::with_capacity(dofs.len());
+        for (j, kind, axis, child, parent) in dofs {
+            let joint = &robot.joints[j];
+            let link = multibodies.rigid_body_link(handles[child]).expect("in").id;
+            let parent_link = multibodies.rigid_body_link(handles[parent]).expect("in").id;
+            let mb = multibodies.get_multibody_mut(index).expect("exists");
+            let (stiffness, spring_damping) = springs.get(&j).copied().unwrap_or((0.0, 0.0));
+            let damping = spring_damping + joint.dynamics.as_ref().map_or(0.0, |d| d.damping);
+            let mb_link = mb.link_mut(link).expect("link exists");
+            mb_link.joint.set_spring(axis, stiffness as Real, 0.0);
+            let neutral = mb_link.joint;
+            let dof = mb_link.assembly_id();
+            debug_assert_eq!(neutral.ndofs(), 1);
+            // Replaces Rapier's default damping (0.1 on angular DoFs) on every DoF.
+            mb.damping_mut()[dof] = damping as Real;
+            built.push(Dof {
+                joint: joint.name.clone(),
+                kind,
+                link,
+                parent_link,
+                child_body: handles[child],
+                parent_body: handles[parent],
+                parent_moves: parent != root,
+                axis,
+                dof,
+                neutral,
+            });
+        }
+        let mb = multibodies.get_multibody(index).expect("exists");
+        assert_eq!(
+            mb.ndofs(),
+            built.len(),
+            "every DoF of the multibody is a state"
+        );
+        let links = robot
+            .links
+            .iter()
+            .enumerate()
+            .map(|(l, link)| LinkInfo {
+                name: link.name.clone(),
+                body: handles[l],
+                link: multibodies.rigid_body_link(handles[l]).expect("in").id,
+                moves: l != root,
+            })
+            .collect();
+
+        let params = IntegrationParameters {
+            dt: (options.dt / options.substeps as f64) as Real,
+            num_solver_iterations: options.solver_iterations,
+            // Report blow-ups instead of capping speeds at 400 m/s.
+            normalized_max_linear_velocity: Real::MAX,
+            // No CCD: the steps are short and CCD would add motion clamping.
+            max_ccd_substeps: 0,
+            ..IntegrationParameters::default()
+        };
+
+        let gravity = vector(options.gravity);
+        let state_joints: Vec<String> = built.iter().map(|d| d.joint.clone()).collect();
+        let mut state_names: Vec<String> = state_joints.iter().map(|j| format!("q.{j}")).collect();
+        state_names.extend(state_joints.iter().map(|j| format!("qd.{j}")));
+        let system = System::new(
+            &state_names.iter().map(String::as_str).collect::<Vec<_>>(),
+            &options
+                .controls
+                .iter()
+                .map(String::as_str)
+                .collect::<Vec<_>>(),
+            options.dt,
+        )
+        .map_err(|e| e.in_file(source))?;
+        Ok(RapierSimulator {
+            name: name.to_string(),
+            source: source.to_string(),
+            system,
+            bounds,
+            link_forces: options.link_forces.clone(),
+            options,
+            state_joints,
+            template: Template {
+                bodies,
+                colliders,
+                multibodies,
+                multibody: index,
+                params,
+                gravity,
+            },
+            links,
+            dofs: built,
+            has_colliders,
+        })
+    }
+}
+
+/// A link's Rapier body with the URDF mass, centre of mass and full inertia tensor (rotated
+/// into the link frame; Rapier diagonalizes it into principal inertia and axes).
+fn link_body(link: &urdf_rs::Link, body: RigidBodyBuilder, pose: Pose) -> RigidBodyBuilder {
+    let inertial = &link.inertial;
+    let r = rpy_matrix(inertial.origin.rpy.0);
+    let i = rotate_inertia(&r, &inertia_matrix(&inertial.inertia));
+    let mut builder = body
+        .can_sleep(false)
+        .linear_damping(0.0)
+        .angular_damping(0.0)
+        .pose(pose);
+    if inertial.mass.value > 0.0 || i.iter().flatten().any(|&v| v != 0.0) {
+        let matrix = Matrix::from_cols_array_2d(&i.map(|row| row.map(|v| v as Real)));
+        builder = builder.additional_mass_properties(MassProperties::with_inertia_matrix(
+            vector(inertial.origin.xyz.0),
+            inertial.mass.value as Real,
+            matrix,
+        ));
+    }
+    builder
+}
+
+fn validate_options(name: &str, options: &RapierOptions) -> Result<()> {
+    if !(options.dt.is_finite() && options.dt > 0.0) {
+        return Err(Error::invalid(
+            name,
+            "dt",
+            format!("must be a finite number > 0, got {}", options.dt),
+        ));
+    }
+    if options.substeps == 0 {
+        return Err(Error::invalid(
+            name,
+            "substeps",
+            "must be at least 1, got 0",
+        ));
+    }
+    if options.solver_iterations == 0 {
+        return Err(Error::invalid(
+            name,
+            "solver_iterations",
+            "must be at least 1, got 0",
+        ));
+    }
+    if !finite3(options.gravity) {
+        return Err(Error::invalid(
+            name,
+            "gravity",
+            format!("must be finite, got {:?}", options.gravity),
+        ));
+    }
+    if let Some(height) = options.ground {
+        if !height.is_finite() {
+            return Err(Error::invalid(
+                name,
+                "ground",
+                format!("must be finite, got {height}"),
+            ));
+        }
+    }
+    if !(options.ground_friction.is_finite() && options.ground_friction >= 0.0) {
+        return Err(Error::invalid(
+            name,
+            "ground_friction",
+            format!(
+                "must be a finite number >= 0, got {}",
+                options.ground_friction
+            ),
+        ));
+    }
+    Ok(())
+}
+
+impl RapierSimulator {
+    /// The URDF file name this simulator was built from.
+    pub fn source(&self) -> &str {
+        &self.source
+    }
+
+    pub fn options(&self) -> &RapierOptions {
+        &self.options
+    }
+
+    /// The joints of the state, in order: `x[i]` is the position of joint i and
+    /// `x[n + i]` its velocity, n = `state_joint_names().len()`.
+    pub fn state_joint_names(&self) -> &[String] {
+        &self.state_joints
+    }
+
+    /// The names of the URDF links, in URDF order.
+    pub fn link_names(&self) -> impl Iterator<Item = &str> {
+        self.links.iter().map(|l| l.name.as_str())
+    }
+
+    fn body(&self, link: &str) -> Option<&RigidBody> {
+        let info = self.links.iter().find(|l| l.name == link)?;
+        self.template.bodies.get(info.body)
+    }
+
+    /// The mass of a link's Rapier body (None for an unknown link).
+    pub fn link_mass(&self, link: &str) -> Option<f64> {
+        self.body(link)
+            .map(|b| b.mass_properties().local_mprops.mass() as f64)
+    }
+
+    /// The centre of mass of a link's Rapier body in the link frame.
+    pub fn link_com(&self, link: &str) -> Option<[f64; 3]> {
+        self.body(link)
+            .map(|b| array(b.mass_properties().local_mprops.local_com))
+    }
+
+    /// The inertia tensor about the centre of mass of a link's Rapier body, in the link frame
+    /// (rebuilt from Rapier's principal inertia and principal axes).
+    pub fn link_inertia(&self, link: &str) -> Option<[[f64; 3]; 3]> {
+        self.body(link).map(|b| {
+            let m = b
+                .mass_properties()
+                .local_mprops
+                .reconstruct_inertia_matrix();
+            let cols = [m.x_axis, m.y_axis, m.z_axis];
+            let mut out = [[0.0; 3]; 3];
+            for (c, col) in cols.iter().enumerate() {
+                for (r, v) in array(*col).into_iter().enumerate() {
+                    out[r][c] = v;
+                }
+            }
+            out
+        })
+    }
+
+    /// Kinetic plus gravitational potential energy at state x (potential zero at z = 0),
+    /// from the Rapier bodies' masses, poses and velocities (on a fresh session).
+    pub fn total_energy(&self, x: &[f64]) -> f64 {
+        self.rapier_session().total_energy(x)
+    }
+
+    /// A session on its own Rapier world, cloned from the shared description.
+    pub fn rapier_session(&self) -> RapierSession<'_> {
+        RapierSession::new(self)
+    }
+}
+
+impl Simulator for RapierSimulator {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn system(&self) -> &System {
+        &self.system
+    }
+    fn control_bounds(&self) -> &[(f64, f64)] {
+        &self.bounds
+    }
+    fn session(&self) -> Result<Box<dyn SimSession + '_>> {
+        Ok(Box::new(self.rapier_session()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rpy_quaternion_and_matrix_agree() {
+        for rpy in [
+            [0.3, -0.2, 0.7],
+            [std::f64::consts::FRAC_PI_2, 0.0, 0.0],
+            [-2.0, 1.2, 3.0],
+        ] {
+            let q = rpy_quat(rpy);
+            let m = rpy_matrix(rpy);
+            for e in [Vector::X, Vector::Y, Vector::Z] {
+                let got = array(q * e);
+                let e = array(e);
+                for (r, g) in m.iter().zip(got) {
+                    let want: f64 = (0..3).map(|k| r[k] * e[k]).sum();
+                    assert!((g - want).abs() < 1e-6, "{rpy:?}: {g} vs {want}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn psd_check() {
+        assert!(is_psd(&[[1.0, 0.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 0.0]]));
+        assert!(!is_psd(&[
+            [1.0, 2.0, 0.0],
+            [2.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0]
+        ]));
+        assert!(!is_psd(&[
+            [-1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0]
+        ]));
+    }
+}

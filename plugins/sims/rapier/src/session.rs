@@ -1,0 +1,312 @@
+//! One thread's Rapier world and the step x_{t+1} = f(x_t, u_t).
+
+use crate::builder::{array, vector, DofKind, RapierSimulator, Template};
+use mpcfolio_core::plugin::{SimSession, Simulator, StepStatus};
+use rapier3d::prelude::*;
+
+/// Everything Rapier steps, owned by one session.
+struct World {
+    pipeline: PhysicsPipeline,
+    islands: IslandManager,
+    broad_phase: DefaultBroadPhase,
+    narrow_phase: NarrowPhase,
+    bodies: RigidBodySet,
+    colliders: ColliderSet,
+    impulse_joints: ImpulseJointSet,
+    multibodies: MultibodyJointSet,
+    soft_bodies: SoftBodySet,
+    ccd: CCDSolver,
+}
+
+impl World {
+    fn new(template: &Template) -> World {
+        World {
+            pipeline: PhysicsPipeline::new(),
+            islands: IslandManager::new(),
+            broad_phase: DefaultBroadPhase::default(),
+            narrow_phase: NarrowPhase::new(),
+            bodies: template.bodies.clone(),
+            colliders: template.colliders.clone(),
+            impulse_joints: ImpulseJointSet::new(),
+            multibodies: template.multibodies.clone(),
+            soft_bodies: SoftBodySet::new(),
+            ccd: CCDSolver::new(),
+        }
+    }
+}
+
+/// A session: its own Rapier world, cloned from the simulator's description.
+pub struct RapierSession<'s> {
+    sim: &'s RapierSimulator,
+    world: World,
+    /// The state this session produced last: a step from it continues Rapier's warm starts
+    /// (contact impulses, contact manifolds); a step from anywhere else starts cold from a
+    /// freshly cloned world when the world has colliders, so x_{t+1} depends on (x_t, u_t) and
+    /// this trajectory's history only, never on another trajectory run on the same session.
+    last: Vec<f64>,
+    /// No Rapier step has run since the world was cloned.
+    fresh: bool,
+    /// A step went non-finite: Rapier may have disabled bodies, so the world must be recloned.
+    tainted: bool,
+    /// Whether user forces are set on the bodies (they persist until reset).
+    forces_set: bool,
+    tau: Vec<Real>,
+}
+
+impl<'s> RapierSession<'s> {
+    pub(crate) fn new(sim: &'s RapierSimulator) -> Self {
+        RapierSession {
+            sim,
+            world: World::new(&sim.template),
+            last: vec![f64::NAN; 2 * sim.dofs.len()],
+            fresh: true,
+            tainted: false,
+            forces_set: false,
+            tau: vec![0.0; sim.system().m()],
+        }
+    }
+
+    fn multibody(&self) -> &Multibody {
+        self.world
+            .multibodies
+            .get_multibody(self.sim.template.multibody)
+            .expect("the multibody exists")
+    }
+
+    /// Sets joint positions and velocities from x and updates the bodies' poses and velocities.
+    /// Each joint is reset to its neutral copy and displaced by q, so the coordinates are
+    /// exactly f32(x) whatever ran before (no `q_old + (q − q_old)` rounding).
+    fn set_state(&mut self, x: &[f64]) {
+        let n = self.sim.dofs.len();
+        let world = &mut self.world;
+        let mb = world
+            .multibodies
+            .get_multibody_mut(self.sim.template.multibody)
+            .expect("the multibody exists");
+        for (i, dof) in self.sim.dofs.iter().enumerate() {
+            let link = mb.link_mut(dof.link).expect("link exists");
+            link.joint = dof.neutral;
+            link.joint.apply_displacement(&[x[i] as Real]);
+        }
+        {
+            let mut v = mb.generalized_velocity_mut();
+            for (i, dof) in self.sim.dofs.iter().enumerate() {
+                v[dof.dof] = x[n + i] as Real;
+            }
+        }
+        mb.forward_kinematics(&world.bodies, false);
+        mb.update_rigid_bodies(&mut world.bodies, true);
+        for link in self.sim.links.iter().filter(|l| l.moves) {
+            let (linvel, angvel) = link_velocity(mb, link.link);
+            let body = &mut world.bodies[link.body];
+            body.set_linvel(linvel, false);
+            body.set_angvel(angvel, false);
+        }
+    }
+
+    fn read_state(&self, x: &mut [f64]) {
+        let n = self.sim.dofs.len();
+        let mb = self.multibody();
+        let v = mb.generalized_velocity();
+        for (i, dof) in self.sim.dofs.iter().enumerate() {
+            let link = mb.link(dof.link).expect("link exists");
+            x[i] = link.joint().coords()[dof.axis] as f64;
+            x[n + i] = v[dof.dof] as f64;
+        }
+    }
+
+    /// Sets the user forces of one Rapier step: the controls as equal and opposite wrenches on
+    /// each joint's child and parent (a pure generalized force on that joint alone), plus the
+    /// link forces at the centres of mass.
+    fn apply_forces(&mut self) {
+        let sim = self.sim;
+        let world = &mut self.world;
+        if self.forces_set {
+            for link in sim.links.iter().filter(|l| l.moves) {
+                let body = &mut world.bodies[link.body];
+                body.reset_forces(false);
+                body.reset_torques(false);
+            }
+            self.forces_set = false;
+        }
+        let mb = world
+            .multibodies
+            .get_multibody(sim.template.multibody)
+            .expect("the multibody exists");
+        for (dof, &tau) in sim.dofs.iter().zip(&self.tau) {
+            if tau == 0.0 {
+                continue;
+            }
+            let parent = mb.link(dof.parent_link).expect("link exists");
+            let axis = parent.local_to_world().rotation
+                * dof.neutral.data.local_frame1.rotation
+                * Vector::X;
+            match dof.kind {
+                DofKind::Revolute => {
+                    world.bodies[dof.child_body].add_torque(axis * tau, false);
+                    if dof.parent_moves {
+                        world.bodies[dof.parent_body].add_torque(-axis * tau, false);
+                    }
+                }
+                DofKind::Prismatic => {
+                    // The reaction acts on the parent along the same line (through the child's
+                    // centre of mass), so it adds no moment about any other joint.
+                    let force = axis * tau;
+                    world.bodies[dof.child_body].add_force(force, false);
+                    if dof.parent_moves {
+                        let child_com = com(&world.bodies, mb, dof.link, dof.child_body);
+                        let parent_com = com(&world.bodies, mb, dof.parent_link, dof.parent_body);
+                        let parent_body = &mut world.bodies[dof.parent_body];
+                        parent_body.add_force(-force, false);
+                        parent_body.add_torque(-(child_com - parent_com).cross(force), false);
+                    }
+                }
+            }
+            self.forces_set = true;
+        }
+        if let Some(forces) = &sim.link_forces {
+            for link in sim.links.iter().filter(|l| l.moves) {
+                let position = com(&world.bodies, mb, link.link, link.body);
+                let (velocity, _) = link_velocity(mb, link.link);
+                let f = forces.forces(&link.name, array(position), array(velocity));
+                if f != [0.0; 3] {
+                    world.bodies[link.body].add_force(vector(f), false);
+                    self.forces_set = true;
+                }
+            }
+        }
+    }
+
+    fn rapier_step(&mut self) {
+        let t = &self.sim.template;
+        let w = &mut self.world;
+        w.pipeline.step(
+            t.gravity,
+            &t.params,
+            &mut w.islands,
+            &mut w.broad_phase,
+            &mut w.narrow_phase,
+            &mut w.bodies,
+            &mut w.colliders,
+            &mut w.impulse_joints,
+            &mut w.multibodies,
+            &mut w.soft_bodies,
+            &mut w.ccd,
+            &(),
+            &(),
+        );
+        self.fresh = false;
+    }
+
+    /// Kinetic plus gravitational potential energy at x (potential zero at z = 0), from the
+    /// Rapier bodies' masses and inertias and the link velocities J·q̇ after setting x.
+    pub fn total_energy(&mut self, x: &[f64]) -> f64 {
+        assert_eq!(x.len(), self.last.len(), "state length");
+        self.set_state(x);
+        self.last.fill(f64::NAN);
+        let g = self.sim.options().gravity;
+        let mb = self.multibody();
+        let mut energy = 0.0;
+        for link in self.sim.links.iter().filter(|l| l.moves) {
+            let body = &self.world.bodies[link.body];
+            let mprops = &body.mass_properties().local_mprops;
+            let m = mprops.mass() as f64;
+            let (v, w) = link_velocity(mb, link.link);
+            let ltw = mb.link(link.link).expect("link exists").local_to_world();
+            let c = array(*ltw * mprops.local_com);
+            // ½ ωᵀ I ω with I in the link frame: rotate ω into it.
+            let w_local = ltw.rotation.inverse() * w;
+            let iw = mprops.reconstruct_inertia_matrix() * w_local;
+            let v = array(v);
+            energy += 0.5 * m * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+                + 0.5 * (w_local.dot(iw) as f64)
+                - m * (g[0] * c[0] + g[1] * c[1] + g[2] * c[2]);
+        }
+        energy
+    }
+}
+
+/// World position of a link's centre of mass, from the multibody's link pose.
+fn com(bodies: &RigidBodySet, mb: &Multibody, link: usize, body: RigidBodyHandle) -> Vector {
+    let ltw = mb.link(link).expect("link exists").local_to_world();
+    *ltw * bodies[body].mass_properties().local_mprops.local_com
+}
+
+/// World linear velocity of a link's centre of mass and its angular velocity: J·q̇ with the
+/// body Jacobian of the last forward kinematics.
+fn link_velocity(mb: &Multibody, link: usize) -> (Vector, Vector) {
+    let j = mb.body_jacobian(link);
+    let v = j * mb.generalized_velocity();
+    (Vector::new(v[0], v[1], v[2]), Vector::new(v[3], v[4], v[5]))
+}
+
+impl SimSession for RapierSession<'_> {
+    fn step(&mut self, x: &[f64], u: &[f64], x_next: &mut [f64]) -> StepStatus {
+        let sim = self.sim;
+        assert_eq!(x.len(), self.last.len(), "state length");
+        assert_eq!(x_next.len(), self.last.len(), "next state length");
+        assert_eq!(u.len(), self.tau.len(), "control length");
+        let names = &sim.system().state_names;
+        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+            x_next.fill(f64::NAN);
+            self.last.fill(f64::NAN);
+            return StepStatus::Unstable(format!("non-finite state {} = {}", names[i], x[i]));
+        }
+        if let Some(i) = u.iter().position(|v| !v.is_finite()) {
+            x_next.fill(f64::NAN);
+            self.last.fill(f64::NAN);
+            return StepStatus::Unstable(format!(
+                "non-finite control {} = {}",
+                sim.system().control_names[i],
+                u[i]
+            ));
+        }
+        let continuing = x
+            .iter()
+            .zip(&self.last)
+            .all(|(a, b)| a.to_bits() == b.to_bits());
+        if !continuing {
+            if (sim.has_colliders || self.tainted) && !self.fresh {
+                self.world = World::new(&sim.template);
+                self.fresh = true;
+                self.forces_set = false;
+            }
+            self.tainted = false;
+            self.set_state(x);
+        }
+        for ((tau, &u), &(lo, hi)) in self.tau.iter_mut().zip(u).zip(sim.control_bounds()) {
+            *tau = u.clamp(lo, hi) as Real;
+        }
+        for _ in 0..sim.options().substeps {
+            self.apply_forces();
+            self.rapier_step();
+            let quarantine = self.world.pipeline.quarantine();
+            if !quarantine.is_empty() {
+                let bodies: Vec<&str> = sim
+                    .links
+                    .iter()
+                    .filter(|l| quarantine.bodies().contains(&l.body))
+                    .map(|l| l.name.as_str())
+                    .collect();
+                self.read_state(x_next);
+                self.last.fill(f64::NAN);
+                self.tainted = true;
+                return StepStatus::Unstable(format!(
+                    "Rapier disabled links with non-finite poses or velocities: {}",
+                    bodies.join(", ")
+                ));
+            }
+        }
+        self.read_state(x_next);
+        if let Some(i) = x_next.iter().position(|v| !v.is_finite()) {
+            self.last.fill(f64::NAN);
+            self.tainted = true;
+            return StepStatus::Unstable(format!(
+                "non-finite state after the step: {} = {}",
+                names[i], x_next[i]
+            ));
+        }
+        self.last.copy_from_slice(x_next);
+        StepStatus::Ok
+    }
+}

@@ -1,0 +1,2299 @@
+//! URDF robot descriptions: read and check them, write them back, walk their joint tree, and
+//! rescale links into morphology variants. The types are urdf-rs's ([`urdf_rs::Robot`] and its
+//! parts); this module adds the checks and edits urdf-rs does not make.
+//!
+//! What urdf-rs 0.10 does that matters here, and what this module does about it:
+//! - Reading keeps only `<link>` (its `<inertial>`, `<visual>` and `<collision>`), `<joint>` and
+//!   `<material>`. `<gazebo>`, `<transmission>`, comments, `xmlns` and unknown elements are
+//!   dropped, so writing is a re-serialisation, not a splice like [`crate::mjcf`].
+//! - A link without `<inertial>` reads as mass 0 with a zero inertia at the link origin
+//!   ([`urdf_rs::Inertial::default`]); there is no `Option`. [`validate`] therefore takes an
+//!   all-zero inertial to mean "none", [`parse_urdf`] (which sees the text) rejects a written
+//!   `<inertial>` of mass 0, and [`write_urdf`] leaves all-zero inertials out instead of writing
+//!   zeros (which would turn "no inertial" into "mass 0" for other readers).
+//! - A joint without `<limit>` reads as lower = upper = effort = velocity = 0. [`validate`]
+//!   rejects that for revolute and prismatic joints (URDF requires a limit there; urdf-rs would
+//!   lock the joint at 0), and [`write_urdf`] leaves it out for the other joint types.
+//! - A number list such as `xyz="1 x 2 3"` reads as `1 2 3`: words that are not numbers are
+//!   skipped. [`parse_urdf`] checks every number attribute before urdf-rs sees the text.
+//! - urdf-rs's errors name no element ("missing field `child`"); [`parse_urdf`] checks the
+//!   structure first, so the usual mistakes are reported with the element and the line.
+//! - A root element other than `<robot>` is read as an empty robot; [`parse_urdf`] rejects it.
+//! - `urdf_rs::write_to_string` fails on any material with a `<texture>`; [`write_urdf`] writes
+//!   textures.
+//! - Numbers are written in Rust's shortest round-trip form without exponent (`1e-20` becomes
+//!   `0.00000000000000000001`), so write → read gives back the same `f64`s.
+//! - Capsules (`<capsule radius length>`, not in the URDF standard) are read and written.
+//! - The types do not implement `PartialEq` (only `Vec3`, `Vec4`, `JointType` and `JointLimit`
+//!   do); compare robots by their `Debug` text.
+
+use std::collections::{HashMap, HashSet};
+use std::fmt::Write as _;
+use std::path::Path;
+
+use mpcfolio_core::{Error, Result};
+use quick_xml::events::{BytesDecl, BytesEnd, BytesStart, Event};
+use quick_xml::{Reader, Writer};
+use urdf_rs::{Geometry, Inertia, Inertial, Joint, JointLimit, JointType, Link, Pose, Robot};
+
+use crate::mjcf::position;
+
+/// Parse the URDF text `text` and [`validate`] it. `source_name` names the file in errors.
+///
+/// Before urdf-rs reads the text, the XML is checked for what urdf-rs would misread or report
+/// without naming the element: the root must be `<robot>`; links and joints need their names,
+/// joints their `type`, `<parent link>` and `<child link>`, inertials their `<mass>` and all six
+/// `<inertia>` values, visuals and collisions one `<geometry>` holding one shape; every number
+/// attribute must be all numbers, as many as it takes. A written `<inertial>` must have a
+/// positive mass even when its inertia is zero too (which [`validate`] alone cannot tell from
+/// no inertial).
+///
+/// Mesh geometries are accepted; [`check_geometry_supported`] rejects them for simulation.
+pub fn parse_urdf(source_name: &str, text: &str) -> Result<Robot> {
+    let outline = Outline::read(source_name, text)?;
+    let robot = urdf_rs::read_from_string(text).map_err(|e| {
+        Error::invalid(
+            source_name,
+            "urdf",
+            format!("urdf-rs cannot read the file: {e}"),
+        )
+    })?;
+    check(source_name, &robot, |link| {
+        outline.links_with_inertial.contains(&link.name) || !is_absent(&link.inertial)
+    })?;
+    Ok(robot)
+}
+
+/// Read the URDF file at `path` with [`parse_urdf`]; errors name the path.
+pub fn read_urdf(path: &Path) -> Result<Robot> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    parse_urdf(&path.display().to_string(), &text)
+}
+
+/// Check that `robot` is one tree of links with physical inertials. `source_name` names the file
+/// in errors, which name the link or joint and what is wrong:
+///
+/// - there is at least one link; link names and joint names are non-empty and unique;
+/// - every joint's parent and child link exists; each link is the child of at most one joint; no
+///   joints form a cycle (the error names one joint of it, the first in the file); exactly one
+///   link is no joint's child (the root);
+/// - every link with an inertial (one that is not all zeros: urdf-rs reads a missing
+///   `<inertial>` as all zeros) has a finite mass > 0 and a finite inertia tensor that is positive
+///   definite (Cholesky) and whose principal moments satisfy the triangle inequality (none
+///   exceeds the sum of the other two, up to 1e-9 of the trace), as MuJoCo also demands;
+/// - all origins are finite; primitive geometries have finite sizes > 0, mesh scales are finite
+///   and non-zero;
+/// - revolute, continuous, prismatic and planar joints have a finite, non-zero axis; no limit is
+///   NaN; revolute and prismatic joints have a `<limit>` with lower ≤ upper.
+///
+/// All joint types urdf-rs knows are accepted (planar, floating and spherical too); see
+/// [`actuated_joints`]. Meshes are accepted; see [`check_geometry_supported`].
+pub fn validate(source_name: &str, robot: &Robot) -> Result<()> {
+    check(source_name, robot, |link| !is_absent(&link.inertial))
+}
+
+/// Reject geometries our simulator cannot load: every visual and collision geometry must be a
+/// box, cylinder, sphere or capsule. The error names the link and the first mesh file. Separate
+/// from [`validate`] so that a URDF with meshes can still be read, rescaled and written.
+pub fn check_geometry_supported(source_name: &str, robot: &Robot) -> Result<()> {
+    let mut meshes = robot.links.iter().flat_map(|link| {
+        let visuals = link
+            .visual
+            .iter()
+            .enumerate()
+            .map(move |(i, v)| (shape_field(link, "visual", i, &v.name), &v.geometry));
+        let collisions = link
+            .collision
+            .iter()
+            .enumerate()
+            .map(move |(i, c)| (shape_field(link, "collision", i, &c.name), &c.geometry));
+        visuals
+            .chain(collisions)
+            .filter_map(|(field, geometry)| match geometry {
+                Geometry::Mesh { filename, .. } => Some((field, filename)),
+                _ => None,
+            })
+    });
+    let Some((field, filename)) = meshes.next() else {
+        return Ok(());
+    };
+    let mut message =
+        format!("mesh geometry cannot be loaded: {filename}; use box, cylinder, sphere or capsule");
+    let more = meshes.count();
+    if more > 0 {
+        write!(message, " ({more} more mesh geometries in the file)").expect("String write");
+    }
+    Err(Error::invalid(source_name, field, message))
+}
+
+/// The joints that move: all but the fixed ones (revolute, continuous, prismatic, and planar,
+/// floating or spherical if present; mimic joints included), in [`joint_order`].
+pub fn actuated_joints(robot: &Robot) -> Vec<&Joint> {
+    joint_order(robot)
+        .into_iter()
+        .map(|j| &robot.joints[j])
+        .filter(|joint| joint.joint_type != JointType::Fixed)
+        .collect()
+}
+
+/// The indices into `robot.joints` in depth-first order from the root: every joint comes after
+/// the joint into its parent link, each subtree is contiguous, and siblings keep their order in
+/// the file. For a robot that passes [`validate`] every joint appears once; otherwise the trees
+/// of all root links are walked in link order and joints on a cycle are left out.
+pub fn joint_order(robot: &Robot) -> Vec<usize> {
+    let mut children: HashMap<&str, Vec<usize>> = HashMap::new();
+    for (j, joint) in robot.joints.iter().enumerate() {
+        children.entry(&joint.parent.link).or_default().push(j);
+    }
+    let child_links: HashSet<&str> = robot.joints.iter().map(|j| j.child.link.as_str()).collect();
+    let mut order = Vec::with_capacity(robot.joints.len());
+    let mut visited = vec![false; robot.joints.len()];
+    for root in robot
+        .links
+        .iter()
+        .filter(|link| !child_links.contains(link.name.as_str()))
+    {
+        let mut stack: Vec<usize> = children
+            .get(root.name.as_str())
+            .map(|c| c.iter().rev().copied().collect())
+            .unwrap_or_default();
+        while let Some(j) = stack.pop() {
+            if std::mem::replace(&mut visited[j], true) {
+                continue;
+            }
+            order.push(j);
+            if let Some(next) = children.get(robot.joints[j].child.link.as_str()) {
+                stack.extend(next.iter().rev());
+            }
+        }
+    }
+    order
+}
+
+/// The name of the root link: the first link that is no joint's child.
+///
+/// # Panics
+/// If every link is some joint's child, or there are no links ([`validate`] rules both out).
+pub fn root_link(robot: &Robot) -> &str {
+    let child_links: HashSet<&str> = robot.joints.iter().map(|j| j.child.link.as_str()).collect();
+    robot
+        .links
+        .iter()
+        .map(|link| link.name.as_str())
+        .find(|name| !child_links.contains(name))
+        .expect("the robot has a root link (validate checks this)")
+}
+
+/// The joints whose parent is the link named `link`, in file order.
+pub fn children_of<'a>(robot: &'a Robot, link: &str) -> Vec<&'a Joint> {
+    robot
+        .joints
+        .iter()
+        .filter(|joint| joint.parent.link == link)
+        .collect()
+}
+
+/// Write `robot` as URDF text, with urdf-rs's serialiser and three repairs (see the module
+/// documentation): all-zero inertials (urdf-rs's "no inertial") are left out, so are all-zero
+/// limits of joints that are neither revolute nor prismatic (urdf-rs's "no limit"), and material
+/// textures are written. Reading the text back gives the same `Robot`.
+///
+/// The robot is not validated. Errors (naming the robot) come from urdf-rs's serialiser.
+pub fn write_urdf(robot: &Robot) -> Result<String> {
+    let context = format!("robot {:?}", robot.name);
+    // urdf-rs cannot serialise a texture; take them out and put them back into its output.
+    let mut bare = robot.clone();
+    let mut textures = Vec::new();
+    let visual_materials = bare
+        .links
+        .iter_mut()
+        .flat_map(|link| link.visual.iter_mut())
+        .filter_map(|visual| visual.material.as_mut());
+    // urdf-rs writes the materials of visuals (links in order) and then the robot's materials.
+    for material in visual_materials.chain(bare.materials.iter_mut()) {
+        textures.push(material.texture.take().map(|t| t.filename));
+    }
+    let xml = urdf_rs::write_to_string(&bare).map_err(|e| {
+        Error::invalid(
+            &context,
+            "urdf",
+            format!("urdf-rs cannot write the robot: {e}"),
+        )
+    })?;
+    tidy(&xml, robot, &textures).map_err(|message| {
+        Error::invalid(
+            &context,
+            "urdf",
+            format!("cannot rewrite urdf-rs's output: {message}"),
+        )
+    })
+}
+
+/// Scale the links named `links` by `factor` (finite, > 0), as if each were built `factor` times
+/// as large from the same material. For each named link:
+///
+/// - every visual and collision geometry: box size, cylinder and capsule radius and length,
+///   sphere radius × factor; a mesh's `scale` × factor (a mesh without one gets
+///   `factor factor factor`);
+/// - the `xyz` of its visual, collision and inertial origins × factor (orientations unchanged);
+/// - its mass × factor³ (same density) and every inertia tensor entry × factor⁵ (mass × length²);
+/// - the `origin.xyz` of every joint whose *parent* is the link × factor: the link grew, and its
+///   children stay attached at its (moved) end.
+///
+/// Unchanged: the joint into the link (its origin lies in the parent's frame), joint axes,
+/// limits (also of prismatic joints) and dynamics, and all other links. A link without inertial
+/// stays without. Listing two links that are joined scales the joint between them once.
+///
+/// Errors (the robot is then left as it was): a factor that is not finite and > 0; a name that is
+/// no link (the error lists the links there are) or is listed twice; a value that would overflow
+/// or underflow to 0. `source_name` names the file in errors.
+pub fn scale_links(
+    source_name: &str,
+    robot: &mut Robot,
+    links: &[&str],
+    factor: f64,
+) -> Result<()> {
+    if !(factor.is_finite() && factor > 0.0) {
+        return Err(Error::invalid(
+            source_name,
+            links_field(links),
+            format!("scale factor {factor} must be finite and > 0"),
+        ));
+    }
+    let mut named: HashSet<&str> = HashSet::new();
+    for &name in links {
+        if !robot.links.iter().any(|link| link.name == name) {
+            return Err(Error::invalid(
+                source_name,
+                format!("link {name:?}"),
+                format!("no link named {name:?}; {}", known_links(robot)),
+            ));
+        }
+        if !named.insert(name) {
+            return Err(Error::invalid(
+                source_name,
+                format!("link {name:?}"),
+                "the link is listed twice",
+            ));
+        }
+    }
+
+    let mut scaled = robot.clone();
+    let mut spoiled: Option<String> = None;
+    for link in scaled
+        .links
+        .iter_mut()
+        .filter(|link| named.contains(link.name.as_str()))
+    {
+        let mut scale = Scaler::default();
+        scale_link(link, factor, &mut scale);
+        if scale.spoiled && spoiled.is_none() {
+            spoiled = Some(format!("link {:?}", link.name));
+        }
+    }
+    for joint in scaled
+        .joints
+        .iter_mut()
+        .filter(|joint| named.contains(joint.parent.link.as_str()))
+    {
+        let mut scale = Scaler::default();
+        scale.all(&mut joint.origin.xyz.0, factor);
+        if scale.spoiled && spoiled.is_none() {
+            spoiled = Some(format!("joint {:?} origin", joint.name));
+        }
+    }
+    if let Some(field) = spoiled {
+        return Err(Error::invalid(
+            source_name,
+            field,
+            format!("scaling by {factor} makes a value overflow or underflow to 0"),
+        ));
+    }
+    *robot = scaled;
+    Ok(())
+}
+
+/// Multiplies numbers and remembers whether a result left the finite non-zero range the input
+/// was in.
+#[derive(Default)]
+struct Scaler {
+    spoiled: bool,
+}
+
+impl Scaler {
+    fn one(&mut self, value: &mut f64, factor: f64) {
+        let scaled = *value * factor;
+        if !scaled.is_finite() || (scaled == 0.0 && *value != 0.0) {
+            self.spoiled = true;
+        }
+        *value = scaled;
+    }
+
+    fn all(&mut self, values: &mut [f64], factor: f64) {
+        for value in values {
+            self.one(value, factor);
+        }
+    }
+
+    fn geometry(&mut self, geometry: &mut Geometry, factor: f64) {
+        match geometry {
+            Geometry::Box { size } => self.all(&mut size.0, factor),
+            Geometry::Cylinder { radius, length } | Geometry::Capsule { radius, length } => {
+                self.one(radius, factor);
+                self.one(length, factor);
+            }
+            Geometry::Sphere { radius } => self.one(radius, factor),
+            Geometry::Mesh { scale, .. } => {
+                let scale = scale.get_or_insert(urdf_rs::Vec3([1.0; 3]));
+                self.all(&mut scale.0, factor);
+            }
+        }
+    }
+}
+
+fn scale_link(link: &mut Link, factor: f64, scale: &mut Scaler) {
+    for visual in &mut link.visual {
+        scale.geometry(&mut visual.geometry, factor);
+        scale.all(&mut visual.origin.xyz.0, factor);
+    }
+    for collision in &mut link.collision {
+        scale.geometry(&mut collision.geometry, factor);
+        scale.all(&mut collision.origin.xyz.0, factor);
+    }
+    let inertial = &mut link.inertial;
+    scale.all(&mut inertial.origin.xyz.0, factor);
+    scale.one(&mut inertial.mass.value, factor.powi(3));
+    let i = &mut inertial.inertia;
+    let s5 = factor.powi(5);
+    for value in [
+        &mut i.ixx, &mut i.iyy, &mut i.izz, &mut i.ixy, &mut i.ixz, &mut i.iyz,
+    ] {
+        scale.one(value, s5);
+    }
+}
+
+/// True for urdf-rs's reading of a link without `<inertial>`: everything zero.
+fn is_absent(inertial: &Inertial) -> bool {
+    let i = &inertial.inertia;
+    inertial.mass.value == 0.0
+        && [i.ixx, i.iyy, i.izz, i.ixy, i.ixz, i.iyz]
+            .iter()
+            .chain(inertial.origin.xyz.iter())
+            .chain(inertial.origin.rpy.iter())
+            .all(|&v| v == 0.0)
+}
+
+/// [`validate`], with `has_inertial` telling which links have an `<inertial>` to check.
+fn check(source_name: &str, robot: &Robot, has_inertial: impl Fn(&Link) -> bool) -> Result<()> {
+    let bad = |field: String, message: String| fail(source_name, field, message);
+    if robot.links.is_empty() {
+        return bad("robot".into(), "the robot has no links".into());
+    }
+
+    // Names.
+    let mut link_index: HashMap<&str, usize> = HashMap::new();
+    for (i, link) in robot.links.iter().enumerate() {
+        if link.name.is_empty() {
+            return bad(
+                format!("link #{}", i + 1),
+                "the link's name is empty".into(),
+            );
+        }
+        if link_index.insert(&link.name, i).is_some() {
+            let count = robot.links.iter().filter(|l| l.name == link.name).count();
+            return bad(
+                format!("link {:?}", link.name),
+                format!("link name {:?} appears {count} times", link.name),
+            );
+        }
+    }
+    let mut joint_names: HashSet<&str> = HashSet::new();
+    for (j, joint) in robot.joints.iter().enumerate() {
+        if joint.name.is_empty() {
+            return bad(
+                format!("joint #{}", j + 1),
+                "the joint's name is empty".into(),
+            );
+        }
+        if !joint_names.insert(&joint.name) {
+            let count = robot.joints.iter().filter(|k| k.name == joint.name).count();
+            return bad(
+                format!("joint {:?}", joint.name),
+                format!("joint name {:?} appears {count} times", joint.name),
+            );
+        }
+    }
+
+    // The tree: parents and children exist, one parent joint per link, no cycle, one root.
+    let mut parent_joint: Vec<Option<usize>> = vec![None; robot.links.len()];
+    let mut parent_link: Vec<usize> = Vec::with_capacity(robot.joints.len());
+    for (j, joint) in robot.joints.iter().enumerate() {
+        let find = |end: &str, link: &str| match link_index.get(link) {
+            Some(&i) => Ok(i),
+            None => fail(
+                source_name,
+                format!("joint {:?} {end}", joint.name),
+                format!("no link named {link:?}; {}", known_links(robot)),
+            ),
+        };
+        let parent = find("parent", &joint.parent.link)?;
+        let child = find("child", &joint.child.link)?;
+        if let Some(first) = parent_joint[child] {
+            return bad(
+                format!("link {:?}", joint.child.link),
+                format!(
+                    "the link is the child of two joints, {:?} and {:?}; a link has at most \
+                     one parent joint",
+                    robot.joints[first].name, joint.name
+                ),
+            );
+        }
+        parent_joint[child] = Some(j);
+        parent_link.push(parent);
+    }
+    // With one parent per link, walking up from any link reaches a root or runs into a cycle.
+    let mut done = vec![false; robot.links.len()];
+    let mut on_path = vec![false; robot.links.len()];
+    for start in 0..robot.links.len() {
+        let mut path = Vec::new();
+        let mut at = start;
+        while !done[at] {
+            if on_path[at] {
+                let from = path.iter().position(|&l| l == at).expect("on the path");
+                return Err(cycle_error(
+                    source_name,
+                    robot,
+                    &path[from..],
+                    &parent_joint,
+                ));
+            }
+            on_path[at] = true;
+            path.push(at);
+            match parent_joint[at] {
+                Some(j) => at = parent_link[j],
+                None => break,
+            }
+        }
+        for l in path {
+            on_path[l] = false;
+            done[l] = true;
+        }
+    }
+    let roots: Vec<&str> = robot
+        .links
+        .iter()
+        .zip(&parent_joint)
+        .filter(|(_, parent)| parent.is_none())
+        .map(|(link, _)| link.name.as_str())
+        .collect();
+    if roots.len() > 1 {
+        return bad(
+            format!("link {:?}", roots[1]),
+            format!(
+                "the robot has {} root links (no joint's child): {}; a URDF is one tree \
+                 with one root",
+                roots.len(),
+                quoted(&roots)
+            ),
+        );
+    }
+
+    // Links: inertials, origins, geometries.
+    for link in &robot.links {
+        let field = format!("link {:?}", link.name);
+        if has_inertial(link) {
+            let inertial = &link.inertial;
+            let mass = inertial.mass.value;
+            if !(mass.is_finite() && mass > 0.0) {
+                return bad(
+                    format!("{field} mass"),
+                    format!("mass {mass} must be finite and > 0"),
+                );
+            }
+            if let Some(message) = inertia_problem(&inertial.inertia) {
+                return bad(format!("{field} inertia"), message);
+            }
+            if let Some(message) = pose_problem(&inertial.origin) {
+                return bad(format!("{field} inertial origin"), message);
+            }
+        }
+        let visuals = link.visual.iter().enumerate().map(|(i, v)| {
+            (
+                shape_field(link, "visual", i, &v.name),
+                &v.origin,
+                &v.geometry,
+            )
+        });
+        let collisions = link.collision.iter().enumerate().map(|(i, c)| {
+            (
+                shape_field(link, "collision", i, &c.name),
+                &c.origin,
+                &c.geometry,
+            )
+        });
+        for (field, origin, geometry) in visuals.chain(collisions) {
+            if let Some(message) = pose_problem(origin) {
+                return bad(format!("{field} origin"), message);
+            }
+            if let Some(message) = geometry_problem(geometry) {
+                return bad(format!("{field} geometry"), message);
+            }
+        }
+    }
+
+    // Joints: origins, axes, limits.
+    for joint in &robot.joints {
+        let field = format!("joint {:?}", joint.name);
+        if let Some(message) = pose_problem(&joint.origin) {
+            return bad(format!("{field} origin"), message);
+        }
+        let has_axis = matches!(
+            joint.joint_type,
+            JointType::Revolute | JointType::Continuous | JointType::Prismatic | JointType::Planar
+        );
+        let axis = joint.axis.xyz.0;
+        if has_axis && !(axis.iter().all(|a| a.is_finite()) && axis.iter().any(|&a| a != 0.0)) {
+            return bad(
+                format!("{field} axis"),
+                format!(
+                    "axis {} {} {} must be finite and non-zero",
+                    axis[0], axis[1], axis[2]
+                ),
+            );
+        }
+        let limit = &joint.limit;
+        let values = [
+            limit.lower,
+            limit.upper,
+            limit.effort,
+            limit.velocity,
+            limit.acceleration,
+            limit.deceleration,
+            limit.jerk,
+        ];
+        if values.iter().any(|v| v.is_nan()) {
+            return bad(format!("{field} limit"), "a limit is NaN".into());
+        }
+        if matches!(joint.joint_type, JointType::Revolute | JointType::Prismatic) {
+            if *limit == JointLimit::default() {
+                return bad(
+                    format!("{field} limit"),
+                    format!(
+                        "a {} joint needs a <limit> (lower, upper, effort, velocity); urdf-rs \
+                         reads a missing one as all zeros, which locks the joint",
+                        joint_type_name(&joint.joint_type)
+                    ),
+                );
+            }
+            if limit.lower > limit.upper {
+                return bad(
+                    format!("{field} limit"),
+                    format!("lower {} is above upper {}", limit.lower, limit.upper),
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+fn fail<T>(source_name: &str, field: String, message: String) -> Result<T> {
+    Err(Error::invalid(source_name, field, message))
+}
+
+fn cycle_error(
+    source_name: &str,
+    robot: &Robot,
+    cycle: &[usize],
+    parent_joint: &[Option<usize>],
+) -> Error {
+    // `cycle` runs from child to parent; list the joints from parent to child.
+    let mut joints: Vec<usize> = cycle
+        .iter()
+        .rev()
+        .map(|&l| parent_joint[l].expect("a link on a cycle has a parent joint"))
+        .collect();
+    let first = (0..joints.len())
+        .min_by_key(|&k| joints[k])
+        .expect("a cycle has a joint");
+    joints.rotate_left(first);
+    let shown: Vec<String> = joints
+        .iter()
+        .map(|&j| {
+            let joint = &robot.joints[j];
+            format!(
+                "{:?} ({} -> {})",
+                joint.name, joint.parent.link, joint.child.link
+            )
+        })
+        .collect();
+    Error::invalid(
+        source_name,
+        format!("joint {:?}", robot.joints[joints[0]].name),
+        format!("the joints form a cycle: {}", shown.join(", ")),
+    )
+}
+
+/// What is wrong with an inertia tensor, if anything.
+fn inertia_problem(i: &Inertia) -> Option<String> {
+    let shown = || {
+        format!(
+            "inertia ixx {} iyy {} izz {} ixy {} ixz {} iyz {}",
+            i.ixx, i.iyy, i.izz, i.ixy, i.ixz, i.iyz
+        )
+    };
+    let values = [i.ixx, i.iyy, i.izz, i.ixy, i.ixz, i.iyz];
+    if values.iter().any(|v| !v.is_finite()) {
+        return Some(format!("{} has a value that is not finite", shown()));
+    }
+    // Cholesky factorisation of [[ixx ixy ixz] [ixy iyy iyz] [ixz iyz izz]]. The values are
+    // finite; an overflow on the way makes a pivot -inf or NaN, which fails its test.
+    let positive_definite = (|| {
+        if i.ixx <= 0.0 {
+            return false;
+        }
+        let l11 = i.ixx.sqrt();
+        let (l21, l31) = (i.ixy / l11, i.ixz / l11);
+        let d2 = i.iyy - l21 * l21;
+        if d2 <= 0.0 {
+            return false;
+        }
+        let l32 = (i.iyz - l31 * l21) / d2.sqrt();
+        i.izz - l31 * l31 - l32 * l32 > 0.0
+    })();
+    if !positive_definite {
+        return Some(format!("{} is not positive definite", shown()));
+    }
+    // The principal moments satisfy the triangle inequality exactly when the second-moment
+    // tensor S = trace(I)/2 * E - I (the integral of r r^T dm) is positive semidefinite, that
+    // is, when all its principal minors are >= 0 (here: up to rounding, 1e-9 of the trace).
+    let t = i.ixx + i.iyy + i.izz;
+    let tol = 1e-9 * t;
+    let (a, b, c) = (
+        (i.iyy + i.izz - i.ixx) / 2.0,
+        (i.ixx + i.izz - i.iyy) / 2.0,
+        (i.ixx + i.iyy - i.izz) / 2.0,
+    );
+    let minors_ok = a >= -tol
+        && b >= -tol
+        && c >= -tol
+        && a * b - i.ixy * i.ixy >= -tol * t
+        && a * c - i.ixz * i.ixz >= -tol * t
+        && b * c - i.iyz * i.iyz >= -tol * t
+        && a * b * c
+            - a * i.iyz * i.iyz
+            - b * i.ixz * i.ixz
+            - c * i.ixy * i.ixy
+            - 2.0 * i.ixy * i.ixz * i.iyz
+            >= -tol * t * t;
+    if !minors_ok {
+        return Some(format!(
+            "{} is not physical: its principal moments break the triangle inequality (none may \
+             exceed the sum of the other two)",
+            shown()
+        ));
+    }
+    None
+}
+
+fn pose_problem(pose: &Pose) -> Option<String> {
+    let (xyz, rpy) = (pose.xyz.0, pose.rpy.0);
+    if xyz.iter().chain(&rpy).all(|v| v.is_finite()) {
+        return None;
+    }
+    Some(format!(
+        "xyz {} {} {} rpy {} {} {} must be finite",
+        xyz[0], xyz[1], xyz[2], rpy[0], rpy[1], rpy[2]
+    ))
+}
+
+fn geometry_problem(geometry: &Geometry) -> Option<String> {
+    let positive = |what: &str, values: &[f64]| {
+        if values.iter().all(|v| v.is_finite() && *v > 0.0) {
+            return None;
+        }
+        let shown: Vec<String> = values.iter().map(f64::to_string).collect();
+        Some(format!("{what} {} must be finite and > 0", shown.join(" ")))
+    };
+    match geometry {
+        Geometry::Box { size } => positive("box size", &size.0),
+        Geometry::Cylinder { radius, length } => positive("cylinder radius", &[*radius])
+            .or_else(|| positive("cylinder length", &[*length])),
+        Geometry::Capsule { radius, length } => positive("capsule radius", &[*radius])
+            .or_else(|| positive("capsule length", &[*length])),
+        Geometry::Sphere { radius } => positive("sphere radius", &[*radius]),
+        Geometry::Mesh { scale: None, .. } => None,
+        Geometry::Mesh {
+            scale: Some(scale), ..
+        } => {
+            if scale.iter().all(|v| v.is_finite() && *v != 0.0) {
+                None
+            } else {
+                Some(format!(
+                    "mesh scale {} {} {} must be finite and non-zero",
+                    scale[0], scale[1], scale[2]
+                ))
+            }
+        }
+    }
+}
+
+fn joint_type_name(joint_type: &JointType) -> &'static str {
+    match joint_type {
+        JointType::Revolute => "revolute",
+        JointType::Continuous => "continuous",
+        JointType::Prismatic => "prismatic",
+        JointType::Fixed => "fixed",
+        JointType::Floating => "floating",
+        JointType::Planar => "planar",
+        JointType::Spherical => "spherical",
+    }
+}
+
+/// `link "a" visual "name"`, or `link "a" collision #2` for an unnamed one (1-based).
+fn shape_field(link: &Link, kind: &str, index: usize, name: &Option<String>) -> String {
+    match name {
+        Some(name) => format!("link {:?} {kind} {name:?}", link.name),
+        None => format!("link {:?} {kind} #{}", link.name, index + 1),
+    }
+}
+
+fn links_field(links: &[&str]) -> String {
+    match links {
+        [] => "links (none)".into(),
+        [one] => format!("link {one:?}"),
+        many => format!("links {}", quoted(many)),
+    }
+}
+
+fn quoted(names: &[&str]) -> String {
+    let quoted: Vec<String> = names.iter().map(|n| format!("{n:?}")).collect();
+    quoted.join(", ")
+}
+
+fn known_links(robot: &Robot) -> String {
+    const SHOWN: usize = 12;
+    let names: Vec<&str> = robot.links.iter().map(|l| l.name.as_str()).collect();
+    if names.is_empty() {
+        return "the robot has no links".into();
+    }
+    let mut text = format!("known: {}", names[..names.len().min(SHOWN)].join(", "));
+    if names.len() > SHOWN {
+        write!(text, ", ... ({} more)", names.len() - SHOWN).expect("String write");
+    }
+    text
+}
+
+/// Rewrite urdf-rs's output `xml` of `robot` (whose textures were taken out, in the order urdf-rs
+/// writes materials): leave out all-zero inertials and all-zero limits of joints that need none,
+/// write `<link/>` for links left empty, put the textures back, add an XML declaration.
+fn tidy(
+    xml: &str,
+    robot: &Robot,
+    textures: &[Option<String>],
+) -> std::result::Result<String, String> {
+    let mut reader = Reader::from_str(xml);
+    reader.config_mut().trim_text(true);
+    let mut out = Writer::new_with_indent(Vec::new(), b' ', 2);
+    let io = |e: std::io::Error| e.to_string();
+    out.write_event(Event::Decl(BytesDecl::new("1.0", None, None)))
+        .map_err(io)?;
+    // Element names from the root down to the current element.
+    let mut open: Vec<Vec<u8>> = Vec::new();
+    let (mut links, mut joints, mut materials) = (0usize, 0usize, 0usize);
+    // A `<link>` start tag not yet written: it becomes `<link/>` if nothing follows inside.
+    let mut pending: Option<BytesStart<'static>> = None;
+    loop {
+        let event = reader.read_event().map_err(|e| e.to_string())?;
+        let (tag, is_empty) = match event {
+            Event::Start(tag) => (tag, false),
+            Event::Empty(tag) => (tag, true),
+            Event::End(end) => {
+                let in_link = open.len() == 2 && open[1] == b"link";
+                open.pop();
+                match pending.take() {
+                    Some(link) if in_link => out.write_event(Event::Empty(link)),
+                    Some(link) => {
+                        out.write_event(Event::Start(link)).map_err(io)?;
+                        out.write_event(Event::End(end))
+                    }
+                    None => out.write_event(Event::End(end)),
+                }
+                .map_err(io)?;
+                continue;
+            }
+            Event::Eof => break,
+            Event::Text(text) if text.is_empty() => continue,
+            other => {
+                if let Some(link) = pending.take() {
+                    out.write_event(Event::Start(link)).map_err(io)?;
+                }
+                out.write_event(other).map_err(io)?;
+                continue;
+            }
+        };
+        let name = tag.name().as_ref().to_vec();
+        let top = open.get(1).map(Vec::as_slice);
+        let skip = match (open.len(), top, name.as_slice()) {
+            (2, Some(b"link"), b"inertial") => is_absent(&robot.links[links - 1].inertial),
+            (2, Some(b"joint"), b"limit") => {
+                let joint = &robot.joints[joints - 1];
+                !matches!(joint.joint_type, JointType::Revolute | JointType::Prismatic)
+                    && joint.limit == JointLimit::default()
+            }
+            _ => false,
+        };
+        if skip {
+            if !is_empty {
+                reader.read_to_end(tag.name()).map_err(|e| e.to_string())?;
+            }
+            continue;
+        }
+        if let Some(link) = pending.take() {
+            out.write_event(Event::Start(link)).map_err(io)?;
+        }
+        match (open.len(), name.as_slice()) {
+            (1, b"link") => links += 1,
+            (1, b"joint") => joints += 1,
+            _ => {}
+        }
+        if name == b"material" {
+            let texture = textures.get(materials).cloned().flatten();
+            materials += 1;
+            if let Some(filename) = texture {
+                let texture =
+                    BytesStart::new("texture").with_attributes([("filename", filename.as_str())]);
+                out.write_event(Event::Start(tag.borrow())).map_err(io)?;
+                out.write_event(Event::Empty(texture)).map_err(io)?;
+                if is_empty {
+                    out.write_event(Event::End(BytesEnd::new("material")))
+                        .map_err(io)?;
+                } else {
+                    open.push(name);
+                }
+                continue;
+            }
+        }
+        if is_empty {
+            out.write_event(Event::Empty(tag)).map_err(io)?;
+        } else if open.len() == 1 && name == b"link" {
+            pending = Some(tag.into_owned());
+            open.push(name);
+        } else {
+            out.write_event(Event::Start(tag)).map_err(io)?;
+            open.push(name);
+        }
+    }
+    if materials != textures.len() {
+        return Err(format!(
+            "{materials} <material> elements for {} materials",
+            textures.len()
+        ));
+    }
+    let mut text = String::from_utf8(out.into_inner()).map_err(|e| e.to_string())?;
+    text.push('\n');
+    Ok(text)
+}
+
+/// Number attributes urdf-rs reads: (element, attribute, how many numbers). urdf-rs skips words
+/// of a list that are not numbers; [`Outline::read`] rejects them.
+const NUMBER_ATTRS: &[(&str, &str, usize)] = &[
+    ("origin", "xyz", 3),
+    ("origin", "rpy", 3),
+    ("origin", "quat_xyzw", 4),
+    ("axis", "xyz", 3),
+    ("box", "size", 3),
+    ("mesh", "scale", 3),
+    ("color", "rgba", 4),
+    ("mass", "value", 1),
+    ("inertia", "ixx", 1),
+    ("inertia", "ixy", 1),
+    ("inertia", "ixz", 1),
+    ("inertia", "iyy", 1),
+    ("inertia", "iyz", 1),
+    ("inertia", "izz", 1),
+    ("sphere", "radius", 1),
+    ("cylinder", "radius", 1),
+    ("cylinder", "length", 1),
+    ("capsule", "radius", 1),
+    ("capsule", "length", 1),
+    ("limit", "lower", 1),
+    ("limit", "upper", 1),
+    ("limit", "effort", 1),
+    ("limit", "velocity", 1),
+    ("limit", "acceleration", 1),
+    ("limit", "deceleration", 1),
+    ("limit", "jerk", 1),
+    ("dynamics", "damping", 1),
+    ("dynamics", "friction", 1),
+    ("calibration", "rising", 1),
+    ("calibration", "falling", 1),
+    ("mimic", "multiplier", 1),
+    ("mimic", "offset", 1),
+    ("safety_controller", "soft_lower_limit", 1),
+    ("safety_controller", "soft_upper_limit", 1),
+    ("safety_controller", "k_position", 1),
+    ("safety_controller", "k_velocity", 1),
+];
+
+/// Attributes urdf-rs cannot do without (`<limit velocity>` only before URDF 1.2).
+const REQUIRED_ATTRS: &[(&str, &str)] = &[
+    ("link", "name"),
+    ("joint", "name"),
+    ("joint", "type"),
+    ("material", "name"),
+    ("parent", "link"),
+    ("child", "link"),
+    ("mass", "value"),
+    ("inertia", "ixx"),
+    ("inertia", "ixy"),
+    ("inertia", "ixz"),
+    ("inertia", "iyy"),
+    ("inertia", "iyz"),
+    ("inertia", "izz"),
+    ("box", "size"),
+    ("sphere", "radius"),
+    ("cylinder", "radius"),
+    ("cylinder", "length"),
+    ("capsule", "radius"),
+    ("capsule", "length"),
+    ("mesh", "filename"),
+    ("color", "rgba"),
+    ("texture", "filename"),
+    ("mimic", "joint"),
+    ("safety_controller", "k_velocity"),
+];
+
+/// (element, child element, at least, at most) for the elements urdf-rs reads.
+const CHILD_COUNTS: &[(&str, &str, usize, usize)] = &[
+    ("link", "inertial", 0, 1),
+    ("inertial", "origin", 0, 1),
+    ("inertial", "mass", 1, 1),
+    ("inertial", "inertia", 1, 1),
+    ("visual", "origin", 0, 1),
+    ("visual", "geometry", 1, 1),
+    ("visual", "material", 0, 1),
+    ("collision", "origin", 0, 1),
+    ("collision", "geometry", 1, 1),
+    ("joint", "origin", 0, 1),
+    ("joint", "parent", 1, 1),
+    ("joint", "child", 1, 1),
+    ("joint", "axis", 0, 1),
+    ("joint", "limit", 0, 1),
+    ("joint", "calibration", 0, 1),
+    ("joint", "dynamics", 0, 1),
+    ("joint", "mimic", 0, 1),
+    ("joint", "safety_controller", 0, 1),
+    ("material", "color", 0, 1),
+    ("material", "texture", 0, 1),
+];
+
+const SHAPES: &[&str] = &["box", "cylinder", "capsule", "sphere", "mesh"];
+
+/// What the text check found out that the `Robot` does not tell.
+struct Outline {
+    /// Links (by name) with an `<inertial>` element.
+    links_with_inertial: HashSet<String>,
+}
+
+/// One open element during the text check.
+struct Frame {
+    name: String,
+    /// Where its start tag begins.
+    start: usize,
+    /// Whether urdf-rs reads it (and so its attributes and children are checked).
+    read: bool,
+    /// Its child elements so far.
+    children: Vec<String>,
+}
+
+impl Outline {
+    /// Check the XML of a URDF file for what urdf-rs would misread or report without naming the
+    /// element (see [`parse_urdf`]).
+    fn read(source_name: &str, text: &str) -> Result<Self> {
+        let xml_error = |at: usize, what: &str| {
+            Error::invalid(
+                source_name,
+                "xml",
+                format!("{}: {what}", position(text, at)),
+            )
+        };
+        let mut reader = Reader::from_str(text);
+        let mut open: Vec<Frame> = Vec::new();
+        // `link "name"`, `joint "name"` or `material "name"`: the element of the robot the
+        // current element belongs to.
+        let mut owner = String::new();
+        // The name attribute of that element.
+        let mut owner_name = String::new();
+        let mut seen_root = false;
+        let mut version_1_2 = false;
+        let mut links_with_inertial = HashSet::new();
+        loop {
+            let event = reader
+                .read_event()
+                .map_err(|e| xml_error(reader.error_position() as usize, &e.to_string()))?;
+            let end = reader.buffer_position() as usize;
+            let (tag, is_empty, start) = match &event {
+                Event::Start(tag) => (tag, false, end - tag.len() - "<>".len()),
+                Event::Empty(tag) => (tag, true, end - tag.len() - "</>".len()),
+                Event::End(_) => {
+                    let frame = open.pop().expect("quick-xml matches end tags");
+                    check_children(source_name, text, &owner, &open, &frame)?;
+                    continue;
+                }
+                Event::GeneralRef(reference) if open.is_empty() => {
+                    return Err(xml_error(
+                        end - reference.len() - "&;".len(),
+                        "text outside the root element",
+                    ));
+                }
+                Event::Text(chars) if open.is_empty() => {
+                    let chars = String::from_utf8_lossy(chars);
+                    if !chars.trim_start_matches('\u{feff}').trim().is_empty() {
+                        return Err(xml_error(
+                            end - chars.len(),
+                            "text outside the root element",
+                        ));
+                    }
+                    continue;
+                }
+                Event::Eof => break,
+                _ => continue,
+            };
+            let name = String::from_utf8_lossy(tag.name().as_ref()).into_owned();
+            let mut attrs: HashMap<String, String> = HashMap::new();
+            for attr in tag.attributes() {
+                let attr = attr.map_err(|e| xml_error(start, &e.to_string()))?;
+                let key = String::from_utf8_lossy(attr.key.as_ref()).into_owned();
+                let raw = std::str::from_utf8(&attr.value)
+                    .map_err(|e| xml_error(start, &e.to_string()))?;
+                let value = quick_xml::escape::unescape(raw)
+                    .map_err(|e| xml_error(start, &e.to_string()))?
+                    .into_owned();
+                attrs.insert(key, value);
+            }
+
+            let read = match open.len() {
+                0 => {
+                    if seen_root {
+                        return Err(xml_error(start, &format!("a second root element <{name}>")));
+                    }
+                    if name != "robot" {
+                        return Err(xml_error(
+                            start,
+                            &format!("the root element is <{name}>, not <robot>"),
+                        ));
+                    }
+                    seen_root = true;
+                    version_1_2 = attrs.get("version").is_some_and(|v| {
+                        v.trim().split_once('.').is_some_and(|(major, minor)| {
+                            matches!(
+                                (major.parse::<u32>(), minor.parse::<u32>()),
+                                (Ok(major), Ok(minor)) if (major, minor) >= (1, 2)
+                            )
+                        })
+                    });
+                    true
+                }
+                1 => {
+                    let read = matches!(name.as_str(), "link" | "joint" | "material");
+                    if read {
+                        let Some(element_name) = attrs.get("name") else {
+                            return Err(Error::invalid(
+                                source_name,
+                                name.as_str(),
+                                format!("{}: a <{name}> without a name", position(text, start)),
+                            ));
+                        };
+                        owner = format!("{name} {element_name:?}");
+                        owner_name.clone_from(element_name);
+                    }
+                    read
+                }
+                _ => {
+                    let parent = open.last().expect("inside the root");
+                    // urdf-rs reads only these children of a link and ignores the rest.
+                    parent.read
+                        && (open.len() != 2
+                            || parent.name != "link"
+                            || matches!(name.as_str(), "inertial" | "visual" | "collision"))
+                }
+            };
+            if let Some(parent) = open.last_mut() {
+                parent.children.push(name.clone());
+            }
+            if open.len() == 2 && open[1].name == "link" && name == "inertial" {
+                links_with_inertial.insert(owner_name.clone());
+            }
+            let frame = Frame {
+                name,
+                start,
+                read,
+                children: Vec::new(),
+            };
+            if read && !open.is_empty() {
+                check_attrs(
+                    source_name,
+                    text,
+                    &owner,
+                    &open,
+                    &frame,
+                    &attrs,
+                    version_1_2,
+                )?;
+            }
+            if is_empty {
+                check_children(source_name, text, &owner, &open, &frame)?;
+            } else {
+                open.push(frame);
+            }
+        }
+        if let Some(frame) = open.last() {
+            return Err(xml_error(
+                frame.start,
+                &format!("<{}> is never closed", frame.name),
+            ));
+        }
+        if !seen_root {
+            return Err(Error::invalid(
+                source_name,
+                "xml",
+                "no <robot> root element",
+            ));
+        }
+        Ok(Outline {
+            links_with_inertial,
+        })
+    }
+}
+
+/// The field for an element: its owner and the path below it, e.g. `link "a" visual/origin`.
+fn element_field(owner: &str, open: &[Frame], element: &str) -> String {
+    if open.len() <= 1 {
+        return owner.to_string();
+    }
+    let mut path: Vec<&str> = open[2..].iter().map(|f| f.name.as_str()).collect();
+    path.push(element);
+    format!("{owner} {}", path.join("/"))
+}
+
+fn check_attrs(
+    source_name: &str,
+    text: &str,
+    owner: &str,
+    open: &[Frame],
+    frame: &Frame,
+    attrs: &HashMap<String, String>,
+    version_1_2: bool,
+) -> Result<()> {
+    let element = frame.name.as_str();
+    let field = element_field(owner, open, element);
+    let at = position(text, frame.start);
+    for &(_, attr) in REQUIRED_ATTRS.iter().filter(|(e, _)| *e == element) {
+        if !attrs.contains_key(attr) {
+            return Err(Error::invalid(
+                source_name,
+                field,
+                format!("{at}: <{element}> has no {attr} attribute"),
+            ));
+        }
+    }
+    if element == "limit" && !version_1_2 && !attrs.contains_key("velocity") {
+        return Err(Error::invalid(
+            source_name,
+            field,
+            format!("{at}: <limit> has no velocity attribute (required before URDF 1.2)"),
+        ));
+    }
+    for &(_, attr, count) in NUMBER_ATTRS.iter().filter(|(e, _, _)| *e == element) {
+        let Some(value) = attrs.get(attr) else {
+            continue;
+        };
+        let words: Vec<&str> = value.split_ascii_whitespace().collect();
+        let problem = if let Some(word) = words.iter().find(|w| w.parse::<f64>().is_err()) {
+            Some(format!("{word:?} is not a number"))
+        } else if words.len() != count {
+            Some(format!("{} numbers where {count} belong", words.len()))
+        } else {
+            None
+        };
+        if let Some(problem) = problem {
+            return Err(Error::invalid(
+                source_name,
+                format!("{field} {attr}"),
+                format!("{at}: {attr} {value:?}: {problem}"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn check_children(
+    source_name: &str,
+    text: &str,
+    owner: &str,
+    open: &[Frame],
+    frame: &Frame,
+) -> Result<()> {
+    if !frame.read || open.is_empty() {
+        return Ok(());
+    }
+    let element = frame.name.as_str();
+    let field = || element_field(owner, open, element);
+    let at = || position(text, frame.start);
+    let count = |child: &str| frame.children.iter().filter(|c| *c == child).count();
+    for &(_, child, least, most) in CHILD_COUNTS.iter().filter(|(e, ..)| *e == element) {
+        let n = count(child);
+        if n < least {
+            return Err(Error::invalid(
+                source_name,
+                field(),
+                format!("{}: <{element}> has no <{child}>", at()),
+            ));
+        }
+        if n > most {
+            return Err(Error::invalid(
+                source_name,
+                field(),
+                format!(
+                    "{}: <{element}> has {n} <{child}> elements; at most {most}",
+                    at()
+                ),
+            ));
+        }
+    }
+    if element == "geometry" {
+        match frame.children.as_slice() {
+            [shape] if SHAPES.contains(&shape.as_str()) => {}
+            [other] => {
+                return Err(Error::invalid(
+                    source_name,
+                    field(),
+                    format!(
+                        "{}: <{other}> is no geometry urdf-rs knows (box, cylinder, capsule, \
+                         sphere, mesh)",
+                        at()
+                    ),
+                ))
+            }
+            children => {
+                return Err(Error::invalid(
+                    source_name,
+                    field(),
+                    format!(
+                        "{}: <geometry> holds {} elements; it holds one shape",
+                        at(),
+                        children.len()
+                    ),
+                ))
+            }
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A two-link acrobot hanging from a base fixed to the world; the material, comment and
+    /// `<gazebo>` element exercise what urdf-rs keeps and drops.
+    const ACROBOT: &str = r#"<?xml version="1.0"?>
+<!-- A two-link acrobot hanging from a fixed base. -->
+<robot name="acrobot">
+  <material name="blue">
+    <color rgba="0 0 0.8 1"/>
+  </material>
+  <link name="world"/>
+  <link name="base">
+    <visual>
+      <geometry><box size="0.2 0.2 0.2"/></geometry>
+    </visual>
+  </link>
+  <joint name="world_to_base" type="fixed">
+    <parent link="world"/>
+    <child link="base"/>
+    <origin xyz="0 0 2" rpy="0 0 0"/>
+  </joint>
+  <link name="link1">
+    <inertial>
+      <origin xyz="0 0 -0.5"/>
+      <mass value="1"/>
+      <inertia ixx="0.08395833333" ixy="0" ixz="0" iyy="0.08395833333" iyz="0" izz="0.00125"/>
+    </inertial>
+    <visual>
+      <origin xyz="0 0 -0.5"/>
+      <geometry><cylinder radius="0.05" length="1"/></geometry>
+      <material name="blue"/>
+    </visual>
+    <collision>
+      <origin xyz="0 0 -0.5"/>
+      <geometry><cylinder radius="0.05" length="1"/></geometry>
+    </collision>
+  </link>
+  <joint name="shoulder" type="revolute">
+    <parent link="base"/>
+    <child link="link1"/>
+    <axis xyz="0 1 0"/>
+    <limit lower="-3.1" upper="3.1" effort="0" velocity="20"/>
+    <dynamics damping="0.05"/>
+  </joint>
+  <link name="link2">
+    <inertial>
+      <origin xyz="0 0 -0.5"/>
+      <mass value="1"/>
+      <inertia ixx="0.08395833333" ixy="0" ixz="0" iyy="0.08395833333" iyz="0" izz="0.00125"/>
+    </inertial>
+    <visual>
+      <origin xyz="0 0 -0.5"/>
+      <geometry><cylinder radius="0.05" length="1"/></geometry>
+    </visual>
+    <collision>
+      <origin xyz="0 0 -0.5"/>
+      <geometry><cylinder radius="0.05" length="1"/></geometry>
+    </collision>
+  </link>
+  <joint name="elbow" type="revolute">
+    <parent link="link1"/>
+    <child link="link2"/>
+    <origin xyz="0 0 -1"/>
+    <axis xyz="0 1 0"/>
+    <limit lower="-3.1" upper="3.1" effort="1" velocity="20"/>
+  </joint>
+  <gazebo reference="link1"><material>Gazebo/Blue</material></gazebo>
+</robot>
+"#;
+
+    /// A cart on a prismatic rail, a capsule pole on a continuous hinge.
+    const CARTPOLE: &str = r#"<robot name="cartpole">
+  <link name="rail">
+    <visual><geometry><box size="4 0.05 0.05"/></geometry></visual>
+  </link>
+  <link name="cart">
+    <inertial>
+      <mass value="1"/>
+      <inertia ixx="0.004167" ixy="0" ixz="0" iyy="0.008333" iyz="0" izz="0.010833"/>
+    </inertial>
+    <collision><geometry><box size="0.3 0.2 0.1"/></geometry></collision>
+  </link>
+  <joint name="slider" type="prismatic">
+    <parent link="rail"/>
+    <child link="cart"/>
+    <axis xyz="1 0 0"/>
+    <limit lower="-2" upper="2" effort="100" velocity="10"/>
+  </joint>
+  <link name="pole">
+    <inertial>
+      <origin xyz="0 0 0.5" rpy="0.1 0 0"/>
+      <mass value="0.1"/>
+      <inertia ixx="0.00834" ixy="0.000005" ixz="0" iyy="0.00834" iyz="0" izz="0.00002"/>
+    </inertial>
+    <visual>
+      <origin xyz="0 0 0.5"/>
+      <geometry><capsule radius="0.02" length="1"/></geometry>
+    </visual>
+    <collision>
+      <origin xyz="0 0 1"/>
+      <geometry><sphere radius="0.05"/></geometry>
+    </collision>
+  </link>
+  <joint name="hinge" type="continuous">
+    <parent link="cart"/>
+    <child link="pole"/>
+    <origin xyz="0 0 0.05"/>
+    <axis xyz="0 1 0"/>
+  </joint>
+</robot>
+"#;
+
+    /// A hand drawn by meshes, one with a scale and one without.
+    const MESH_ARM: &str = r#"<robot name="arm">
+  <link name="base"/>
+  <link name="hand">
+    <inertial>
+      <mass value="0.5"/>
+      <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.001" iyz="0" izz="0.001"/>
+    </inertial>
+    <visual>
+      <geometry><mesh filename="package://arm/meshes/hand.stl" scale="0.001 0.001 0.001"/></geometry>
+    </visual>
+    <collision name="hand_hull">
+      <origin xyz="0 0 0.02"/>
+      <geometry><mesh filename="meshes/hand_collision.stl"/></geometry>
+    </collision>
+  </link>
+  <joint name="wrist" type="fixed">
+    <parent link="base"/>
+    <child link="hand"/>
+  </joint>
+</robot>
+"#;
+
+    /// A branching tree whose joints are listed out of tree order.
+    const WALKER: &str = r#"<robot name="walker">
+  <link name="torso"><visual><geometry><box size="0.3 0.2 0.5"/></geometry></visual></link>
+  <link name="left_thigh"/>
+  <link name="left_shin"/>
+  <link name="right_thigh"/>
+  <link name="right_shin"/>
+  <link name="head"/>
+  <joint name="right_knee" type="continuous">
+    <parent link="right_thigh"/><child link="right_shin"/><axis xyz="0 1 0"/>
+  </joint>
+  <joint name="left_hip" type="continuous">
+    <parent link="torso"/><child link="left_thigh"/><axis xyz="0 1 0"/>
+  </joint>
+  <joint name="right_hip" type="continuous">
+    <parent link="torso"/><child link="right_thigh"/><axis xyz="0 1 0"/>
+  </joint>
+  <joint name="left_knee" type="continuous">
+    <parent link="left_thigh"/><child link="left_shin"/><axis xyz="0 1 0"/>
+  </joint>
+  <joint name="neck" type="fixed">
+    <parent link="torso"/><child link="head"/>
+  </joint>
+</robot>
+"#;
+
+    /// URDF 1.2 (unbounded limits), textures, named visuals and collisions, escaped names.
+    const TEXTURED: &str = r#"<robot name="textured &amp; odd" version="1.2">
+  <material name="wood"><texture filename="wood &amp; grain.png"/></material>
+  <link name="base">
+    <visual name="skin">
+      <geometry><sphere radius="0.1"/></geometry>
+      <material name="painted"><color rgba="1 0 0 1"/><texture filename="paint.png"/></material>
+    </visual>
+  </link>
+  <link name="arm &lt;1&gt;">
+    <inertial>
+      <origin xyz="0.00000000000000000001 0.1 123456789.123456789"/>
+      <mass value="0.30000000000000004"/>
+      <inertia ixx="1e-3" ixy="-1e-5" ixz="2e-5" iyy="1.5e-3" iyz="0" izz="2e-3"/>
+    </inertial>
+    <collision name="c"><geometry><box size="0.1 0.1 1"/></geometry></collision>
+  </link>
+  <joint name="j" type="revolute">
+    <parent link="base"/>
+    <child link="arm &lt;1&gt;"/>
+    <axis xyz="0 0 1"/>
+    <limit velocity="2"/>
+    <mimic joint="j" multiplier="1"/>
+  </joint>
+</robot>
+"#;
+
+    fn parse(text: &str) -> Robot {
+        parse_urdf("t.urdf", text).unwrap()
+    }
+
+    fn error(text: &str) -> String {
+        parse_urdf("t.urdf", text).unwrap_err().to_string()
+    }
+
+    fn find_link<'a>(robot: &'a Robot, name: &str) -> &'a Link {
+        robot.links.iter().find(|l| l.name == name).unwrap()
+    }
+
+    fn find_joint<'a>(robot: &'a Robot, name: &str) -> &'a Joint {
+        robot.joints.iter().find(|j| j.name == name).unwrap()
+    }
+
+    fn names(joints: &[&Joint]) -> Vec<String> {
+        joints.iter().map(|j| j.name.clone()).collect()
+    }
+
+    /// A link with a valid inertial and a box.
+    fn link(name: &str) -> String {
+        format!(
+            r#"<link name="{name}"><inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial><visual><geometry><box size="1 1 1"/></geometry></visual></link>"#
+        )
+    }
+
+    fn joint(name: &str, parent: &str, child: &str) -> String {
+        format!(
+            r#"<joint name="{name}" type="continuous"><parent link="{parent}"/><child link="{child}"/><axis xyz="0 0 1"/></joint>"#
+        )
+    }
+
+    fn robot(parts: &[String]) -> String {
+        format!("<robot name=\"r\">{}</robot>", parts.concat())
+    }
+
+    /// A one-link robot whose link has this inertial body.
+    fn inertial(mass: &str, inertia: &str) -> String {
+        format!(
+            r#"<robot name="r"><link name="a"><inertial><mass value="{mass}"/><inertia {inertia}/></inertial></link></robot>"#
+        )
+    }
+
+    /// Every number of the links and joints, a mesh without scale counted as scale 1.
+    fn numbers(robot: &Robot) -> Vec<f64> {
+        fn pose(out: &mut Vec<f64>, pose: &Pose) {
+            out.extend(pose.xyz.0);
+            out.extend(pose.rpy.0);
+        }
+        fn geometry(out: &mut Vec<f64>, geometry: &Geometry) {
+            match geometry {
+                Geometry::Box { size } => out.extend(size.0),
+                Geometry::Cylinder { radius, length } | Geometry::Capsule { radius, length } => {
+                    out.extend([*radius, *length])
+                }
+                Geometry::Sphere { radius } => out.push(*radius),
+                Geometry::Mesh { scale, .. } => out.extend(scale.map_or([1.0; 3], |s| s.0)),
+            }
+        }
+        let mut out = Vec::new();
+        for link in &robot.links {
+            let i = &link.inertial;
+            pose(&mut out, &i.origin);
+            out.push(i.mass.value);
+            let t = &i.inertia;
+            out.extend([t.ixx, t.iyy, t.izz, t.ixy, t.ixz, t.iyz]);
+            for v in &link.visual {
+                pose(&mut out, &v.origin);
+                geometry(&mut out, &v.geometry);
+            }
+            for c in &link.collision {
+                pose(&mut out, &c.origin);
+                geometry(&mut out, &c.geometry);
+            }
+        }
+        for joint in &robot.joints {
+            pose(&mut out, &joint.origin);
+            out.extend(joint.axis.xyz.0);
+            let l = &joint.limit;
+            out.extend([l.lower, l.upper, l.effort, l.velocity]);
+        }
+        out
+    }
+
+    #[test]
+    fn the_acrobot_reads_as_written() {
+        let robot = parse(ACROBOT);
+        assert_eq!(robot.name, "acrobot");
+        let links: Vec<&str> = robot.links.iter().map(|l| l.name.as_str()).collect();
+        assert_eq!(links, ["world", "base", "link1", "link2"]);
+        let link1 = find_link(&robot, "link1");
+        assert_eq!(link1.inertial.mass.value, 1.0);
+        assert_eq!(link1.inertial.origin.xyz.0, [0.0, 0.0, -0.5]);
+        assert!(matches!(
+            link1.visual[0].geometry,
+            Geometry::Cylinder { radius, length } if radius == 0.05 && length == 1.0
+        ));
+        // No <inertial> reads as all zeros.
+        assert!(is_absent(&find_link(&robot, "base").inertial));
+        let elbow = find_joint(&robot, "elbow");
+        assert_eq!(elbow.joint_type, JointType::Revolute);
+        assert_eq!(elbow.origin.xyz.0, [0.0, 0.0, -1.0]);
+        assert_eq!((elbow.limit.lower, elbow.limit.upper), (-3.1, 3.1));
+        assert_eq!(robot.materials.len(), 1);
+        check_geometry_supported("t.urdf", &robot).unwrap();
+    }
+
+    #[test]
+    fn write_then_read_gives_the_same_robot() {
+        let mut scaled = parse(CARTPOLE);
+        scale_links("c.urdf", &mut scaled, &["cart", "pole"], 1.3).unwrap();
+        let robots = [
+            ("acrobot", parse(ACROBOT)),
+            ("cartpole", parse(CARTPOLE)),
+            ("arm", parse(MESH_ARM)),
+            ("walker", parse(WALKER)),
+            ("textured", parse(TEXTURED)),
+            ("scaled cartpole", scaled),
+        ];
+        for (name, robot) in &robots {
+            let text = write_urdf(robot).unwrap();
+            let back = parse_urdf(name, &text).unwrap_or_else(|e| panic!("{name}: {e}\n{text}"));
+            // urdf-rs's types have no PartialEq; Debug shows every field (f64s exactly).
+            assert_eq!(format!("{back:?}"), format!("{robot:?}"), "{name}\n{text}");
+            assert_eq!(write_urdf(&back).unwrap(), text, "{name}");
+            // urdf-rs alone reads the same from it.
+            let plain = urdf_rs::read_from_string(&text).unwrap();
+            assert_eq!(format!("{plain:?}"), format!("{robot:?}"), "{name}");
+        }
+    }
+
+    #[test]
+    fn writing_leaves_out_urdf_rs_placeholders_and_keeps_textures() {
+        let robot = parse(ACROBOT);
+        // What urdf-rs alone writes: an inertial of mass 0 for links that had none, a limit of
+        // zeros for the fixed joint.
+        let raw = urdf_rs::write_to_string(&robot).unwrap();
+        assert_eq!(raw.matches("<mass value=\"0\"/>").count(), 2, "{raw}");
+        let text = write_urdf(&robot).unwrap();
+        assert!(
+            text.starts_with("<?xml version=\"1.0\"?>\n<robot name=\"acrobot\">"),
+            "{text}"
+        );
+        assert!(!text.contains("<mass value=\"0\"/>"), "{text}");
+        assert!(text.contains("\n  <link name=\"world\"/>\n"), "{text}");
+        assert_eq!(text.matches("<inertial>").count(), 2, "{text}");
+        assert_eq!(text.matches("<limit ").count(), 2, "{text}");
+        assert!(!text.contains("gazebo"), "{text}");
+        let cartpole = write_urdf(&parse(CARTPOLE)).unwrap();
+        // The continuous hinge had no limit and gets none.
+        assert_eq!(cartpole.matches("<limit ").count(), 1, "{cartpole}");
+
+        let textured = parse(TEXTURED);
+        let e = urdf_rs::write_to_string(&textured).unwrap_err().to_string();
+        assert!(e.contains("Texture"), "{e}");
+        let text = write_urdf(&textured).unwrap();
+        assert!(
+            text.contains("<texture filename=\"wood &amp; grain.png\"/>"),
+            "{text}"
+        );
+        assert!(text.contains("<texture filename=\"paint.png\"/>"), "{text}");
+        // URDF 1.2 limits left unbounded are left out.
+        assert!(text.contains("<limit velocity=\"2\"/>"), "{text}");
+        let back = parse(&text);
+        assert_eq!(
+            back.materials[0].texture.as_ref().unwrap().filename,
+            "wood & grain.png"
+        );
+        let skin = &back.links[0].visual[0];
+        assert_eq!(skin.name.as_deref(), Some("skin"));
+        let painted = skin.material.as_ref().unwrap();
+        assert_eq!(painted.texture.as_ref().unwrap().filename, "paint.png");
+        assert_eq!(painted.color.as_ref().unwrap().rgba.0, [1.0, 0.0, 0.0, 1.0]);
+    }
+
+    #[test]
+    fn topology_of_a_chain_and_a_tree() {
+        let acrobot = parse(ACROBOT);
+        assert_eq!(root_link(&acrobot), "world");
+        assert_eq!(joint_order(&acrobot), [0, 1, 2]);
+        assert_eq!(names(&actuated_joints(&acrobot)), ["shoulder", "elbow"]);
+        assert_eq!(names(&children_of(&acrobot, "link1")), ["elbow"]);
+        assert!(children_of(&acrobot, "link2").is_empty());
+        assert!(children_of(&acrobot, "nowhere").is_empty());
+
+        let cartpole = parse(CARTPOLE);
+        assert_eq!(root_link(&cartpole), "rail");
+        assert_eq!(names(&actuated_joints(&cartpole)), ["slider", "hinge"]);
+        assert_eq!(cartpole.joints[0].joint_type, JointType::Prismatic);
+
+        let walker = parse(WALKER);
+        assert_eq!(root_link(&walker), "torso");
+        let order: Vec<&str> = joint_order(&walker)
+            .into_iter()
+            .map(|j| walker.joints[j].name.as_str())
+            .collect();
+        assert_eq!(
+            order,
+            ["left_hip", "left_knee", "right_hip", "right_knee", "neck"]
+        );
+        assert_eq!(
+            names(&actuated_joints(&walker)),
+            ["left_hip", "left_knee", "right_hip", "right_knee"]
+        );
+        assert_eq!(
+            names(&children_of(&walker, "torso")),
+            ["left_hip", "right_hip", "neck"]
+        );
+        // Parents before children, for every joint.
+        let order = joint_order(&walker);
+        for (k, &j) in order.iter().enumerate() {
+            let parent = &walker.joints[j].parent.link;
+            if let Some(into) = walker.joints.iter().position(|i| &i.child.link == parent) {
+                assert!(order[..k].contains(&into));
+            }
+        }
+    }
+
+    #[test]
+    fn a_missing_parent_or_child_link_is_named() {
+        let text = robot(&[
+            link("a"),
+            link("b"),
+            link("c"),
+            joint("j1", "a", "b"),
+            joint("j2", "ghost", "c"),
+        ]);
+        assert_eq!(
+            error(&text),
+            "t.urdf: joint \"j2\" parent: no link named \"ghost\"; known: a, b, c"
+        );
+        let text = robot(&[
+            link("a"),
+            link("b"),
+            joint("j1", "a", "b"),
+            joint("j2", "b", "c"),
+        ]);
+        assert_eq!(
+            error(&text),
+            "t.urdf: joint \"j2\" child: no link named \"c\"; known: a, b"
+        );
+    }
+
+    #[test]
+    fn a_joint_cycle_is_named() {
+        // Two links, each the child of the other: no root, a cycle.
+        let text = robot(&[
+            link("a"),
+            link("b"),
+            joint("j1", "a", "b"),
+            joint("j2", "b", "a"),
+        ]);
+        assert_eq!(
+            error(&text),
+            "t.urdf: joint \"j1\": the joints form a cycle: \"j1\" (a -> b), \"j2\" (b -> a)"
+        );
+        // A loop apart from a proper root.
+        let text = robot(&[
+            link("root"),
+            link("a"),
+            link("b"),
+            link("c"),
+            joint("k", "c", "a"),
+            joint("i", "a", "b"),
+            joint("h", "b", "c"),
+        ]);
+        let e = error(&text);
+        assert!(
+            e.starts_with("t.urdf: joint \"k\": the joints form a cycle: "),
+            "{e}"
+        );
+        assert!(
+            e.ends_with("\"k\" (c -> a), \"i\" (a -> b), \"h\" (b -> c)"),
+            "{e}"
+        );
+        // A joint from a link to itself.
+        let text = robot(&[
+            link("a"),
+            link("b"),
+            joint("j", "a", "b"),
+            joint("self", "b", "b"),
+        ]);
+        let e = error(&text);
+        assert!(
+            e.contains("link \"b\": the link is the child of two joints"),
+            "{e}"
+        );
+        let text = robot(&[link("a"), link("b"), joint("self", "b", "b")]);
+        assert_eq!(
+            error(&text),
+            "t.urdf: joint \"self\": the joints form a cycle: \"self\" (b -> b)"
+        );
+    }
+
+    #[test]
+    fn a_link_with_two_parents_or_two_roots_is_an_error() {
+        let text = robot(&[
+            link("a"),
+            link("b"),
+            link("c"),
+            joint("j1", "a", "c"),
+            joint("j2", "b", "c"),
+        ]);
+        assert_eq!(
+            error(&text),
+            "t.urdf: link \"c\": the link is the child of two joints, \"j1\" and \"j2\"; a \
+             link has at most one parent joint"
+        );
+        let text = robot(&[link("a"), link("b"), link("c"), joint("j", "a", "b")]);
+        let e = error(&text);
+        assert!(
+            e.starts_with("t.urdf: link \"c\": the robot has 2 root links"),
+            "{e}"
+        );
+        assert!(e.contains("\"a\", \"c\""), "{e}");
+        assert_eq!(
+            error("<robot name=\"r\"/>"),
+            "t.urdf: robot: the robot has no links"
+        );
+    }
+
+    #[test]
+    fn names_must_be_unique() {
+        let text = robot(&[link("a"), link("b"), link("a")]);
+        assert_eq!(
+            error(&text),
+            "t.urdf: link \"a\": link name \"a\" appears 2 times"
+        );
+        let text = robot(&[
+            link("a"),
+            link("b"),
+            link("c"),
+            joint("j", "a", "b"),
+            joint("j", "a", "c"),
+        ]);
+        assert_eq!(
+            error(&text),
+            "t.urdf: joint \"j\": joint name \"j\" appears 2 times"
+        );
+    }
+
+    #[test]
+    fn masses_must_be_finite_and_positive() {
+        let unit = r#"ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1""#;
+        for (mass, shown) in [("0", "0"), ("-2.5", "-2.5"), ("nan", "NaN"), ("inf", "inf")] {
+            assert_eq!(
+                error(&inertial(mass, unit)),
+                format!("t.urdf: link \"a\" mass: mass {shown} must be finite and > 0")
+            );
+        }
+        // A written <inertial> of all zeros is mass 0 too, though validate cannot tell it from
+        // no <inertial> at all (urdf-rs reads both as zeros).
+        let zeros = r#"ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0""#;
+        let text = inertial("0", zeros);
+        assert_eq!(
+            error(&text),
+            "t.urdf: link \"a\" mass: mass 0 must be finite and > 0"
+        );
+        let robot = urdf_rs::read_from_string(&text).unwrap();
+        validate("t.urdf", &robot).unwrap();
+        // validate on edited robots.
+        let mut robot = parse(ACROBOT);
+        robot.links[2].inertial.mass.value = -1.0;
+        let e = validate("t.urdf", &robot).unwrap_err().to_string();
+        assert_eq!(
+            e,
+            "t.urdf: link \"link1\" mass: mass -1 must be finite and > 0"
+        );
+    }
+
+    #[test]
+    fn inertia_must_be_positive_definite_and_physical() {
+        let e = error(&inertial(
+            "1",
+            r#"ixx="1" ixy="2" ixz="0" iyy="1" iyz="0" izz="1""#,
+        ));
+        assert_eq!(
+            e,
+            "t.urdf: link \"a\" inertia: inertia ixx 1 iyy 1 izz 1 ixy 2 ixz 0 iyz 0 is not \
+             positive definite"
+        );
+        for bad in [
+            r#"ixx="-1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1""#,
+            r#"ixx="1" ixy="0" ixz="0" iyy="0" iyz="0" izz="1""#,
+            r#"ixx="1" ixy="0" ixz="0" iyy="1" iyz="1" izz="1""#,
+            r#"ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0""#,
+        ] {
+            let e = error(&inertial("1", bad));
+            assert!(e.starts_with("t.urdf: link \"a\" inertia: "), "{e}");
+            assert!(e.ends_with("is not positive definite"), "{bad}: {e}");
+        }
+        let e = error(&inertial(
+            "1",
+            r#"ixx="1" ixy="0" ixz="0" iyy="nan" iyz="0" izz="1""#,
+        ));
+        assert!(e.ends_with("has a value that is not finite"), "{e}");
+        // Positive definite, but izz exceeds ixx + iyy.
+        let e = error(&inertial(
+            "1",
+            r#"ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="3""#,
+        ));
+        assert!(e.starts_with("t.urdf: link \"a\" inertia: "), "{e}");
+        assert!(e.contains("triangle inequality"), "{e}");
+        // Also when the tensor is not diagonal: principal moments 0.2, 1 and 1.5 about axes
+        // turned by 45 degrees about z.
+        let e = error(&inertial(
+            "1",
+            r#"ixx="0.6" ixy="-0.4" ixz="0" iyy="0.6" iyz="0" izz="1.5""#,
+        ));
+        assert!(e.contains("triangle inequality"), "{e}");
+        // The boundary cases pass: a flat plate (izz = ixx + iyy) and the same rotated.
+        parse(&inertial(
+            "1",
+            r#"ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="2""#,
+        ));
+        parse(&inertial(
+            "1",
+            r#"ixx="0.6" ixy="-0.4" ixz="0" iyy="0.6" iyz="0" izz="1.2""#,
+        ));
+    }
+
+    #[test]
+    fn joints_need_limits_axes_and_finite_origins() {
+        let revolute = |limit: &str| {
+            robot(&[
+                link("a"),
+                link("b"),
+                format!(
+                    r#"<joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>{limit}</joint>"#
+                ),
+            ])
+        };
+        let e = error(&revolute(""));
+        assert!(
+            e.starts_with("t.urdf: joint \"j\" limit: a revolute joint needs a <limit>"),
+            "{e}"
+        );
+        let e = error(&revolute(
+            r#"<limit lower="1" upper="-1" effort="1" velocity="1"/>"#,
+        ));
+        assert_eq!(e, "t.urdf: joint \"j\" limit: lower 1 is above upper -1");
+        parse(&revolute(
+            r#"<limit lower="-1" upper="1" effort="1" velocity="1"/>"#,
+        ));
+
+        let mut robot = parse(ACROBOT);
+        robot.joints[2].axis.xyz.0 = [0.0; 3];
+        let e = validate("t.urdf", &robot).unwrap_err().to_string();
+        assert_eq!(
+            e,
+            "t.urdf: joint \"elbow\" axis: axis 0 0 0 must be finite and non-zero"
+        );
+        let mut robot = parse(ACROBOT);
+        robot.joints[1].origin.rpy.0[1] = f64::NAN;
+        let e = validate("t.urdf", &robot).unwrap_err().to_string();
+        assert!(e.starts_with("t.urdf: joint \"shoulder\" origin: "), "{e}");
+        let mut robot = parse(ACROBOT);
+        robot.joints[1].limit.upper = f64::NAN;
+        let e = validate("t.urdf", &robot).unwrap_err().to_string();
+        assert_eq!(e, "t.urdf: joint \"shoulder\" limit: a limit is NaN");
+    }
+
+    #[test]
+    fn geometry_sizes_must_be_positive() {
+        let text = robot(&[r#"<link name="a"><visual><geometry><box size="0 1 1"/></geometry></visual><collision name="hull"><geometry><sphere radius="-1"/></geometry></collision></link>"#.to_string()]);
+        assert_eq!(
+            error(&text),
+            "t.urdf: link \"a\" visual #1 geometry: box size 0 1 1 must be finite and > 0"
+        );
+        let text = text.replace("0 1 1", "1 1 1");
+        assert_eq!(
+            error(&text),
+            "t.urdf: link \"a\" collision \"hull\" geometry: sphere radius -1 must be finite \
+             and > 0"
+        );
+    }
+
+    #[test]
+    fn mesh_geometry_is_rejected_by_name() {
+        let robot = parse(MESH_ARM);
+        let e = check_geometry_supported("arm.urdf", &robot)
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "arm.urdf: link \"hand\" visual #1: mesh geometry cannot be loaded: \
+             package://arm/meshes/hand.stl; use box, cylinder, sphere or capsule (1 more mesh \
+             geometries in the file)"
+        );
+        let mut robot = robot;
+        robot.links[1].visual.clear();
+        let e = check_geometry_supported("arm.urdf", &robot)
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "arm.urdf: link \"hand\" collision \"hand_hull\": mesh geometry cannot be loaded: \
+             meshes/hand_collision.stl; use box, cylinder, sphere or capsule"
+        );
+        for text in [ACROBOT, CARTPOLE, WALKER, TEXTURED] {
+            check_geometry_supported("t.urdf", &parse(text)).unwrap();
+        }
+    }
+
+    #[test]
+    fn the_text_is_checked_before_urdf_rs_reads_it() {
+        let cases: &[(&str, &str)] = &[
+            ("<mujoco/>", "t.urdf: xml: line 1, column 1 (byte 0): the root element is <mujoco>, not <robot>"),
+            ("", "t.urdf: xml: no <robot> root element"),
+            ("<robot name=\"r\">\n<link name=\"a\">\n", "<link> is never closed"),
+            ("<robot name=\"r\"><link name=\"a\"></robot>", "t.urdf: xml: "),
+            ("<robot/><robot/>", "a second root element <robot>"),
+            ("hello <robot/>", "text outside the root element"),
+            (
+                r#"<robot name="r"><link name="a"/><link/></robot>"#,
+                "t.urdf: link: line 1, column 33 (byte 32): a <link> without a name",
+            ),
+            (
+                r#"<robot name="r"><link name="a"/><link name="b"/><joint name="j" type="fixed"><parent link="a"/></joint></robot>"#,
+                "t.urdf: joint \"j\": line 1, column 49 (byte 48): <joint> has no <child>",
+            ),
+            (
+                r#"<robot name="r"><link name="a"/><joint name="j"><parent link="a"/><child link="a"/></joint></robot>"#,
+                "t.urdf: joint \"j\": line 1, column 33 (byte 32): <joint> has no type attribute",
+            ),
+            (
+                r#"<robot name="r"><link name="a"><visual><origin xyz="1 x 2 3"/><geometry><sphere radius="1"/></geometry></visual></link></robot>"#,
+                "t.urdf: link \"a\" visual/origin xyz: line 1, column 40 (byte 39): xyz \"1 x 2 3\": \"x\" is not a number",
+            ),
+            (
+                r#"<robot name="r"><link name="a"><visual><origin xyz="1 2"/><geometry><sphere radius="1"/></geometry></visual></link></robot>"#,
+                "xyz \"1 2\": 2 numbers where 3 belong",
+            ),
+            (
+                r#"<robot name="r"><link name="a"><inertial><mass value="1 kg"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link></robot>"#,
+                "link \"a\" inertial/mass value: line 1, column 42 (byte 41): value \"1 kg\": \"kg\" is not a number",
+            ),
+            (
+                r#"<robot name="r"><link name="a"><inertial><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link></robot>"#,
+                "link \"a\" inertial: line 1, column 32 (byte 31): <inertial> has no <mass>",
+            ),
+            (
+                r#"<robot name="r"><link name="a"><inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1"/></inertial></link></robot>"#,
+                "link \"a\" inertial/inertia: line 1, column 59 (byte 58): <inertia> has no ixy attribute",
+            ),
+            (
+                r#"<robot name="r"><link name="a"><visual><geometry><sphere radius="1"/><box size="1 1 1"/></geometry></visual></link></robot>"#,
+                "link \"a\" visual/geometry: line 1, column 40 (byte 39): <geometry> holds 2 elements; it holds one shape",
+            ),
+            (
+                r#"<robot name="r"><link name="a"><visual><geometry><cone radius="1"/></geometry></visual></link></robot>"#,
+                "<cone> is no geometry urdf-rs knows",
+            ),
+            (
+                r#"<robot name="r"><link name="a"><visual><origin xyz="0 0 0"/></visual></link></robot>"#,
+                "link \"a\" visual: line 1, column 32 (byte 31): <visual> has no <geometry>",
+            ),
+            (
+                r#"<robot name="r"><link name="a"/><link name="b"/><joint name="j" type="revolute"><parent link="a"/><child link="b"/><limit lower="0" upper="1"/></joint></robot>"#,
+                "joint \"j\" limit: line 1, column 116 (byte 115): <limit> has no velocity attribute (required before URDF 1.2)",
+            ),
+            (
+                r#"<robot name="r"><link name="a"/><link name="b"/><joint name="j" type="ball"><parent link="a"/><child link="b"/></joint></robot>"#,
+                "t.urdf: urdf: urdf-rs cannot read the file: custom: unknown variant `ball`",
+            ),
+        ];
+        for (text, want) in cases {
+            let e = error(text);
+            assert!(e.contains(want), "{text}\nwanted {want:?}\nin     {e:?}");
+        }
+    }
+
+    #[test]
+    fn elements_urdf_rs_ignores_are_not_checked() {
+        let text = robot(&[
+            link("a"),
+            r#"<link name="b"><self_collision_checking><geometry><cone/></geometry></self_collision_checking></link>"#.to_string(),
+            joint("j", "a", "b"),
+            r#"<transmission name="t"><joint name="j"><hardwareInterface>x</hardwareInterface></joint></transmission>"#.to_string(),
+            r#"<gazebo reference="a"><material>Gazebo/Red</material><origin xyz="junk"/></gazebo>"#.to_string(),
+        ]);
+        let robot = parse(&text);
+        assert_eq!(robot.links.len(), 2);
+        assert_eq!(robot.joints.len(), 1);
+        assert!(robot.materials.is_empty());
+    }
+
+    #[test]
+    fn read_urdf_names_the_path() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("acrobot.urdf");
+        std::fs::write(&path, ACROBOT).unwrap();
+        let robot = read_urdf(&path).unwrap();
+        assert_eq!(format!("{robot:?}"), format!("{:?}", parse(ACROBOT)));
+
+        let missing = dir.path().join("missing.urdf");
+        let e = read_urdf(&missing).unwrap_err();
+        assert!(matches!(e, Error::Io { .. }), "{e:?}");
+        assert!(
+            e.to_string().starts_with(&missing.display().to_string()),
+            "{e}"
+        );
+
+        let bad = dir.path().join("bad.urdf");
+        std::fs::write(&bad, robot_with_cycle()).unwrap();
+        let e = read_urdf(&bad).unwrap_err().to_string();
+        assert!(
+            e.starts_with(&format!("{}: joint \"j1\": ", bad.display())),
+            "{e}"
+        );
+    }
+
+    fn robot_with_cycle() -> String {
+        robot(&[
+            link("a"),
+            link("b"),
+            joint("j1", "a", "b"),
+            joint("j2", "b", "a"),
+        ])
+    }
+
+    #[test]
+    fn scaling_a_link_scales_its_geometry_mass_inertia_and_child_joints() {
+        let original = parse(ACROBOT);
+        let mut robot = original.clone();
+        let s = 1.5;
+        scale_links("a.urdf", &mut robot, &["link1"], s).unwrap();
+        let (was, now) = (find_link(&original, "link1"), find_link(&robot, "link1"));
+        assert_eq!(now.inertial.mass.value, was.inertial.mass.value * s.powi(3));
+        let (a, b) = (&was.inertial.inertia, &now.inertial.inertia);
+        let s5 = s.powi(5);
+        assert_eq!(
+            [b.ixx, b.iyy, b.izz, b.ixy, b.ixz, b.iyz],
+            [
+                a.ixx * s5,
+                a.iyy * s5,
+                a.izz * s5,
+                a.ixy * s5,
+                a.ixz * s5,
+                a.iyz * s5
+            ]
+        );
+        assert_eq!(now.inertial.origin.xyz.0, [0.0, 0.0, -0.5 * s]);
+        for geometry in [&now.visual[0].geometry, &now.collision[0].geometry] {
+            let Geometry::Cylinder { radius, length } = geometry else {
+                panic!("{geometry:?}");
+            };
+            assert_eq!((*radius, *length), (0.05 * s, 1.0 * s));
+        }
+        assert_eq!(now.visual[0].origin.xyz.0, [0.0, 0.0, -0.5 * s]);
+        assert_eq!(now.collision[0].origin.xyz.0, [0.0, 0.0, -0.5 * s]);
+        // The child joint moves with the link's end; the joint into the link does not.
+        assert_eq!(find_joint(&robot, "elbow").origin.xyz.0, [0.0, 0.0, -s]);
+        for name in ["world_to_base", "shoulder"] {
+            assert_eq!(
+                format!("{:?}", find_joint(&robot, name)),
+                format!("{:?}", find_joint(&original, name))
+            );
+        }
+        // Axes and limits of the child joint stay.
+        let (was, now) = (find_joint(&original, "elbow"), find_joint(&robot, "elbow"));
+        assert_eq!(now.axis.xyz, was.axis.xyz);
+        assert_eq!(now.limit, was.limit);
+        // Other links are untouched.
+        for name in ["world", "base", "link2"] {
+            assert_eq!(
+                format!("{:?}", find_link(&robot, name)),
+                format!("{:?}", find_link(&original, name))
+            );
+        }
+        validate("a.urdf", &robot).unwrap();
+    }
+
+    #[test]
+    fn scaling_boxes_capsules_spheres_and_meshes() {
+        let original = parse(CARTPOLE);
+        let mut robot = original.clone();
+        scale_links("c.urdf", &mut robot, &["cart", "pole"], 2.0).unwrap();
+        let cart = find_link(&robot, "cart");
+        assert!(
+            matches!(cart.collision[0].geometry, Geometry::Box { size } if size.0 == [0.6, 0.4, 0.2])
+        );
+        let pole = find_link(&robot, "pole");
+        assert!(matches!(
+            pole.visual[0].geometry,
+            Geometry::Capsule { radius, length } if radius == 0.04 && length == 2.0
+        ));
+        assert!(matches!(pole.collision[0].geometry, Geometry::Sphere { radius } if radius == 0.1));
+        assert_eq!(pole.collision[0].origin.xyz.0, [0.0, 0.0, 2.0]);
+        // Orientations stay.
+        assert_eq!(pole.inertial.origin.rpy.0, [0.1, 0.0, 0.0]);
+        assert_eq!(pole.inertial.origin.xyz.0, [0.0, 0.0, 1.0]);
+        assert_eq!(pole.inertial.inertia.ixy, 0.000005 * 32.0);
+        // The hinge's parent is the cart: it moves. The slider's limits stay.
+        assert_eq!(find_joint(&robot, "hinge").origin.xyz.0, [0.0, 0.0, 0.1]);
+        assert_eq!(
+            find_joint(&robot, "slider").limit,
+            find_joint(&original, "slider").limit
+        );
+        assert_eq!(
+            format!("{:?}", find_link(&robot, "rail")),
+            format!("{:?}", find_link(&original, "rail"))
+        );
+
+        let mut arm = parse(MESH_ARM);
+        scale_links("arm.urdf", &mut arm, &["hand"], 2.0).unwrap();
+        let hand = find_link(&arm, "hand");
+        let Geometry::Mesh { scale, .. } = &hand.visual[0].geometry else {
+            panic!()
+        };
+        assert_eq!(scale.unwrap().0, [0.002; 3]);
+        let Geometry::Mesh { scale, .. } = &hand.collision[0].geometry else {
+            panic!()
+        };
+        assert_eq!(scale.unwrap().0, [2.0; 3]);
+        assert_eq!(hand.collision[0].origin.xyz.0, [0.0, 0.0, 0.04]);
+        // A link without inertial stays without.
+        scale_links("arm.urdf", &mut arm, &["base"], 3.0).unwrap();
+        assert!(is_absent(&find_link(&arm, "base").inertial));
+        assert!(!write_urdf(&arm).unwrap().contains("<mass value=\"0\"/>"));
+    }
+
+    #[test]
+    fn scaling_by_s_then_by_one_over_s_restores_the_numbers() {
+        let mut state: u64 = 0x2545_f491_4f6c_dd1d;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let robots = [
+            (parse(ACROBOT), vec!["link1", "link2", "base", "world"]),
+            (parse(CARTPOLE), vec!["rail", "cart", "pole"]),
+            (parse(MESH_ARM), vec!["hand", "base"]),
+            (parse(TEXTURED), vec!["base", "arm <1>"]),
+        ];
+        for (original, links) in &robots {
+            for _ in 0..50 {
+                let s = 0.05 + 20.0 * next();
+                let picked: Vec<&str> = links.iter().copied().filter(|_| next() < 0.6).collect();
+                let mut robot = original.clone();
+                scale_links("t.urdf", &mut robot, &picked, s).unwrap();
+                validate("t.urdf", &robot).unwrap();
+                scale_links("t.urdf", &mut robot, &picked, 1.0 / s).unwrap();
+                let (want, got) = (numbers(original), numbers(&robot));
+                assert_eq!(want.len(), got.len());
+                for (w, g) in want.iter().zip(&got) {
+                    let tolerance = 1e-12 * w.abs();
+                    assert!(
+                        (w - g).abs() <= tolerance || (w.is_infinite() && w == g),
+                        "{picked:?} x {s}: {w} became {g}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn scaling_errors_name_the_link_and_change_nothing() {
+        let original = parse(ACROBOT);
+        let mut robot = original.clone();
+        let e = scale_links("a.urdf", &mut robot, &["link1", "link3"], 1.2)
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "a.urdf: link \"link3\": no link named \"link3\"; known: world, base, link1, link2"
+        );
+        for (factor, shown) in [
+            (0.0, "0"),
+            (-1.0, "-1"),
+            (f64::NAN, "NaN"),
+            (f64::INFINITY, "inf"),
+        ] {
+            let e = scale_links("a.urdf", &mut robot, &["link1"], factor)
+                .unwrap_err()
+                .to_string();
+            assert_eq!(
+                e,
+                format!("a.urdf: link \"link1\": scale factor {shown} must be finite and > 0")
+            );
+        }
+        let e = scale_links("a.urdf", &mut robot, &["link1", "link2"], -1.0)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("a.urdf: links \"link1\", \"link2\": scale factor -1"),
+            "{e}"
+        );
+        let e = scale_links("a.urdf", &mut robot, &["link2", "link2"], 2.0)
+            .unwrap_err()
+            .to_string();
+        assert_eq!(e, "a.urdf: link \"link2\": the link is listed twice");
+        let e = scale_links("a.urdf", &mut robot, &["link2"], 1e70)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("a.urdf: link \"link2\": scaling by 1000"),
+            "{e}"
+        );
+        assert!(
+            e.ends_with("0 makes a value overflow or underflow to 0"),
+            "{e}"
+        );
+        let e = scale_links("a.urdf", &mut robot, &["link1"], 1e-70)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("underflow"), "{e}");
+        assert_eq!(format!("{robot:?}"), format!("{original:?}"));
+        // No links: nothing to do.
+        scale_links("a.urdf", &mut robot, &[], 2.0).unwrap();
+        assert_eq!(format!("{robot:?}"), format!("{original:?}"));
+    }
+}
