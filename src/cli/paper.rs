@@ -72,8 +72,7 @@ pub fn run(out: PathBuf, sizes_name: &str, jobs: Option<usize>) -> Result<()> {
             println!("{:<34} not available here", d.name);
             entries.push(json!({
                 "name": d.name, "list": d.list, "status": "not available",
-                "reason": "the paper's underwater soft-robot data are not public; its simulated \
-                           stand-in is the URDF soft arm, not built yet",
+                "reason": "no benchmark of that name is registered",
             }));
             continue;
         };
@@ -121,11 +120,18 @@ pub fn run(out: PathBuf, sizes_name: &str, jobs: Option<usize>) -> Result<()> {
             "{:<34} {trajs} × {steps} of {bench_name} in {seconds:.2} s",
             d.name
         );
-        entries.push(json!({
+        let mut entry = json!({
             "name": d.name, "list": d.list, "status": "done", "benchmark": bench_name,
             "variant": variant, "seed": seed, "trajectories": trajs, "steps": steps,
             "sizes": sizes_name, "file": file, "hash": hash, "seconds": seconds,
-        }));
+        });
+        if d.name == paper::SOFT_ROBOT {
+            entry["note"] = json!(
+                "simulated stand-in: the paper's underwater soft-robot data are not public; \
+                 this is mpcfolio's URDF soft arm on Rapier with buoyancy and drag"
+            );
+        }
+        entries.push(entry);
         made += 1;
         // Everything finished so far survives a kill.
         let mut partial = entries.clone();

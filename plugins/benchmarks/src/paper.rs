@@ -40,9 +40,10 @@ pub const META_TEST: [&str; 12] = [
     SOFT_ROBOT,
 ];
 
-/// The paper's underwater soft robot: its data are not public; a simulated stand-in comes with
-/// the URDF robots.
+/// The paper's underwater soft robot: its data are not public; its dataset here is simulated on
+/// our stand-in, the URDF soft arm (`SOFT_ROBOT_STAND_IN`), and labelled as such.
 pub const SOFT_ROBOT: &str = "UnderwaterSoftRobot";
+pub const SOFT_ROBOT_STAND_IN: &str = "soft-arm-urdf";
 
 /// Dataset sizes: trajectories × steps of the regular and the "Small" datasets.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -97,6 +98,7 @@ pub fn resolve(name: &'static str, list: &'static str, known: &[&str]) -> PaperD
     let analytic = match name {
         "CartpoleSwingup" => Some("cartpole-swingup"),
         "PendulumSwingup" => Some("pendulum-swingup"),
+        SOFT_ROBOT => Some(SOFT_ROBOT_STAND_IN),
         _ => None,
     };
     let (benchmark, small) = if let Some(b) = analytic {
@@ -145,7 +147,9 @@ mod tests {
         assert!(!d.small);
         let d = resolve("CartpoleSwingup", "meta-test", &known);
         assert_eq!(d.benchmark.as_deref(), Some("cartpole-swingup"));
-        assert_eq!(resolve(SOFT_ROBOT, "meta-test", &known).benchmark, None);
+        let soft = resolve(SOFT_ROBOT, "meta-test", &known);
+        assert_eq!(soft.benchmark.as_deref(), Some(SOFT_ROBOT_STAND_IN));
+        assert_eq!(resolve("NoSuchRobot", "meta-test", &known).benchmark, None);
         assert_eq!(datasets(&known).len(), 32);
     }
 }
