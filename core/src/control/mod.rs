@@ -1,4 +1,10 @@
-//! Tasks and their scores. (Costs, OCPs and closed-loop simulation grow here.)
+//! Tasks and their scores, costs, optimal control problems and closed-loop simulation.
+
+pub mod closed_loop;
+pub mod cost;
+mod ocp;
+
+pub use ocp::Ocp;
 
 use crate::plugin::StepReward;
 use serde::Serialize;

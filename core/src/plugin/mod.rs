@@ -3,7 +3,9 @@
 
 pub mod conformance;
 mod model;
+mod optimizer;
 
+pub use optimizer::{ControlStep, Controller, OptimizerClass, OptimizerNeeds, SolveStatus};
 pub use model::{
     finite_difference_jacobians, padded_row, LinearForm, Model, ModelCapabilities, ModelClass,
     Transitions,
@@ -90,6 +92,7 @@ impl std::fmt::Display for Source {
 pub struct Registry {
     benchmarks: Vec<(Arc<dyn Benchmark>, Source)>,
     model_classes: Vec<(Arc<dyn ModelClass>, Source)>,
+    optimizers: Vec<(Arc<dyn OptimizerClass>, Source)>,
 }
 
 impl Registry {
@@ -153,6 +156,46 @@ impl Registry {
                     "--models",
                     name,
                     format!("unknown model class; known: {}", known.join(", ")),
+                )
+            })
+    }
+
+    pub fn register_optimizer(
+        &mut self,
+        optimizer: Arc<dyn OptimizerClass>,
+        source: Source,
+    ) -> Result<()> {
+        if let Some((_, other)) = self
+            .optimizers
+            .iter()
+            .find(|(o, _)| o.name() == optimizer.name())
+        {
+            return Err(Error::invalid(
+                "plugin registry",
+                format!("optimizer `{}`", optimizer.name()),
+                format!("registered by both {other} and {source}"),
+            ));
+        }
+        self.optimizers.push((optimizer, source));
+        Ok(())
+    }
+
+    pub fn optimizers(&self) -> impl Iterator<Item = (&Arc<dyn OptimizerClass>, &Source)> {
+        self.optimizers.iter().map(|(o, s)| (o, s))
+    }
+
+    /// An optimizer by name, case-insensitively (`ilqr` finds `iLQR`).
+    pub fn optimizer(&self, name: &str) -> Result<Arc<dyn OptimizerClass>> {
+        self.optimizers
+            .iter()
+            .find(|(o, _)| o.name().eq_ignore_ascii_case(name))
+            .map(|(o, _)| o.clone())
+            .ok_or_else(|| {
+                let known: Vec<&str> = self.optimizers.iter().map(|(o, _)| o.name()).collect();
+                Error::invalid(
+                    "optimizer",
+                    name,
+                    format!("unknown optimizer; known: {}", known.join(", ")),
                 )
             })
     }

@@ -1,0 +1,256 @@
+//! Closed-loop simulation of a controller against a plant: a benchmark's true dynamics or a
+//! learned model standing in for them (a surrogate).
+
+use crate::control::Task;
+use crate::data::{System, Trajectory};
+use crate::plugin::{Controller, Model, SimSession, SolveStatus, StepReward, StepStatus};
+use crate::{Error, Result};
+use std::time::Instant;
+
+/// What the controller acts on: it takes u and moves to the next observation.
+pub trait Plant {
+    fn system(&self) -> &System;
+    /// Starts an episode at observation x0.
+    fn reset(&mut self, x0: &[f64]) -> Result<()>;
+    fn step(&mut self, u: &[f64], x_next: &mut [f64]) -> StepStatus;
+}
+
+/// The true dynamics, through one simulator session.
+pub struct SimulatorPlant<'a> {
+    system: System,
+    session: Box<dyn SimSession + 'a>,
+    x: Vec<f64>,
+}
+
+impl<'a> SimulatorPlant<'a> {
+    pub fn new(system: System, session: Box<dyn SimSession + 'a>) -> Self {
+        let n = system.n();
+        SimulatorPlant {
+            system,
+            session,
+            x: vec![0.0; n],
+        }
+    }
+}
+
+impl Plant for SimulatorPlant<'_> {
+    fn system(&self) -> &System {
+        &self.system
+    }
+    fn reset(&mut self, x0: &[f64]) -> Result<()> {
+        self.x.copy_from_slice(x0);
+        Ok(())
+    }
+    fn step(&mut self, u: &[f64], x_next: &mut [f64]) -> StepStatus {
+        let status = self.session.step(&self.x, u, x_next);
+        self.x.copy_from_slice(x_next);
+        status
+    }
+}
+
+/// A learned model as the plant: its own model state z, observation = z's first n entries.
+pub struct ModelPlant<'a> {
+    model: &'a dyn Model,
+    z: Vec<f64>,
+    z_next: Vec<f64>,
+}
+
+impl<'a> ModelPlant<'a> {
+    pub fn new(model: &'a dyn Model) -> Self {
+        let d = model.state_dim();
+        ModelPlant {
+            model,
+            z: vec![0.0; d],
+            z_next: vec![0.0; d],
+        }
+    }
+}
+
+/// A two-row trajectory at rest at x (the model-state constructor needs a trajectory).
+fn at_rest(system: &System, x: &[f64]) -> Result<Trajectory> {
+    let states: Vec<f64> = x.iter().chain(x).copied().collect();
+    Trajectory::new(system, states, vec![0.0; 2 * system.m()])
+}
+
+impl Plant for ModelPlant<'_> {
+    fn system(&self) -> &System {
+        self.model.system()
+    }
+    fn reset(&mut self, x0: &[f64]) -> Result<()> {
+        let traj = at_rest(self.model.system(), x0)?;
+        self.model.state_at(&traj, 0, &mut self.z);
+        Ok(())
+    }
+    fn step(&mut self, u: &[f64], x_next: &mut [f64]) -> StepStatus {
+        self.model.predict_batch(&self.z, u, &mut self.z_next);
+        std::mem::swap(&mut self.z, &mut self.z_next);
+        let n = x_next.len();
+        x_next.copy_from_slice(&self.z[..n]);
+        if self.z.iter().all(|v| v.is_finite()) {
+            StepStatus::Ok
+        } else {
+            StepStatus::Unstable("the model predicted a non-finite state".into())
+        }
+    }
+}
+
+/// Why an episode ended.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
+pub enum Termination {
+    /// All of the task's steps ran.
+    Steps,
+    /// The state left its bounds (or became non-finite) at this step.
+    InfeasibleState { step: usize },
+    /// The plant could not continue (simulator instability).
+    Unstable { step: usize, reason: String },
+    /// The controller produced no usable control.
+    ControllerFailed { step: usize, reason: String },
+}
+
+impl Termination {
+    /// Did the episode end infeasibly (the tuner adds its penalty)?
+    pub fn infeasible(&self) -> bool {
+        !matches!(self, Termination::Steps)
+    }
+}
+
+/// A finished episode.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Rollout {
+    pub state_names: Vec<String>,
+    pub control_names: Vec<String>,
+    /// x_0 .. x_T, row-major.
+    pub states: Vec<f64>,
+    /// u_0 .. u_{T−1}.
+    pub controls: Vec<f64>,
+    pub score: f64,
+    pub termination: Termination,
+    /// Wall time of each control step, s.
+    pub solve_seconds: Vec<f64>,
+    /// Steps where the controller fell back to its previous plan, with the reason.
+    pub fallbacks: Vec<(usize, String)>,
+}
+
+impl Rollout {
+    pub fn steps(&self) -> usize {
+        self.solve_seconds.len()
+    }
+    pub fn mean_solve_seconds(&self) -> f64 {
+        self.solve_seconds.iter().sum::<f64>() / self.solve_seconds.len().max(1) as f64
+    }
+}
+
+/// Everything a closed loop needs besides the controller and the plant.
+pub struct Episode<'a> {
+    pub task: &'a Task,
+    /// The controller's model builds its state z from the observations so far.
+    pub model: &'a dyn Model,
+    /// Observation bounds; leaving them ends the episode as infeasible.
+    pub state_bounds: Option<&'a [(f64, f64)]>,
+    /// The reward of a reward-scored task.
+    pub reward: Option<&'a mut dyn StepReward>,
+}
+
+/// Runs `task.steps` control steps from the task's initial state.
+pub fn run(
+    plant: &mut dyn Plant,
+    controller: &mut dyn Controller,
+    episode: Episode<'_>,
+) -> Result<Rollout> {
+    let system = plant.system().clone();
+    let (n, m) = (system.n(), system.m());
+    let task = episode.task;
+    if task.initial_state.len() != n {
+        return Err(Error::invalid(
+            "closed loop",
+            "initial state",
+            format!("{} values for {n} states", task.initial_state.len()),
+        ));
+    }
+    if episode.model.system().n() != n || episode.model.system().m() != m {
+        return Err(Error::invalid(
+            "closed loop",
+            "model",
+            format!(
+                "the controller's model has {} states and {} controls, the plant {n} and {m}",
+                episode.model.system().n(),
+                episode.model.system().m()
+            ),
+        ));
+    }
+    plant.reset(&task.initial_state)?;
+    controller.reset();
+    let mut states = task.initial_state.clone();
+    let mut controls: Vec<f64> = Vec::with_capacity(task.steps * m);
+    let mut z = vec![0.0; episode.model.state_dim()];
+    let mut u = vec![0.0; m];
+    let mut x_next = vec![0.0; n];
+    let mut solve_seconds = Vec::with_capacity(task.steps);
+    let mut fallbacks = Vec::new();
+    let mut termination = Termination::Steps;
+    for t in 0..task.steps {
+        // The model state from the history so far (one spare row: state_at looks back only).
+        let mut rows = states.clone();
+        rows.extend_from_slice(&states[t * n..]);
+        let mut us = controls.clone();
+        us.resize((t + 2) * m, 0.0);
+        let traj = Trajectory::new(&system, rows, us)?;
+        episode.model.state_at(&traj, t, &mut z);
+        let started = Instant::now();
+        let step = controller.control(&z, &mut u);
+        solve_seconds.push(started.elapsed().as_secs_f64());
+        match step.status {
+            SolveStatus::Solved => {}
+            SolveStatus::Fallback(reason) => fallbacks.push((t, reason)),
+            SolveStatus::Failed(reason) => {
+                termination = Termination::ControllerFailed { step: t, reason };
+                break;
+            }
+        }
+        if u.iter().any(|v| !v.is_finite()) {
+            termination = Termination::ControllerFailed {
+                step: t,
+                reason: format!("non-finite control {u:?}"),
+            };
+            break;
+        }
+        controls.extend_from_slice(&u);
+        if let StepStatus::Unstable(reason) = plant.step(&u, &mut x_next) {
+            controls.truncate(t * m);
+            termination = Termination::Unstable { step: t, reason };
+            break;
+        }
+        states.extend_from_slice(&x_next);
+        let feasible = match episode.state_bounds {
+            None => x_next.iter().all(|v| v.is_finite()),
+            Some(b) => x_next
+                .iter()
+                .zip(b)
+                .all(|(v, (lo, hi))| v.is_finite() && v >= lo && v <= hi),
+        };
+        if !feasible {
+            termination = Termination::InfeasibleState { step: t + 1 };
+            break;
+        }
+    }
+    let score = task
+        .score_rollout(&states, &controls, (n, m), system.dt, episode.reward)
+        .ok_or_else(|| {
+            Error::invalid(
+                "closed loop",
+                "task score",
+                "a reward-scored task needs the benchmark's reward",
+            )
+        })?;
+    Ok(Rollout {
+        state_names: system.state_names.clone(),
+        control_names: system.control_names.clone(),
+        states,
+        controls,
+        score,
+        termination,
+        solve_seconds,
+        fallbacks,
+    })
+}
