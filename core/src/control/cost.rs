@@ -77,7 +77,11 @@ impl QuadraticCost {
     /// Diagonal weights (the QuadCostTransformer's form); each must be finite and ≥ 0.
     pub fn diagonal(q: &[f64], r: &[f64], f: &[f64], goal: &[f64]) -> Result<Self> {
         for (what, w) in [("Q", q), ("R", r), ("F", f)] {
-            if let Some((i, v)) = w.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v >= 0.0)) {
+            if let Some((i, v)) = w
+                .iter()
+                .enumerate()
+                .find(|(_, v)| !(v.is_finite() && **v >= 0.0))
+            {
                 return Err(Error::invalid(
                     "cost",
                     format!("{what}[{i}]"),
@@ -119,6 +123,8 @@ impl QuadraticCost {
     }
 }
 
+// Row-major matrix arithmetic reads best with explicit indices.
+#[allow(clippy::needless_range_loop)]
 impl Cost for QuadraticCost {
     fn n(&self) -> usize {
         self.goal.len()
@@ -258,7 +264,11 @@ impl SumCost {
             .ok_or_else(|| Error::invalid("cost", "sum", "needs at least one term"))?;
         let (n, m) = (first.n(), first.m());
         if terms.iter().any(|t| t.n() != n || t.m() != m) {
-            return Err(Error::invalid("cost", "sum", "terms of different dimensions"));
+            return Err(Error::invalid(
+                "cost",
+                "sum",
+                "terms of different dimensions",
+            ));
         }
         Ok(SumCost {
             terms,

@@ -33,7 +33,7 @@ impl Ocp {
         if let Some((i, b)) = control_bounds
             .iter()
             .enumerate()
-            .find(|(_, (lo, hi))| !(lo <= hi) || lo.is_nan())
+            .find(|(_, (lo, hi))| lo.is_nan() || hi.is_nan() || lo > hi)
         {
             return Err(Error::invalid(
                 "OCP",
@@ -51,7 +51,11 @@ impl Ocp {
             }
         }
         if !(dt.is_finite() && dt > 0.0) {
-            return Err(Error::invalid("OCP", "dt", format!("must be > 0, got {dt}")));
+            return Err(Error::invalid(
+                "OCP",
+                "dt",
+                format!("must be > 0, got {dt}"),
+            ));
         }
         Ok(Ocp {
             cost,

@@ -5,11 +5,11 @@ pub mod conformance;
 mod model;
 mod optimizer;
 
-pub use optimizer::{ControlStep, Controller, OptimizerClass, OptimizerNeeds, SolveStatus};
 pub use model::{
     finite_difference_jacobians, padded_row, LinearForm, Model, ModelCapabilities, ModelClass,
     Transitions,
 };
+pub use optimizer::{ControlStep, Controller, OptimizerClass, OptimizerNeeds, SolveStatus};
 
 use crate::control::Task;
 use crate::data::System;
