@@ -254,3 +254,49 @@ pub fn run(
         fallbacks,
     })
 }
+
+/// A benchmark's true dynamics as a `Model` (state = observation), so controllers can plan
+/// with them: the "known good settings" tests and the reference's true-dynamics baselines.
+pub struct TrueDynamics {
+    benchmark: std::sync::Arc<dyn crate::plugin::Benchmark>,
+    system: System,
+}
+
+impl TrueDynamics {
+    pub fn new(benchmark: std::sync::Arc<dyn crate::plugin::Benchmark>) -> Result<Self> {
+        let system = benchmark.simulator()?.system().clone();
+        Ok(TrueDynamics { benchmark, system })
+    }
+}
+
+impl Model for TrueDynamics {
+    fn system(&self) -> &System {
+        &self.system
+    }
+    fn state_dim(&self) -> usize {
+        self.system.n()
+    }
+    fn state_at(&self, traj: &Trajectory, t: usize, out: &mut [f64]) {
+        out.copy_from_slice(traj.state(t));
+    }
+    fn predict_batch(&self, states: &[f64], controls: &[f64], out: &mut [f64]) {
+        let (n, m) = (self.system.n(), self.system.m());
+        let sim = self
+            .benchmark
+            .simulator()
+            .expect("the simulator was built in TrueDynamics::new");
+        let mut session = sim.session().expect("a simulator session");
+        for ((x, u), y) in states
+            .chunks(n)
+            .zip(controls.chunks(m))
+            .zip(out.chunks_mut(n))
+        {
+            if let StepStatus::Unstable(_) = session.step(x, u, y) {
+                y.fill(f64::NAN);
+            }
+        }
+    }
+    fn parameters(&self) -> serde_json::Value {
+        serde_json::json!({"true_dynamics": self.benchmark.name()})
+    }
+}
