@@ -1,4 +1,5 @@
 mod benchmarks;
+mod control;
 mod data;
 mod model;
 mod opt;
@@ -27,6 +28,9 @@ enum Command {
     /// Generate, inspect and import datasets.
     #[command(subcommand)]
     Data(data::DataCommand),
+    /// Run controllers in closed loop.
+    #[command(subcommand)]
+    Control(control::ControlCommand),
     /// Ask/tell Bayesian optimisation of an external program; the run directory is the state.
     #[command(subcommand)]
     Opt(opt::OptCommand),
@@ -55,6 +59,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Benchmarks(c) => benchmarks::run(c),
         Command::Data(c) => data::run(c),
         Command::Opt(c) => opt::run(c),
+        Command::Control(c) => control::run(c),
         Command::Portfolio(c) => portfolio::run(c),
         Command::Tune(c) => tune::run(c),
         Command::Model(c) => model::run(c),

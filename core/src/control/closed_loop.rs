@@ -142,21 +142,21 @@ impl Rollout {
 }
 
 /// Everything a closed loop needs besides the controller and the plant.
-pub struct Episode<'a> {
+pub struct Episode<'a, 'r> {
     pub task: &'a Task,
     /// The controller's model builds its state z from the observations so far.
     pub model: &'a dyn Model,
     /// Observation bounds; leaving them ends the episode as infeasible.
     pub state_bounds: Option<&'a [(f64, f64)]>,
     /// The reward of a reward-scored task.
-    pub reward: Option<&'a mut dyn StepReward>,
+    pub reward: Option<&'a mut (dyn StepReward + 'r)>,
 }
 
 /// Runs `task.steps` control steps from the task's initial state.
 pub fn run(
     plant: &mut dyn Plant,
     controller: &mut dyn Controller,
-    episode: Episode<'_>,
+    episode: Episode<'_, '_>,
 ) -> Result<Rollout> {
     let system = plant.system().clone();
     let (n, m) = (system.n(), system.m());

@@ -1,6 +1,7 @@
 //! Tasks and their scores, costs, optimal control problems and closed-loop simulation.
 
 pub mod closed_loop;
+pub mod controller_file;
 pub mod cost;
 mod ocp;
 
@@ -116,7 +117,7 @@ impl Task {
         controls: &[f64],
         (n, m): (usize, usize),
         dt: f64,
-        reward: Option<&mut dyn StepReward>,
+        reward: Option<&mut (dyn StepReward + '_)>,
     ) -> Option<f64> {
         match (&self.score, reward) {
             (TaskScore::RewardSum { offset }, Some(r)) => {

@@ -1,0 +1,224 @@
+//! The controller file: a model, a cost and an optimizer configuration for one benchmark —
+//! what `control eval` runs and what the control tuner writes for its incumbent.
+
+use crate::control::closed_loop::TrueDynamics;
+use crate::control::cost::QuadraticCost;
+use crate::control::Ocp;
+use crate::fsutil::write_atomic_bytes;
+use crate::plugin::{Benchmark, Controller, Model, Registry};
+use crate::tune::model_file::ModelFile;
+use crate::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+pub const FORMAT: &str = "mpcfolio-controller";
+
+/// Where the controller's model comes from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
+pub enum ModelSource {
+    /// The benchmark's own simulator (a baseline, and a test of the optimizers).
+    TrueDynamics,
+    /// A saved model (`model.json` or a tuning run directory); relative paths are relative to
+    /// the controller file.
+    File { path: PathBuf },
+}
+
+/// Per-dimension weights: one number per state or control, in order, or an object by name
+/// (names left out get `default`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Weights {
+    List(Vec<f64>),
+    ByName(serde_json::Map<String, serde_json::Value>),
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct QuadraticSpec {
+    pub q: Weights,
+    pub r: Weights,
+    pub f: Weights,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub goal: Option<Weights>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct OptimizerSpec {
+    pub name: String,
+    /// Hyperparameters by name; the ones left out take the optimizer's defaults.
+    #[serde(default)]
+    pub config: serde_json::Map<String, serde_json::Value>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ControllerFile {
+    pub format: String,
+    pub benchmark: String,
+    pub model: ModelSource,
+    pub cost: QuadraticSpec,
+    pub optimizer: OptimizerSpec,
+    #[serde(default)]
+    pub seed: u64,
+}
+
+fn resolve(
+    context: &str,
+    field: &str,
+    w: &Weights,
+    names: &[String],
+    default: f64,
+) -> Result<Vec<f64>> {
+    match w {
+        Weights::List(v) => {
+            if v.len() != names.len() {
+                return Err(Error::invalid(
+                    context,
+                    field,
+                    format!(
+                        "{} values for {} dimensions ({}): the controller does not match the \
+                         benchmark",
+                        v.len(),
+                        names.len(),
+                        names.join(", ")
+                    ),
+                ));
+            }
+            Ok(v.clone())
+        }
+        Weights::ByName(map) => {
+            let mut out = vec![default; names.len()];
+            for (k, v) in map {
+                let i = names.iter().position(|n| n == k).ok_or_else(|| {
+                    Error::invalid(
+                        context,
+                        format!("{field}.{k}"),
+                        format!(
+                            "not a dimension of the benchmark; known: {}",
+                            names.join(", ")
+                        ),
+                    )
+                })?;
+                out[i] = v.as_f64().ok_or_else(|| {
+                    Error::invalid(
+                        context,
+                        format!("{field}.{k}"),
+                        format!("{v} is not a number"),
+                    )
+                })?;
+            }
+            Ok(out)
+        }
+    }
+}
+
+/// A controller ready to run, with what it was built from.
+pub struct BuiltController {
+    pub model: Arc<dyn Model>,
+    pub ocp: Ocp,
+    pub controller: Box<dyn Controller>,
+}
+
+impl ControllerFile {
+    pub fn read(path: &Path) -> Result<ControllerFile> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let file: ControllerFile = serde_json::from_str(&text).map_err(|e| {
+            Error::invalid(path.display().to_string(), "controller file", e.to_string())
+        })?;
+        if file.format != FORMAT {
+            return Err(Error::invalid(
+                path.display().to_string(),
+                "format",
+                format!("`{}` is not {FORMAT}", file.format),
+            ));
+        }
+        Ok(file)
+    }
+
+    pub fn write(&self, path: &Path) -> Result<()> {
+        let text = serde_json::to_string_pretty(self).expect("controller files serialise");
+        write_atomic_bytes(path, text.as_bytes())
+    }
+
+    /// Builds the controller for `benchmark` (which must match the file's dimensions).
+    pub fn build(
+        &self,
+        registry: &Registry,
+        benchmark: Arc<dyn Benchmark>,
+        file_path: &Path,
+    ) -> Result<BuiltController> {
+        let context = file_path.display().to_string();
+        let system = benchmark.simulator()?.system().clone();
+        let model: Arc<dyn Model> = match &self.model {
+            ModelSource::TrueDynamics => Arc::new(TrueDynamics::new(benchmark.clone())?),
+            ModelSource::File { path } => {
+                let path = if path.is_relative() {
+                    file_path.parent().unwrap_or(Path::new(".")).join(path)
+                } else {
+                    path.clone()
+                };
+                let path = crate::tune::model_tuner::model_path(&path);
+                let file = ModelFile::read(&path)?;
+                Arc::from(file.load(registry, &path, Some(&system))?)
+            }
+        };
+        let q = resolve(&context, "cost.q", &self.cost.q, &system.state_names, 0.0)?;
+        let f = resolve(&context, "cost.f", &self.cost.f, &system.state_names, 0.0)?;
+        let r = resolve(&context, "cost.r", &self.cost.r, &system.control_names, 0.0)?;
+        let goal = match &self.cost.goal {
+            Some(g) => resolve(&context, "cost.goal", g, &system.state_names, 0.0)?,
+            None => vec![0.0; system.n()],
+        };
+        let cost = QuadraticCost::diagonal(&q, &r, &f, &goal).map_err(|e| e.in_file(file_path))?;
+        let sim = benchmark.simulator()?;
+        let ocp = Ocp::new(
+            Arc::new(cost),
+            sim.control_bounds().to_vec(),
+            None,
+            system.dt,
+        )?;
+        let optimizer = registry.optimizer(&self.optimizer.name)?;
+        let space = optimizer.space();
+        let mut config = space.default_configuration();
+        for (k, v) in &self.optimizer.config {
+            let value = crate::space::Value::from_json(v).ok_or_else(|| {
+                Error::invalid(
+                    &context,
+                    format!("optimizer.config.{k}"),
+                    format!("{v} is not a string, number or bool"),
+                )
+            })?;
+            if space.get(k).is_none() {
+                let known: Vec<&str> = space.names().collect();
+                return Err(Error::invalid(
+                    &context,
+                    format!("optimizer.config.{k}"),
+                    format!(
+                        "not a hyperparameter of {}; known: {}",
+                        optimizer.name(),
+                        known.join(", ")
+                    ),
+                ));
+            }
+            config.insert(k.as_str(), value);
+        }
+        let config = space.canonical(&config).map_err(|e| e.in_file(file_path))?;
+        let needs = optimizer.needs();
+        if needs.linear_model && model.linear_form().is_none() {
+            return Err(Error::invalid(
+                &context,
+                "optimizer",
+                format!(
+                    "{} needs a linear model; this model is nonlinear",
+                    optimizer.name()
+                ),
+            ));
+        }
+        let controller = optimizer.build(&config, model.clone(), ocp.clone(), self.seed)?;
+        Ok(BuiltController {
+            model,
+            ocp,
+            controller,
+        })
+    }
+}

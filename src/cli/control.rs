@@ -1,0 +1,161 @@
+//! `mpcfolio control eval`: run a controller in closed loop on a benchmark's true dynamics.
+
+use clap::Subcommand;
+use mpcfolio_core::control::closed_loop::{self, Episode, Rollout, SimulatorPlant};
+use mpcfolio_core::control::controller_file::ControllerFile;
+use mpcfolio_core::control::Task;
+use mpcfolio_core::data::{self, Dataset, Provenance, Trajectory};
+use mpcfolio_core::{Error, Result};
+use std::path::{Path, PathBuf};
+
+#[derive(Subcommand, Debug)]
+pub enum ControlCommand {
+    /// Score a controller in closed loop on the benchmark's true dynamics: score, termination,
+    /// solve time per step, and the trajectories written to a file.
+    Eval {
+        /// A controller file, or a control-tuning run directory (its controller.json).
+        #[arg(long)]
+        controller: PathBuf,
+        /// Benchmark to run on (default: the controller file's).
+        #[arg(long)]
+        benchmark: Option<String>,
+        /// Episode 0 starts at the task's initial state; the others at initial states drawn from
+        /// the benchmark's data distribution (seeded by --seed).
+        #[arg(long, default_value_t = 1)]
+        episodes: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Where to write the visited trajectories (.npz; default: next to the controller).
+        #[arg(short, long)]
+        out: Option<PathBuf>,
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn controller_path(path: &Path) -> PathBuf {
+    if path.is_dir() {
+        path.join("controller.json")
+    } else {
+        path.to_path_buf()
+    }
+}
+
+/// The rollout as a dataset trajectory (its last control row is zero, as generated data's).
+fn as_trajectory(r: &Rollout, system: &data::System) -> Result<Trajectory> {
+    let rows = r.states.len() / system.n();
+    let mut controls = r.controls.clone();
+    controls.resize(rows * system.m(), 0.0);
+    Trajectory::new(system, r.states.clone(), controls)
+}
+
+pub fn run(cmd: ControlCommand) -> Result<()> {
+    match cmd {
+        ControlCommand::Eval {
+            controller,
+            benchmark,
+            episodes,
+            seed,
+            out,
+            json,
+        } => {
+            if episodes == 0 {
+                return Err(Error::invalid(
+                    "control eval",
+                    "--episodes",
+                    "must be at least 1",
+                ));
+            }
+            let path = controller_path(&controller);
+            let file = ControllerFile::read(&path)?;
+            let registry = crate::wiring::registry()?;
+            let name = benchmark.unwrap_or_else(|| file.benchmark.clone());
+            let bench = registry.benchmark(&name)?;
+            let sim = bench.simulator()?;
+            let system = sim.system().clone();
+            let mut built = file.build(&registry, bench.clone(), &path)?;
+            let base_task = bench.task();
+            let mut rng = mpcfolio_core::rng::seeded(seed);
+            let mut rollouts = Vec::new();
+            for e in 0..episodes {
+                let mut task: Task = base_task.clone();
+                if e > 0 {
+                    bench.sample_data_initial_state(&mut rng, &mut task.initial_state);
+                }
+                let mut plant = SimulatorPlant::new(system.clone(), sim.session()?);
+                let mut reward = bench.step_reward()?;
+                let episode = Episode {
+                    task: &task,
+                    model: built.model.as_ref(),
+                    state_bounds: None,
+                    reward: reward.as_deref_mut(),
+                };
+                let r = closed_loop::run(&mut plant, built.controller.as_mut(), episode)?;
+                rollouts.push(r);
+            }
+            let out = out.unwrap_or_else(|| path.with_extension("eval.npz"));
+            let trajectories = rollouts
+                .iter()
+                .map(|r| as_trajectory(r, &system))
+                .collect::<Result<Vec<_>>>()?;
+            let mut provenance = Provenance {
+                benchmark: Some(name.clone()),
+                generator: Some(format!("control eval of {}", path.display())),
+                seed: Some(seed),
+                ..Provenance::default()
+            };
+            provenance.extra.insert(
+                "scores".into(),
+                rollouts.iter().map(|r| r.score).collect::<Vec<_>>().into(),
+            );
+            let dataset = Dataset::new(system.clone(), trajectories, provenance)?;
+            data::write_npz(&dataset, &out)?;
+            if json {
+                let episodes: Vec<_> = rollouts
+                    .iter()
+                    .map(|r| {
+                        serde_json::json!({
+                            "score": r.score, "termination": r.termination,
+                            "steps": r.steps(), "mean_solve_seconds": r.mean_solve_seconds(),
+                            "max_solve_seconds": r.solve_seconds.iter().cloned().fold(0.0, f64::max),
+                            "fallbacks": r.fallbacks.len(),
+                        })
+                    })
+                    .collect();
+                println!(
+                    "{}",
+                    serde_json::json!({"benchmark": name, "controller": path, "episodes": episodes, "trajectories": out})
+                );
+            } else {
+                println!(
+                    "{}: {} on {name} ({})",
+                    path.display(),
+                    file.optimizer.name,
+                    bench.task().score.describe(&system.state_names)
+                );
+                for (i, r) in rollouts.iter().enumerate() {
+                    let termination = match &r.termination {
+                        closed_loop::Termination::Steps => "all steps".to_string(),
+                        other => format!("{other:?}"),
+                    };
+                    println!(
+                        "  episode {i}: score {:.4}, {termination}, {} steps, solve {:.3} ms/step \
+                         (max {:.3}), {} fallbacks",
+                        r.score,
+                        r.steps(),
+                        1e3 * r.mean_solve_seconds(),
+                        1e3 * r.solve_seconds.iter().cloned().fold(0.0, f64::max),
+                        r.fallbacks.len()
+                    );
+                }
+                if rollouts.len() > 1 {
+                    let mut s: Vec<f64> = rollouts.iter().map(|r| r.score).collect();
+                    s.sort_by(f64::total_cmp);
+                    println!("  median score {:.4}", s[s.len() / 2]);
+                }
+                println!("  trajectories: {}", out.display());
+            }
+        }
+    }
+    Ok(())
+}
