@@ -15,19 +15,117 @@
 //!   one, which the bench checks).
 //!
 //! One step = one Rapier pipeline step (dt 1 ms, 1 substep, 1 solver iteration). The paths
-//! are measured in interleaved blocks (each block from the same initial state, on a fresh
-//! world or session); the table shows the median rate over the blocks and the min–max spread.
+//! are measured in interleaved blocks, in a rotating order, each block from the same initial
+//! state on a fresh world or session. The table shows the median rate over the blocks (wall
+//! clock, and this thread's CPU time, which leaves out time other processes took from the
+//! core), the min–max spread of the wall rates, the ratios to the raw peer, and the heap
+//! allocations per step (counted by a thread-local counting allocator); then JSON lines.
 //!
-//! Environment: `RAPIER_RATE_REPS` (blocks per path, default 15), `RAPIER_RATE_STEPS` (steps
-//! per block, default 5000), `RAPIER_RATE_ONLY` (`raw`, `cont` or `cold`: measure one path
+//! Environment: `RAPIER_RATE_REPS` (blocks per path, default 21), `RAPIER_RATE_STEPS` (steps
+//! per block, default 2000), `RAPIER_RATE_ONLY` (`raw`, `cont` or `cold`: measure one path
 //! only, for profiling), `RAPIER_RATE_LINKS` (e.g. `10`: one chain only),
-//! `RAPIER_RATE_VARIANTS=1` (also measure raw peers with other Rapier settings).
+//! `RAPIER_RATE_VARIANTS=1` (also measure raw peers with other Rapier settings, against the
+//! raw peer with ours).
 
 use mpcfolio_core::plugin::{SimSession, StepStatus};
 use mpcfolio_sim_rapier::{RapierOptions, RapierSimulator};
 use rapier3d::prelude::*;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::hint::black_box;
 use std::time::Instant;
+
+/// Counts this thread's heap allocations (a thread-local counter: no atomics in the timed
+/// loops).
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+}
+
+fn count_allocation() {
+    // `try_with`: the counter may be gone while the thread shuts down.
+    let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        count_allocation();
+        System.alloc(layout)
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        count_allocation();
+        System.alloc_zeroed(layout)
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        count_allocation();
+        System.realloc(ptr, layout, new_size)
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        System.dealloc(ptr, layout)
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations() -> u64 {
+    ALLOCATIONS.with(Cell::get)
+}
+
+/// This thread's CPU time in seconds, where the OS tells it: unlike the wall clock it leaves
+/// out the time other processes ran on this core.
+#[cfg(target_os = "linux")]
+fn thread_cpu_time() -> Option<f64> {
+    #[repr(C)]
+    struct Timespec {
+        tv_sec: i64,
+        tv_nsec: i64,
+    }
+    extern "C" {
+        fn clock_gettime(clock: i32, tp: *mut Timespec) -> i32;
+    }
+    const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
+    let mut t = Timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `t` is a valid timespec (64-bit time_t and long on the Linux targets we run).
+    let ok = unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut t) } == 0;
+    ok.then_some(t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9)
+}
+
+#[cfg(not(target_os = "linux"))]
+fn thread_cpu_time() -> Option<f64> {
+    None
+}
+
+/// A timer of one block: wall clock and thread CPU time.
+struct Timer {
+    wall: Instant,
+    cpu: Option<f64>,
+}
+
+impl Timer {
+    fn start() -> Timer {
+        let cpu = thread_cpu_time();
+        Timer {
+            wall: Instant::now(),
+            cpu,
+        }
+    }
+    /// (steps per wall second, steps per CPU second).
+    fn rates(&self, steps: usize) -> (f64, Option<f64>) {
+        let wall = self.wall.elapsed().as_secs_f64();
+        let cpu = thread_cpu_time()
+            .zip(self.cpu)
+            .map(|(end, start)| end - start);
+        (
+            steps as f64 / wall,
+            cpu.filter(|&c| c > 0.0).map(|c| steps as f64 / c),
+        )
+    }
+}
 
 const DT: f64 = 0.001;
 const GRAVITY: f64 = 9.81;
@@ -253,7 +351,11 @@ impl Raw {
             self.joints.iter().zip(&self.tau)
         {
             let frame1 = mb.link(link).expect("link").joint.data.local_frame1;
-            let axis = mb.link(parent_link).expect("link").local_to_world().rotation
+            let axis = mb
+                .link(parent_link)
+                .expect("link")
+                .local_to_world()
+                .rotation
                 * frame1.rotation
                 * Vector::X;
             self.bodies[child].add_torque(axis * tau, false);
@@ -316,29 +418,42 @@ impl Path {
     }
 }
 
-/// One timed block: `steps` steps from `x0`; the rate (steps/s) and the final state.
-fn block_raw(t: &RawTemplate, params: IntegrationParameters, u: &[f64], steps: usize) -> (f64, Vec<f64>) {
+/// One timed block of `steps` steps from the initial state.
+struct Block {
+    /// Steps per wall-clock second.
+    wall: f64,
+    /// Steps per CPU second of this thread.
+    cpu: Option<f64>,
+    /// Heap allocations per step.
+    allocations: f64,
+    /// The state after the block.
+    end: Vec<f64>,
+}
+
+fn block_raw(t: &RawTemplate, params: IntegrationParameters, u: &[f64], steps: usize) -> Block {
     let mut raw = Raw::new(t, params, u);
-    let start = Instant::now();
+    let allocations = allocations();
+    let timer = Timer::start();
     for _ in 0..steps {
         raw.step();
     }
-    let elapsed = start.elapsed().as_secs_f64();
+    let (wall, cpu) = timer.rates(steps);
+    let allocations = (self::allocations() - allocations) as f64 / steps as f64;
     black_box(&raw.bodies);
-    (steps as f64 / elapsed, raw.state())
+    Block {
+        wall,
+        cpu,
+        allocations,
+        end: raw.state(),
+    }
 }
 
-fn block_ours(
-    sim: &RapierSimulator,
-    x0: &[f64],
-    u: &[f64],
-    steps: usize,
-    cold: bool,
-) -> (f64, Vec<f64>) {
+fn block_ours(sim: &RapierSimulator, x0: &[f64], u: &[f64], steps: usize, cold: bool) -> Block {
     let mut session = sim.rapier_session();
     let mut x = x0.to_vec();
     let mut next = vec![0.0; x.len()];
-    let start = Instant::now();
+    let allocations = allocations();
+    let timer = Timer::start();
     for _ in 0..steps {
         let status = session.step(&x, u, &mut next);
         debug_assert_eq!(status, StepStatus::Ok);
@@ -349,11 +464,17 @@ fn block_ours(
             x[0] = f64::from_bits(x[0].to_bits() ^ 1);
         }
     }
-    let elapsed = start.elapsed().as_secs_f64();
+    let (wall, cpu) = timer.rates(steps);
+    let allocations = (self::allocations() - allocations) as f64 / steps as f64;
     if cold {
         x[0] = f64::from_bits(x[0].to_bits() ^ 1);
     }
-    (steps as f64 / elapsed, x)
+    Block {
+        wall,
+        cpu,
+        allocations,
+        end: x,
+    }
 }
 
 fn env_usize(name: &str, default: usize) -> usize {
@@ -433,9 +554,41 @@ fn variants() -> Vec<(&'static str, IntegrationParameters)> {
     ]
 }
 
+fn measure(
+    path: Path,
+    sim: &RapierSimulator,
+    raw: &RawTemplate,
+    x0: &[f64],
+    u: &[f64],
+    steps: usize,
+) -> Block {
+    match path {
+        Path::Raw => block_raw(raw, our_params(), u, steps),
+        Path::Continuing => block_ours(sim, x0, u, steps, false),
+        Path::Cold => block_ours(sim, x0, u, steps, true),
+    }
+}
+
+/// Median and spread of the blocks of one path.
+struct Summary {
+    wall: Stats,
+    cpu: Option<Stats>,
+    allocations: f64,
+}
+
+fn summarize(blocks: &[Block]) -> Summary {
+    let wall: Vec<f64> = blocks.iter().map(|b| b.wall).collect();
+    let cpu: Option<Vec<f64>> = blocks.iter().map(|b| b.cpu).collect();
+    Summary {
+        wall: stats(&wall),
+        cpu: cpu.map(|c| stats(&c)),
+        allocations: blocks.iter().map(|b| b.allocations).sum::<f64>() / blocks.len() as f64,
+    }
+}
+
 fn main() {
-    let reps = env_usize("RAPIER_RATE_REPS", 15).max(1);
-    let steps = env_usize("RAPIER_RATE_STEPS", 5000).max(1);
+    let reps = env_usize("RAPIER_RATE_REPS", 21).max(1);
+    let steps = env_usize("RAPIER_RATE_STEPS", 2000).max(1);
     let only = std::env::var("RAPIER_RATE_ONLY").ok();
     let chains: Vec<usize> = match std::env::var("RAPIER_RATE_LINKS") {
         Ok(v) => v.split(',').filter_map(|s| s.trim().parse().ok()).collect(),
@@ -448,6 +601,7 @@ fn main() {
         .collect();
 
     let mut table = Vec::new();
+    let mut variant_table = Vec::new();
     let mut json = Vec::new();
     let mut notes = Vec::new();
     for &links in &chains {
@@ -455,100 +609,118 @@ fn main() {
         let x0 = initial_state(links);
         let u = torques(links);
         let raw_t = raw_template(links, &x0);
+
+        // Sanity: the paths simulate the same chain (raw vs ours over 0.1 s, before the
+        // chaotic chain amplifies f32 rounding), and cold equals continuing bit for bit.
+        let short = 100;
+        let raw_end = block_raw(&raw_t, our_params(), &u, short).end;
+        let cont_end = block_ours(&sim, &x0, &u, short, false).end;
+        notes.push(format!(
+            "{links}-link chain: after {short} steps ({:.1} s) raw and ours differ by {:.1e} \
+             at most (f32 rounding: the raw chain is built with other calls)",
+            short as f64 * DT,
+            max_diff(&raw_end, &cont_end)
+        ));
+
         // Warm-up (page faults, caches, CPU frequency).
         for &p in &paths {
-            match p {
-                Path::Raw => drop(block_raw(&raw_t, our_params(), &u, steps / 5 + 1)),
-                Path::Continuing => drop(block_ours(&sim, &x0, &u, steps / 5 + 1, false)),
-                Path::Cold => drop(block_ours(&sim, &x0, &u, steps / 5 + 1, true)),
-            }
+            black_box(measure(p, &sim, &raw_t, &x0, &u, steps / 4 + 1));
         }
-        let mut rates: Vec<Vec<f64>> = vec![Vec::new(); paths.len()];
-        let mut ends: Vec<Vec<f64>> = vec![Vec::new(); paths.len()];
-        for _ in 0..reps {
-            for (k, &p) in paths.iter().enumerate() {
-                let (rate, end) = match p {
-                    Path::Raw => block_raw(&raw_t, our_params(), &u, steps),
-                    Path::Continuing => block_ours(&sim, &x0, &u, steps, false),
-                    Path::Cold => block_ours(&sim, &x0, &u, steps, true),
-                };
-                rates[k].push(rate);
-                ends[k] = end;
+        let mut blocks: Vec<Vec<Block>> = paths.iter().map(|_| Vec::new()).collect();
+        for rep in 0..reps {
+            // Interleaved, in a rotating order, so slow phases of the machine hit every path.
+            for j in 0..paths.len() {
+                let k = (j + rep) % paths.len();
+                blocks[k].push(measure(paths[k], &sim, &raw_t, &x0, &u, steps));
             }
         }
         let find = |p: Path| paths.iter().position(|&q| q == p);
-        let raw_median = find(Path::Raw).map(|k| stats(&rates[k]).median);
+        let summaries: Vec<Summary> = blocks.iter().map(|b| summarize(b)).collect();
+        let raw = find(Path::Raw).map(|k| &summaries[k]);
         for (k, &p) in paths.iter().enumerate() {
-            let s = stats(&rates[k]);
-            let ratio = raw_median.filter(|_| p != Path::Raw).map(|r| s.median / r);
+            let s = &summaries[k];
+            let ratio = raw
+                .filter(|_| p != Path::Raw)
+                .map(|r| s.wall.median / r.wall.median);
+            let cpu_ratio = raw
+                .filter(|_| p != Path::Raw)
+                .and_then(|r| Some(s.cpu.as_ref()?.median / r.cpu.as_ref()?.median));
+            let opt = |v: Option<f64>, digits: usize| {
+                v.map_or("—".to_string(), |v| format!("{v:.digits$}"))
+            };
             table.push(format!(
-                "| {links} | {} | {:.0} | {:.0}–{:.0} | {} |",
+                "| {links} | {} | {:.0} | {:.0}–{:.0} | {} | {} | {} | {:.1} |",
                 p.label(),
-                s.median,
-                s.min,
-                s.max,
-                ratio.map_or("—".to_string(), |r| format!("{r:.2}"))
+                s.wall.median,
+                s.wall.min,
+                s.wall.max,
+                opt(s.cpu.as_ref().map(|c| c.median), 0),
+                opt(ratio, 2),
+                opt(cpu_ratio, 2),
+                s.allocations
             ));
+            let field = |name: &str, v: Option<f64>| {
+                v.map_or(String::new(), |v| format!(",\"{name}\":{v:.4}"))
+            };
             json.push(format!(
-                "{{\"bench\":\"rapier_rate\",\"links\":{links},\"path\":\"{}\",\"steps_per_s\":{:.1},\
-                 \"min\":{:.1},\"max\":{:.1},\"blocks\":{reps},\"steps_per_block\":{steps}{}}}",
+                "{{\"bench\":\"rapier_rate\",\"links\":{links},\"path\":\"{}\",\
+                 \"steps_per_s\":{:.1},\"min\":{:.1},\"max\":{:.1}{}{}{},\
+                 \"allocations_per_step\":{:.2},\"blocks\":{reps},\"steps_per_block\":{steps}}}",
                 p.key(),
-                s.median,
-                s.min,
-                s.max,
-                ratio.map_or(String::new(), |r| format!(",\"ratio_to_raw\":{r:.4}"))
-            ));
-        }
-        // Sanity: the three paths simulate the same chain.
-        if let (Some(r), Some(c)) = (find(Path::Raw), find(Path::Continuing)) {
-            notes.push(format!(
-                "{links}-link chain: after {steps} steps ({:.1} s) raw and ours differ by at most \
-                 {:.2e} (f32 rounding of differently built but equal chains)",
-                steps as f64 * DT,
-                max_diff(&ends[r], &ends[c])
+                s.wall.median,
+                s.wall.min,
+                s.wall.max,
+                field("steps_per_cpu_s", s.cpu.as_ref().map(|c| c.median)),
+                field("ratio_to_raw", ratio),
+                field("cpu_ratio_to_raw", cpu_ratio),
+                s.allocations
             ));
         }
         if let (Some(c), Some(k)) = (find(Path::Continuing), find(Path::Cold)) {
-            let same = ends[c]
-                .iter()
-                .zip(&ends[k])
-                .all(|(a, b)| a.to_bits() == b.to_bits());
-            assert!(same, "{links}-link chain: cold and continuing must agree bit for bit");
+            let (a, b) = (&blocks[c][0].end, &blocks[k][0].end);
+            let same = a.iter().zip(b).all(|(a, b)| a.to_bits() == b.to_bits());
+            assert!(
+                same,
+                "{links}-link chain: cold and continuing must agree bit for bit"
+            );
             notes.push(format!(
                 "{links}-link chain: cold and continuing end states are bit-for-bit equal"
             ));
         }
+
         if with_variants {
             let vs = variants();
-            let mut vrates: Vec<Vec<f64>> = vec![Vec::new(); vs.len()];
-            let mut vends: Vec<Vec<f64>> = vec![Vec::new(); vs.len()];
-            for _ in 0..reps {
-                for (k, (_, params)) in vs.iter().enumerate() {
-                    let (rate, end) = block_raw(&raw_t, *params, &u, steps);
-                    vrates[k].push(rate);
-                    vends[k] = end;
+            let mut vblocks: Vec<Vec<Block>> = vs.iter().map(|_| Vec::new()).collect();
+            for rep in 0..reps {
+                for j in 0..vs.len() {
+                    let k = (j + rep) % vs.len();
+                    vblocks[k].push(block_raw(&raw_t, vs[k].1, &u, steps));
                 }
             }
-            let base = stats(&vrates[0]).median;
-            for (k, (name, _)) in vs.iter().enumerate() {
-                let s = stats(&vrates[k]);
-                table.push(format!(
-                    "| {links} | {name} | {:.0} | {:.0}–{:.0} | {:.2} × raw, Δx {:.1e} |",
-                    s.median,
-                    s.min,
-                    s.max,
-                    s.median / base,
-                    max_diff(&vends[k], &vends[0])
+            let vsum: Vec<Summary> = vblocks.iter().map(|b| summarize(b)).collect();
+            for (k, (name, params)) in vs.iter().enumerate() {
+                let s = &vsum[k];
+                let ratio = s.wall.median / vsum[0].wall.median;
+                let cpu_ratio = s
+                    .cpu
+                    .as_ref()
+                    .zip(vsum[0].cpu.as_ref())
+                    .map(|(a, b)| a.median / b.median);
+                // Against the raw peer with our settings, over the same 0.1 s.
+                let diff = max_diff(&block_raw(&raw_t, *params, &u, short).end, &raw_end);
+                variant_table.push(format!(
+                    "| {links} | {name} | {:.0} | {:.0}–{:.0} | {:.2} | {} | {diff:.1e} |",
+                    s.wall.median,
+                    s.wall.min,
+                    s.wall.max,
+                    ratio,
+                    cpu_ratio.map_or("—".to_string(), |r| format!("{r:.2}")),
                 ));
                 json.push(format!(
                     "{{\"bench\":\"rapier_rate\",\"links\":{links},\"path\":\"raw_variant\",\
                      \"variant\":\"{name}\",\"steps_per_s\":{:.1},\"min\":{:.1},\"max\":{:.1},\
-                     \"ratio_to_raw\":{:.4},\"max_state_diff\":{:e}}}",
-                    s.median,
-                    s.min,
-                    s.max,
-                    s.median / base,
-                    max_diff(&vends[k], &vends[0])
+                     \"ratio_to_raw\":{ratio:.4},\"max_state_diff_0_1s\":{diff:e}}}",
+                    s.wall.median, s.wall.min, s.wall.max,
                 ));
             }
         }
@@ -556,13 +728,24 @@ fn main() {
 
     println!(
         "\nRapier step rate: revolute chains (1 kg, 0.3 m rods), dt {DT} s, 1 Rapier step per \
-         step, 1 solver iteration, torques on every joint; median over {reps} blocks of {steps} \
-         steps\n"
+         step, 1 solver iteration, torques on every joint, no colliders; median over {reps} \
+         interleaved blocks of {steps} steps\n"
     );
-    println!("| links | path | steps/s (median) | min–max | ours/raw |");
-    println!("| ---: | --- | ---: | ---: | ---: |");
+    println!(
+        "| links | path | steps/s (median) | min–max | steps/CPU-s | ours/raw | ours/raw (CPU) \
+         | allocs/step |"
+    );
+    println!("| ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: |");
     for row in &table {
         println!("{row}");
+    }
+    if !variant_table.is_empty() {
+        println!("\nRaw peers with other Rapier settings (ratios to the raw peer with ours):\n");
+        println!("| links | variant | steps/s (median) | min–max | ratio | ratio (CPU) | max Δx after 0.1 s |");
+        println!("| ---: | --- | ---: | ---: | ---: | ---: | ---: |");
+        for row in &variant_table {
+            println!("{row}");
+        }
     }
     println!();
     for note in &notes {

@@ -51,6 +51,11 @@ pub struct RapierSession<'s> {
     /// Whether user forces are set on the bodies (they persist until reset).
     forces_set: bool,
     tau: Vec<Real>,
+    /// The multibody's link poses are stale: the state was set without Rapier's forward
+    /// kinematics (the next Rapier step starts with its own), and `poses` holds them instead.
+    stale_poses: bool,
+    /// World poses of the multibody links (by link id) while `stale_poses`.
+    poses: Vec<Pose>,
 }
 
 impl<'s> RapierSession<'s> {
@@ -63,6 +68,8 @@ impl<'s> RapierSession<'s> {
             tainted: false,
             forces_set: false,
             tau: vec![0.0; sim.system().m()],
+            stale_poses: false,
+            poses: Vec::with_capacity(sim.links.len()),
         }
     }
 
@@ -73,11 +80,23 @@ impl<'s> RapierSession<'s> {
             .expect("the multibody exists")
     }
 
-    /// Sets joint positions and velocities from x and updates the bodies' poses and velocities.
-    /// Each joint is reset to its neutral copy and displaced by q, so the coordinates are
-    /// exactly f32(x) whatever ran before (no `q_old + (q − q_old)` rounding).
-    fn set_state(&mut self, x: &[f64]) {
-        let n = self.sim.dofs.len();
+    /// Sets joint positions and velocities from x. Each joint is reset to its neutral copy and
+    /// displaced by q, so the coordinates are exactly f32(x) whatever ran before (no
+    /// `q_old + (q − q_old)` rounding).
+    ///
+    /// Rapier's step starts with its own forward kinematics (writing the link poses and world
+    /// mass properties to the bodies), and its solver sets the bodies' velocities from the
+    /// generalized ones (J·q̇) before the dynamics read them (only the sleep bookkeeping sees
+    /// the old ones, and our bodies never sleep). So without colliders the step needs nothing
+    /// but the coordinates, and `apply_forces` needs the link poses for the torque axes: they
+    /// go to `poses` (forward kinematics without Rapier's Jacobians, which are O(links²)).
+    /// `kinematics` (or link forces, which read the Jacobians, or colliders) runs Rapier's
+    /// forward kinematics instead; with colliders the body poses follow, with Rapier's change
+    /// tracking, which moves the colliders for the step's contacts. Either way the step's
+    /// result is bit-for-bit the same.
+    fn set_state(&mut self, x: &[f64], kinematics: bool) {
+        let sim = self.sim;
+        let n = sim.dofs.len();
         let world = &mut self.world;
         let mb = world
             .multibodies
@@ -94,13 +113,24 @@ impl<'s> RapierSession<'s> {
                 v[dof.dof] = x[n + i] as Real;
             }
         }
-        mb.forward_kinematics(&world.bodies, false);
-        mb.update_rigid_bodies(&mut world.bodies, true);
-        for link in self.sim.links.iter().filter(|l| l.moves) {
-            let (linvel, angvel) = link_velocity(mb, link.link);
-            let body = &mut world.bodies[link.body];
-            body.set_linvel(linvel, false);
-            body.set_angvel(angvel, false);
+        if kinematics || sim.has_colliders || sim.link_forces.is_some() {
+            mb.forward_kinematics(&world.bodies, false);
+            if sim.has_colliders {
+                mb.update_rigid_bodies(&mut world.bodies, false);
+            }
+            self.stale_poses = false;
+        } else {
+            // Rapier's forward kinematics without the Jacobians (links come after their parent).
+            self.poses.clear();
+            for link in mb.links() {
+                let local = link.joint().body_to_parent();
+                let pose = match link.parent_id() {
+                    Some(parent) => self.poses[parent] * local,
+                    None => local,
+                };
+                self.poses.push(pose);
+            }
+            self.stale_poses = true;
         }
     }
 
@@ -133,14 +163,21 @@ impl<'s> RapierSession<'s> {
             .multibodies
             .get_multibody(sim.template.multibody)
             .expect("the multibody exists");
+        let poses = &self.poses;
+        let stale = self.stale_poses;
+        let pose = |link: usize| {
+            if stale {
+                poses[link]
+            } else {
+                *mb.link(link).expect("link exists").local_to_world()
+            }
+        };
         for (dof, &tau) in sim.dofs.iter().zip(&self.tau) {
             if tau == 0.0 {
                 continue;
             }
-            let parent = mb.link(dof.parent_link).expect("link exists");
-            let axis = parent.local_to_world().rotation
-                * dof.neutral.data.local_frame1.rotation
-                * Vector::X;
+            let axis =
+                pose(dof.parent_link).rotation * dof.neutral.data.local_frame1.rotation * Vector::X;
             match dof.kind {
                 DofKind::Revolute => {
                     world.bodies[dof.child_body].add_torque(axis * tau, false);
@@ -154,8 +191,9 @@ impl<'s> RapierSession<'s> {
                     let force = axis * tau;
                     world.bodies[dof.child_body].add_force(force, false);
                     if dof.parent_moves {
-                        let child_com = com(&world.bodies, mb, dof.link, dof.child_body);
-                        let parent_com = com(&world.bodies, mb, dof.parent_link, dof.parent_body);
+                        let child_com = com(&world.bodies, &pose(dof.link), dof.child_body);
+                        let parent_com =
+                            com(&world.bodies, &pose(dof.parent_link), dof.parent_body);
                         let parent_body = &mut world.bodies[dof.parent_body];
                         parent_body.add_force(-force, false);
                         parent_body.add_torque(-(child_com - parent_com).cross(force), false);
@@ -165,8 +203,10 @@ impl<'s> RapierSession<'s> {
             self.forces_set = true;
         }
         if let Some(forces) = &sim.link_forces {
+            // set_state ran Rapier's forward kinematics: the Jacobians are current.
+            debug_assert!(!stale);
             for link in sim.links.iter().filter(|l| l.moves) {
-                let position = com(&world.bodies, mb, link.link, link.body);
+                let position = com(&world.bodies, &pose(link.link), link.body);
                 let (velocity, _) = link_velocity(mb, link.link);
                 let f = forces.forces(&link.name, array(position), array(velocity));
                 if f != [0.0; 3] {
@@ -196,13 +236,14 @@ impl<'s> RapierSession<'s> {
             &(),
         );
         self.fresh = false;
+        self.stale_poses = false;
     }
 
     /// Kinetic plus gravitational potential energy at x (potential zero at z = 0), from the
     /// Rapier bodies' masses and inertias and the link velocities J·q̇ after setting x.
     pub fn total_energy(&mut self, x: &[f64]) -> f64 {
         assert_eq!(x.len(), self.last.len(), "state length");
-        self.set_state(x);
+        self.set_state(x, true);
         self.last.fill(f64::NAN);
         let g = self.sim.options().gravity;
         let mb = self.multibody();
@@ -226,10 +267,9 @@ impl<'s> RapierSession<'s> {
     }
 }
 
-/// World position of a link's centre of mass, from the multibody's link pose.
-fn com(bodies: &RigidBodySet, mb: &Multibody, link: usize, body: RigidBodyHandle) -> Vector {
-    let ltw = mb.link(link).expect("link exists").local_to_world();
-    *ltw * bodies[body].mass_properties().local_mprops.local_com
+/// World position of a link's centre of mass, from the link's world pose.
+fn com(bodies: &RigidBodySet, link_to_world: &Pose, body: RigidBodyHandle) -> Vector {
+    *link_to_world * bodies[body].mass_properties().local_mprops.local_com
 }
 
 /// World linear velocity of a link's centre of mass and its angular velocity: J·q̇ with the
@@ -272,7 +312,7 @@ impl SimSession for RapierSession<'_> {
                 self.forces_set = false;
             }
             self.tainted = false;
-            self.set_state(x);
+            self.set_state(x, false);
         }
         for ((tau, &u), &(lo, hi)) in self.tau.iter_mut().zip(u).zip(sim.control_bounds()) {
             *tau = u.clamp(lo, hi) as Real;
