@@ -298,10 +298,17 @@ fn variants_share_initial_states_and_controls() {
 fn variants_list_names_the_catalogue() {
     let sb = Sandbox::new();
     let text = sb.ok(&["variants", "list"]);
-    let names: Vec<&str> = text
+    let all: Vec<&str> = text
         .lines()
         .map(|l| l.split_whitespace().next().unwrap())
         .collect();
+    // The URDF robots' variants are listed too (tests/urdf_cli.rs checks them).
+    let names: Vec<&str> = all
+        .iter()
+        .copied()
+        .filter(|n| !n.contains("-urdf"))
+        .collect();
+    assert_eq!(all.len() - names.len(), 46, "{text}");
     assert_eq!(names.len(), 57, "{text}");
     for n in [
         "HopperBigThigh",
@@ -323,7 +330,8 @@ fn variants_list_names_the_catalogue() {
     let json = sb.ok(&["variants", "list", "--json"]);
     let lines: Vec<Value> = json
         .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
+        .map(|l| serde_json::from_str::<Value>(l).unwrap())
+        .filter(|v| v["file"].as_str().is_some_and(|f| f.ends_with(".xml")))
         .collect();
     assert_eq!(lines.len(), 57);
     let big_thigh = lines
@@ -727,7 +735,8 @@ fn missing_assets_point_to_the_fetch_script() {
     assert!(cartpole.get("unavailable").is_none(), "{cartpole}");
     let o = sb.run_env(&env, &["variants", "list"]);
     assert!(o.status.success());
-    assert_eq!(String::from_utf8(o.stdout).unwrap().lines().count(), 57);
+    let listed = String::from_utf8(o.stdout).unwrap();
+    assert_eq!(listed.lines().filter(|l| !l.contains("-urdf")).count(), 57);
     let o = sb.run_env(
         &env,
         &[

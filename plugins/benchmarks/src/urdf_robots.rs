@@ -298,7 +298,7 @@ pub fn catalogue(robot: &UrdfRobot) -> Vec<UrdfVariant> {
 pub fn robot(name: &str) -> Option<&'static UrdfRobot> {
     URDF_ROBOTS
         .iter()
-        .find(|r| r.name.eq_ignore_ascii_case(name) || r.name.trim_end_matches("-urdf") == name)
+        .find(|r| r.name.eq_ignore_ascii_case(name))
 }
 
 /// The parsed URDF of one of our robots.
