@@ -7,5 +7,6 @@ pub fn registry() -> Result<Registry> {
     let mut registry = Registry::new();
     mpcfolio_benchmarks::register(&mut registry)?;
     mpcfolio_sysid::register(&mut registry)?;
+    mpcfolio_optimizers::register(&mut registry)?;
     Ok(registry)
 }

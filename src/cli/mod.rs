@@ -37,7 +37,7 @@ enum Command {
     /// Build and inspect greedy portfolios of configurations.
     #[command(subcommand)]
     Portfolio(portfolio::PortfolioCommand),
-    /// Tune models (and, later, controllers).
+    /// Tune models and controllers.
     #[command(subcommand)]
     Tune(tune::TuneCommand),
     /// Evaluate saved models.

@@ -1,4 +1,5 @@
-//! `mpcfolio tune model`: find the best dynamics model for a dataset.
+//! `mpcfolio tune model`: find the best dynamics model for a dataset; `mpcfolio tune control`:
+//! find the best controller (model, cost and optimizer) for a benchmark's task.
 
 use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -6,6 +7,9 @@ use mpcfolio_core::bo::optimizer::InitialDesign;
 use mpcfolio_core::data::read_npz;
 use mpcfolio_core::portfolio::Portfolio;
 use mpcfolio_core::tune::autoselect::autoselect_space;
+use mpcfolio_core::tune::control_tuner::{
+    check_system, select_optimizers, tune_control, ControlTuningSpec, Event, Init, Mode,
+};
 use mpcfolio_core::tune::evaluate::Protocol;
 use mpcfolio_core::tune::model_tuner::{
     fit_portfolio, select_classes, tune_models, ModelTuningSpec,
@@ -19,6 +23,10 @@ use std::time::Duration;
 pub enum TuneCommand {
     /// Tune the model class and its hyperparameters by cross-validated one-step RMSE.
     Model(ModelArgs),
+    /// Tune a controller (model, quadratic cost, optimizer) for a benchmark's task, scored in
+    /// closed loop on surrogate models tuned on half of the data; writes RUN/controller.json
+    /// for `mpcfolio control eval --controller RUN`.
+    Control(ControlArgs),
 }
 
 #[derive(Args, Debug)]
@@ -67,10 +75,255 @@ pub struct ModelArgs {
     resume: bool,
 }
 
+#[derive(Args, Debug)]
+pub struct ControlArgs {
+    /// The benchmark whose task the controller is tuned for (its simulator gives the control
+    /// bounds and the logged true-dynamics score).
+    #[arg(long)]
+    benchmark: String,
+    /// The dataset (.npz), recorded on the benchmark's system.
+    #[arg(long)]
+    data: PathBuf,
+    /// Number of controller trials.
+    #[arg(long, default_value_t = 100)]
+    iters: usize,
+    /// end-to-end (one joint space of model, cost and optimizer) or two-stage (tune the model
+    /// by one-step RMSE first, then fix it and tune cost and optimizer).
+    #[arg(long, default_value = "end-to-end")]
+    mode: String,
+    /// The controller's model classes: `auto` (MLP, ARX, Koopman, SINDy, ApproximateGP),
+    /// `all`, or a comma-separated list.
+    #[arg(long, default_value = "auto", value_delimiter = ',')]
+    models: Vec<String>,
+    /// Optimizers: `auto` (every registered one but the Zero baseline), `all`, or a list.
+    #[arg(long, default_value = "auto", value_delimiter = ',')]
+    optimizers: Vec<String>,
+    /// The classes the surrogate model is tuned over (`auto`, `all` or a list).
+    #[arg(long, default_value = "auto", value_delimiter = ',')]
+    surrogate_models: Vec<String>,
+    /// Trials of the surrogate's tuning (3-fold CV on the surrogate half).
+    #[arg(long, default_value_t = 100)]
+    surrogate_iters: usize,
+    /// Two-stage: trials of the model's tuning on the SysID half (default: --surrogate-iters).
+    #[arg(long)]
+    model_iters: Option<usize>,
+    /// Extra surrogates: the tuned surrogate's configuration fitted on this many bootstrap
+    /// resamples of the surrogate half; the score is the median over all surrogates.
+    #[arg(long, default_value_t = 0)]
+    bootstraps: usize,
+    /// Initial design of the controller's BO: sobol (SMAC's size rule) or default.
+    #[arg(long, default_value = "sobol")]
+    init: String,
+    /// Parallel evaluations (worker processes).
+    #[arg(long, default_value_t = 2)]
+    jobs: usize,
+    /// Seconds an evaluation (a model trial, a fit or a controller trial) may take before it
+    /// is stopped and recorded as timed out.
+    #[arg(long, default_value_t = 600.0)]
+    timeout: f64,
+    /// Seeds the split, the surrogates, the BO and the controllers.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// The run directory.
+    #[arg(long)]
+    out: PathBuf,
+    /// Continue the run in --out without repeating or losing a trial.
+    #[arg(long)]
+    resume: bool,
+}
+
 pub fn run(cmd: TuneCommand) -> Result<()> {
     match cmd {
         TuneCommand::Model(a) => tune_model(a),
+        TuneCommand::Control(a) => tune_control_command(a),
     }
+}
+
+/// Worker processes of this binary (`mpcfolio worker`), their stderr appended to
+/// `out/workers.log`.
+fn control_worker_pool(out: &std::path::Path, jobs: usize, timeout: f64) -> Result<WorkerPool> {
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    let log_path = out.join("workers.log");
+    let proc_exe = std::path::Path::new("/proc/self/exe");
+    let exe = if proc_exe.exists() {
+        proc_exe.to_path_buf()
+    } else {
+        std::env::current_exe().map_err(|e| Error::io("mpcfolio", e))?
+    };
+    WorkerPool::new(
+        jobs,
+        Duration::from_secs_f64(timeout),
+        Box::new(move || {
+            let mut c = std::process::Command::new(&exe);
+            c.arg("worker");
+            if let Ok(log) = std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(&log_path)
+            {
+                c.stderr(log);
+            }
+            c
+        }),
+    )
+}
+
+fn tune_control_command(a: ControlArgs) -> Result<()> {
+    let registry = crate::wiring::registry()?;
+    let mode: Mode = a.mode.parse()?;
+    let init: Init = a.init.parse()?;
+    if !(a.timeout.is_finite() && a.timeout > 0.0) {
+        return Err(Error::invalid(
+            "tune control",
+            "--timeout",
+            format!("must be > 0 seconds, got {}", a.timeout),
+        ));
+    }
+    if a.jobs == 0 {
+        return Err(Error::invalid(
+            "tune control",
+            "--jobs",
+            "must be at least 1",
+        ));
+    }
+    let bench = registry.benchmark(&a.benchmark)?;
+    let system = bench.simulator()?.system().clone();
+    let classes = select_classes(&registry, &a.models)?;
+    let surrogate_classes = select_classes(&registry, &a.surrogate_models)?;
+    let optimizers = select_optimizers(&registry, &a.optimizers)?;
+    let data = read_npz(&a.data)?;
+    check_system(&data, &a.data, &a.benchmark, &system)?;
+    let spec = ControlTuningSpec {
+        benchmark: bench.name().to_string(),
+        mode,
+        iterations: a.iters,
+        classes: classes.iter().map(|c| c.name().to_string()).collect(),
+        optimizers: optimizers.iter().map(|o| o.name().to_string()).collect(),
+        surrogate_classes: surrogate_classes
+            .iter()
+            .map(|c| c.name().to_string())
+            .collect(),
+        surrogate_iterations: a.surrogate_iters,
+        model_iterations: a.model_iters.unwrap_or(a.surrogate_iters),
+        bootstraps: a.bootstraps,
+        init,
+        seed: a.seed,
+    };
+    let mut pool = control_worker_pool(&a.out, a.jobs, a.timeout)?;
+    let style =
+        ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} trials, {msg} ({elapsed})")
+            .expect("template");
+    let mut bar: Option<(&'static str, ProgressBar)> = None;
+    let started = std::time::Instant::now();
+    let fmt = |v: Option<f64>| v.map_or("-".to_string(), |s| format!("{s:.4}"));
+    let summary = tune_control(
+        &a.out,
+        a.resume,
+        &spec,
+        &registry,
+        &data,
+        &a.data,
+        &mut pool,
+        &mut |event| match event {
+            Event::Stage(line) => {
+                if let Some((_, b)) = bar.take() {
+                    b.finish_and_clear();
+                }
+                eprintln!("{line}");
+            }
+            Event::ModelTrial { stage, progress } => {
+                let b = match &bar {
+                    Some((s, b)) if *s == stage => b,
+                    _ => {
+                        if let Some((_, b)) = bar.take() {
+                            b.finish_and_clear();
+                        }
+                        let b = ProgressBar::new(progress.total as u64).with_style(style.clone());
+                        b.set_prefix(stage);
+                        &bar.insert((stage, b)).1
+                    }
+                };
+                b.set_position(progress.finished as u64);
+                if let Some(best) = progress.incumbent {
+                    b.set_message(format!(
+                        "best CV RMSE {:.6} ({})",
+                        best.score.unwrap_or(f64::NAN),
+                        best.class
+                    ));
+                }
+            }
+            Event::Trial {
+                finished,
+                total,
+                last,
+                incumbent,
+            } => {
+                let b = match &bar {
+                    Some(("controller", b)) => b,
+                    _ => {
+                        if let Some((_, b)) = bar.take() {
+                            b.finish_and_clear();
+                        }
+                        let b = ProgressBar::new(total as u64).with_style(style.clone());
+                        b.set_prefix("controller");
+                        &bar.insert(("controller", b)).1
+                    }
+                };
+                let what = match last.status {
+                    mpcfolio_core::bo::optimizer::Status::Success => format!(
+                        "score {} (true dynamics {}), {:.2} ms/step",
+                        fmt(last.score),
+                        fmt(last.true_score),
+                        1e3 * last.mean_solve_s.unwrap_or(0.0)
+                    ),
+                    status => format!("{status:?}: {}", last.message),
+                };
+                b.suspend(|| {
+                    eprintln!(
+                        "trial {finished}/{total} (#{}) {} + {}: {what} [{:.1} s]",
+                        last.id, last.model, last.optimizer, last.wall_s
+                    )
+                });
+                b.set_position(finished as u64);
+                if let Some(best) = incumbent {
+                    b.set_message(format!(
+                        "best {} ({} + {})",
+                        fmt(best.score),
+                        best.model,
+                        best.optimizer
+                    ));
+                }
+            }
+        },
+    )?;
+    if let Some((_, b)) = bar.take() {
+        b.finish_and_clear();
+    }
+    let failed = summary.trials.iter().filter(|t| t.score.is_none()).count();
+    println!(
+        "{} trials in {:.1} s ({} resumed from disk, {failed} failed; {} surrogate{}, {} hyperparameters)",
+        summary.trials.len(),
+        started.elapsed().as_secs_f64(),
+        summary.resumed,
+        summary.surrogates.len(),
+        if summary.surrogates.len() == 1 { "" } else { "s" },
+        summary.space_size
+    );
+    println!(
+        "incumbent: trial {} {} + {} with surrogate score {:.4} (true dynamics {})",
+        summary.incumbent.trial,
+        summary.incumbent.model,
+        summary.incumbent.optimizer,
+        summary.incumbent.score,
+        fmt(summary.incumbent.true_score)
+    );
+    println!("  {}", summary.incumbent.config);
+    println!(
+        "controller saved to {} (run it with `mpcfolio control eval --controller {}`)",
+        summary.controller_path.display(),
+        a.out.display()
+    );
+    Ok(())
 }
 
 fn tune_model(a: ModelArgs) -> Result<()> {

@@ -179,7 +179,7 @@ impl ControllerFile {
         )?;
         let optimizer = registry.optimizer(&self.optimizer.name)?;
         let space = optimizer.space();
-        let mut config = space.default_configuration();
+        let mut config = crate::space::Configuration::new();
         for (k, v) in &self.optimizer.config {
             let value = crate::space::Value::from_json(v).ok_or_else(|| {
                 Error::invalid(
@@ -201,6 +201,13 @@ impl ControllerFile {
                 ));
             }
             config.insert(k.as_str(), value);
+        }
+        // The given values, then defaults for whatever they leave active and unset (columns
+        // are in condition order, so one pass settles every parent before its children).
+        for hp in space.hyperparameters() {
+            if config.get(hp.name()).is_none() && space.is_active(&config, hp.name()) {
+                config.insert(hp.name(), hp.default_value());
+            }
         }
         let config = space.canonical(&config).map_err(|e| e.in_file(file_path))?;
         let needs = optimizer.needs();

@@ -110,6 +110,19 @@ impl QuadraticCost {
         Ok(QuadraticCost { q, r, f, goal })
     }
 
+    /// (x−g)ᵀW(x−g) without allocating (optimizers call it in their inner loops).
+    fn error_form(w: &[f64], x: &[f64], g: &[f64], n: usize) -> f64 {
+        let mut s = 0.0;
+        for i in 0..n {
+            let mut row = 0.0;
+            for j in 0..n {
+                row += w[i * n + j] * (x[j] - g[j]);
+            }
+            s += (x[i] - g[i]) * row;
+        }
+        s
+    }
+
     fn form(w: &[f64], v: &[f64], n: usize) -> f64 {
         let mut s = 0.0;
         for i in 0..n {
@@ -134,13 +147,10 @@ impl Cost for QuadraticCost {
     }
     fn stage(&self, x: &[f64], u: &[f64]) -> f64 {
         let n = self.n();
-        let e: Vec<f64> = (0..n).map(|i| x[i] - self.goal[i]).collect();
-        Self::form(&self.q, &e, n) + Self::form(&self.r, u, self.m())
+        Self::error_form(&self.q, x, &self.goal, n) + Self::form(&self.r, u, self.m())
     }
     fn terminal(&self, x: &[f64]) -> f64 {
-        let n = self.n();
-        let e: Vec<f64> = (0..n).map(|i| x[i] - self.goal[i]).collect();
-        Self::form(&self.f, &e, n)
+        Self::error_form(&self.f, x, &self.goal, self.n())
     }
     fn stage_derivatives(&self, x: &[f64], u: &[f64], d: &mut CostDerivatives) -> bool {
         let (n, m) = (self.n(), self.m());

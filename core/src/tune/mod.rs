@@ -2,6 +2,7 @@
 //! tuner and the run directory's append-only logs.
 
 pub mod autoselect;
+pub mod control_tuner;
 pub mod evaluate;
 pub mod model_file;
 pub mod model_tuner;

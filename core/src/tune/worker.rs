@@ -7,6 +7,7 @@
 //! workers alive (with the dataset loaded once per worker) keeps the fixed cost of a trial to
 //! one line of JSON each way.
 
+use super::control_tuner::{evaluate_control, ControlJob, ControlMeasurements};
 use super::evaluate::{evaluate, Protocol};
 use super::model_file::{ModelFile, FORMAT};
 use crate::bo::optimizer::Status;
@@ -51,12 +52,36 @@ pub enum Job {
         seed: u64,
         out: PathBuf,
     },
+    /// Fit on the trajectories at these indices (repeats allowed: a bootstrap resample) and
+    /// write a model file.
+    FitSubset {
+        id: u64,
+        class: String,
+        config: Configuration,
+        data: DataRef,
+        trajectories: Vec<usize>,
+        seed: u64,
+        out: PathBuf,
+    },
+    /// Score a controller configuration in closed loop (control tuning); the result carries
+    /// `JobResult::control`.
+    Control(ControlJob),
 }
 
 impl Job {
     pub fn id(&self) -> u64 {
         match self {
-            Job::Evaluate { id, .. } | Job::Fit { id, .. } => *id,
+            Job::Evaluate { id, .. } | Job::Fit { id, .. } | Job::FitSubset { id, .. } => *id,
+            Job::Control(c) => c.id,
+        }
+    }
+
+    fn data(&self) -> &DataRef {
+        match self {
+            Job::Evaluate { data, .. } | Job::Fit { data, .. } | Job::FitSubset { data, .. } => {
+                data
+            }
+            Job::Control(c) => &c.sysid,
         }
     }
 }
@@ -76,6 +101,9 @@ pub struct JobResult {
     pub wall_s: f64,
     /// Process id of the worker that ran it (0 in process).
     pub worker: u32,
+    /// What a control evaluation measured (its episodes), also when it failed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub control: Option<ControlMeasurements>,
 }
 
 /// Runs one job in this process. Errors and panics of the plugin become `Failed` outcomes.
@@ -84,76 +112,146 @@ pub fn run_job(
     job: &Job,
     cache: &mut Option<(DataRef, Arc<Dataset>)>,
 ) -> Outcome {
-    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| -> Result<Outcome> {
-        let data_ref = match job {
-            Job::Evaluate { data, .. } | Job::Fit { data, .. } => data,
-        };
-        let data = match cache {
-            Some((r, d)) if r == data_ref => d.clone(),
-            _ => {
-                let d = Arc::new(read_npz(&data_ref.path)?);
-                if d.content_hash() != data_ref.hash {
-                    return Err(Error::invalid(
-                        data_ref.path.display().to_string(),
-                        "content",
-                        "changed since the run started (its hash differs)",
-                    ));
+    run_job_measured(registry, job, cache).0
+}
+
+fn write_model(
+    model_class: &dyn crate::plugin::ModelClass,
+    model: &dyn crate::plugin::Model,
+    config: &Configuration,
+    data: &Dataset,
+    dataset_hash: String,
+    seed: u64,
+    out: &std::path::Path,
+) -> Result<()> {
+    ModelFile {
+        format: FORMAT.into(),
+        version: 1,
+        class: model_class.name().to_string(),
+        class_version: model_class.version().to_string(),
+        config: config.clone(),
+        system: data.system().clone(),
+        dataset_hash,
+        seed,
+        parameters: model.parameters(),
+    }
+    .write(out)
+}
+
+/// As `run_job`, with a control evaluation's measurements.
+pub fn run_job_measured(
+    registry: &Registry,
+    job: &Job,
+    cache: &mut Option<(DataRef, Arc<Dataset>)>,
+) -> (Outcome, Option<ControlMeasurements>) {
+    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(
+        || -> Result<(Outcome, Option<ControlMeasurements>)> {
+            let data_ref = job.data();
+            let data = match cache {
+                Some((r, d)) if r == data_ref => d.clone(),
+                _ => {
+                    let d = Arc::new(read_npz(&data_ref.path)?);
+                    if d.content_hash() != data_ref.hash {
+                        return Err(Error::invalid(
+                            data_ref.path.display().to_string(),
+                            "content",
+                            "changed since the run started (its hash differs)",
+                        ));
+                    }
+                    *cache = Some((data_ref.clone(), d.clone()));
+                    d
                 }
-                *cache = Some((data_ref.clone(), d.clone()));
-                d
-            }
-        };
-        match job {
-            Job::Evaluate {
-                class,
-                config,
-                protocol,
-                horizon,
-                seed,
-                ..
-            } => {
-                let class = registry.model_class(class)?;
-                let e = evaluate(class.as_ref(), config, &data, protocol, *horizon, *seed)?;
-                Ok(Outcome::Scored {
-                    score: e.score,
-                    fold_scores: e.fold_scores,
-                })
-            }
-            Job::Fit {
-                class,
-                config,
-                seed,
-                out,
-                ..
-            } => {
-                let model_class = registry.model_class(class)?;
-                let model = model_class.fit(&data, config, *seed)?;
-                ModelFile {
-                    format: FORMAT.into(),
-                    version: 1,
-                    class: model_class.name().to_string(),
-                    class_version: model_class.version().to_string(),
-                    config: config.clone(),
-                    system: data.system().clone(),
-                    dataset_hash: data_ref.hash.clone(),
-                    seed: *seed,
-                    parameters: model.parameters(),
+            };
+            match job {
+                Job::Evaluate {
+                    class,
+                    config,
+                    protocol,
+                    horizon,
+                    seed,
+                    ..
+                } => {
+                    let class = registry.model_class(class)?;
+                    let e = evaluate(class.as_ref(), config, &data, protocol, *horizon, *seed)?;
+                    Ok((
+                        Outcome::Scored {
+                            score: e.score,
+                            fold_scores: e.fold_scores,
+                        },
+                        None,
+                    ))
                 }
-                .write(out)?;
-                Ok(Outcome::Fitted { path: out.clone() })
+                Job::Fit {
+                    class,
+                    config,
+                    seed,
+                    out,
+                    ..
+                } => {
+                    let model_class = registry.model_class(class)?;
+                    let model = model_class.fit(&data, config, *seed)?;
+                    write_model(
+                        model_class.as_ref(),
+                        model.as_ref(),
+                        config,
+                        &data,
+                        data_ref.hash.clone(),
+                        *seed,
+                        out,
+                    )?;
+                    Ok((Outcome::Fitted { path: out.clone() }, None))
+                }
+                Job::FitSubset {
+                    class,
+                    config,
+                    trajectories,
+                    seed,
+                    out,
+                    ..
+                } => {
+                    let count = data.trajectories().len();
+                    if let Some(bad) = trajectories.iter().find(|&&i| i >= count) {
+                        return Err(Error::invalid(
+                            data_ref.path.display().to_string(),
+                            "trajectories",
+                            format!("index {bad} is out of range (the data have {count})"),
+                        ));
+                    }
+                    let subset = data.subset(trajectories);
+                    let model_class = registry.model_class(class)?;
+                    let model = model_class.fit(&subset, config, *seed)?;
+                    let hash = subset.content_hash();
+                    write_model(
+                        model_class.as_ref(),
+                        model.as_ref(),
+                        config,
+                        &subset,
+                        hash,
+                        *seed,
+                        out,
+                    )?;
+                    Ok((Outcome::Fitted { path: out.clone() }, None))
+                }
+                Job::Control(control) => Ok(evaluate_control(registry, control, &data)),
             }
-        }
-    }));
+        },
+    ));
     match outcome {
         Ok(Ok(o)) => o,
-        Ok(Err(e)) => Outcome::Failed {
-            status: Status::Crashed,
-            message: e.to_string(),
-        },
-        Err(panic) => Outcome::Failed {
-            status: Status::Crashed,
-            message: format!("panicked: {}", panic_text(&panic)),
-        },
+        Ok(Err(e)) => (
+            Outcome::Failed {
+                status: Status::Crashed,
+                message: e.to_string(),
+            },
+            None,
+        ),
+        Err(panic) => (
+            Outcome::Failed {
+                status: Status::Crashed,
+                message: format!("panicked: {}", panic_text(&panic)),
+            },
+            None,
+        ),
     }
 }
 
@@ -177,12 +275,13 @@ pub fn serve(registry: &Registry, input: impl BufRead, mut output: impl Write) -
             Error::invalid("worker", "job", format!("unreadable job ({e}): {line}"))
         })?;
         let started = Instant::now();
-        let outcome = run_job(registry, &job, &mut cache);
+        let (outcome, control) = run_job_measured(registry, &job, &mut cache);
         let result = JobResult {
             id: job.id(),
             outcome,
             wall_s: started.elapsed().as_secs_f64(),
             worker: std::process::id(),
+            control,
         };
         let mut text = serde_json::to_string(&result).expect("results serialise");
         text.push('\n');
@@ -228,12 +327,13 @@ impl Executor for InProcess<'_> {
     }
     fn submit(&mut self, job: Job) -> Result<()> {
         let started = Instant::now();
-        let outcome = run_job(self.registry, &job, &mut self.cache);
+        let (outcome, control) = run_job_measured(self.registry, &job, &mut self.cache);
         self.done.push_back(JobResult {
             id: job.id(),
             outcome,
             wall_s: started.elapsed().as_secs_f64(),
             worker: 0,
+            control,
         });
         Ok(())
     }
@@ -335,6 +435,7 @@ impl WorkerPool {
             outcome: Outcome::Failed { status, message },
             wall_s: started.elapsed().as_secs_f64(),
             worker,
+            control: None,
         }
     }
 

@@ -1,0 +1,169 @@
+//! No allocation per control step: a counting global allocator around steady-state control
+//! steps of every optimizer, with an allocation-free model and cost.
+
+mod common;
+
+use common::models::Pendulum;
+use mpcfolio_core::control::cost::{Cost, CostDerivatives};
+use mpcfolio_core::control::Ocp;
+use mpcfolio_core::plugin::{Controller, Model, OptimizerClass, SolveStatus};
+use mpcfolio_core::space::Value;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::sync::Arc;
+
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn count() {
+    let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        count();
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        count();
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        count();
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations() -> usize {
+    ALLOCATIONS.with(|c| c.get())
+}
+
+/// Diagonal quadratic cost without the scratch vectors of `QuadraticCost::stage`.
+struct Diag;
+
+impl Cost for Diag {
+    fn n(&self) -> usize {
+        2
+    }
+    fn m(&self) -> usize {
+        1
+    }
+    fn stage(&self, x: &[f64], u: &[f64]) -> f64 {
+        10.0 * x[0] * x[0] + 0.1 * x[1] * x[1] + 0.01 * u[0] * u[0]
+    }
+    fn terminal(&self, x: &[f64]) -> f64 {
+        10.0 * x[0] * x[0] + x[1] * x[1]
+    }
+    fn stage_derivatives(&self, x: &[f64], u: &[f64], d: &mut CostDerivatives) -> bool {
+        d.lx.copy_from_slice(&[20.0 * x[0], 0.2 * x[1]]);
+        d.lu[0] = 0.02 * u[0];
+        d.lxx.copy_from_slice(&[20.0, 0.0, 0.0, 0.2]);
+        d.luu[0] = 0.02;
+        d.lux.fill(0.0);
+        true
+    }
+    fn terminal_derivatives(&self, x: &[f64], d: &mut CostDerivatives) -> bool {
+        d.lx.copy_from_slice(&[20.0 * x[0], 2.0 * x[1]]);
+        d.lxx.copy_from_slice(&[20.0, 0.0, 0.0, 2.0]);
+        true
+    }
+}
+
+fn steady_state_allocations(c: &mut dyn Controller, model: &dyn Model) -> usize {
+    let mut z = [2.5, 0.0];
+    let mut next = [0.0; 2];
+    let mut u = [0.0];
+    let mut step = |c: &mut dyn Controller| {
+        let s = c.control(&z, &mut u);
+        assert_eq!(s.status, SolveStatus::Solved);
+        model.predict_batch(&z, &u, &mut next);
+        z = next;
+    };
+    for _ in 0..5 {
+        step(c);
+    }
+    let before = allocations();
+    for _ in 0..30 {
+        step(c);
+    }
+    allocations() - before
+}
+
+#[test]
+fn the_counter_counts() {
+    let before = allocations();
+    let v = std::hint::black_box(vec![1.0; 10]);
+    assert_eq!(allocations() - before, 1);
+    drop(v);
+}
+
+#[test]
+fn lqr_steps_do_not_allocate() {
+    use mpcfolio_core::control::cost::QuadraticCost;
+    let model = common::models::Linear::double_integrator(0.05, [0.0, 0.1]);
+    let cost = QuadraticCost::diagonal(&[1.0, 1.0], &[0.1], &[1.0, 1.0], &[1.0, 0.0]).unwrap();
+    let ocp = Ocp::new(Arc::new(cost), vec![(-4.0, 4.0)], None, 0.05).unwrap();
+    let lqr = mpcfolio_optimizers::lqr::Lqr;
+    let mut c = lqr
+        .build(
+            &lqr.space().default_configuration(),
+            Arc::new(common::models::Linear::double_integrator(0.05, [0.0, 0.1])),
+            ocp,
+            0,
+        )
+        .unwrap();
+    assert_eq!(steady_state_allocations(c.as_mut(), &model), 0);
+}
+
+#[test]
+fn control_steps_do_not_allocate() {
+    let model: Arc<dyn Model> = Arc::new(Pendulum::new());
+    // A hand-written cost (the trait's general path) and the core's quadratic cost (whose
+    // `stage` allocates; the optimizers evaluate it through their own allocation-free path).
+    let quadratic = mpcfolio_core::control::cost::QuadraticCost::diagonal(
+        &[10.0, 0.1],
+        &[0.01],
+        &[10.0, 1.0],
+        &[0.0, 0.0],
+    )
+    .unwrap();
+    for ocp in [
+        Ocp::new(Arc::new(Diag), vec![(-4.0, 4.0)], None, 0.05).unwrap(),
+        Ocp::new(Arc::new(quadratic), vec![(-4.0, 4.0)], None, 0.05).unwrap(),
+    ] {
+        type Case = (Box<dyn OptimizerClass>, Vec<(&'static str, Value)>);
+        let cases: Vec<Case> = vec![
+            (Box::new(mpcfolio_optimizers::ilqr::Ilqr), vec![]),
+            (
+                Box::new(mpcfolio_optimizers::ilqr::Ilqr),
+                vec![("frequency", Value::Int(3))],
+            ),
+            (Box::new(mpcfolio_optimizers::mppi::Mppi), vec![]),
+            (Box::new(mpcfolio_optimizers::cem::Cem), vec![]),
+            (Box::new(mpcfolio_optimizers::zero::Zero), vec![]),
+        ];
+        for (class, changes) in cases {
+            let mut cfg = class.space().default_configuration();
+            for (k, v) in changes {
+                cfg.insert(k, v);
+            }
+            let mut c = class.build(&cfg, model.clone(), ocp.clone(), 0).unwrap();
+            let n = steady_state_allocations(c.as_mut(), model.as_ref());
+            assert_eq!(
+                n,
+                0,
+                "{}: {n} allocations in 30 control steps",
+                class.name()
+            );
+        }
+    }
+}
