@@ -19,6 +19,9 @@ pub enum ControlCommand {
         /// Benchmark to run on (default: the controller file's).
         #[arg(long)]
         benchmark: Option<String>,
+        /// Plan with this saved model (a model file or a tuning run) instead of the file's.
+        #[arg(long)]
+        model: Option<PathBuf>,
         /// Episode 0 starts at the task's initial state; the others at initial states drawn from
         /// the benchmark's data distribution (seeded by --seed).
         #[arg(long, default_value_t = 1)]
@@ -54,6 +57,7 @@ pub fn run(cmd: ControlCommand) -> Result<()> {
         ControlCommand::Eval {
             controller,
             benchmark,
+            model,
             episodes,
             seed,
             out,
@@ -67,7 +71,15 @@ pub fn run(cmd: ControlCommand) -> Result<()> {
                 ));
             }
             let path = controller_path(&controller);
-            let file = ControllerFile::read(&path)?;
+            let mut file = ControllerFile::read(&path)?;
+            if let Some(m) = model {
+                let absolute = std::env::current_dir()
+                    .map(|d| d.join(&m))
+                    .unwrap_or(m);
+                file.model = mpcfolio_core::control::controller_file::ModelSource::File {
+                    path: absolute,
+                };
+            }
             let registry = crate::wiring::registry()?;
             let name = benchmark.unwrap_or_else(|| file.benchmark.clone());
             let bench = registry.benchmark(&name)?;
