@@ -73,12 +73,9 @@ pub fn run(cmd: ControlCommand) -> Result<()> {
             let path = controller_path(&controller);
             let mut file = ControllerFile::read(&path)?;
             if let Some(m) = model {
-                let absolute = std::env::current_dir()
-                    .map(|d| d.join(&m))
-                    .unwrap_or(m);
-                file.model = mpcfolio_core::control::controller_file::ModelSource::File {
-                    path: absolute,
-                };
+                let absolute = std::env::current_dir().map(|d| d.join(&m)).unwrap_or(m);
+                file.model =
+                    mpcfolio_core::control::controller_file::ModelSource::File { path: absolute };
             }
             let registry = crate::wiring::registry()?;
             let name = benchmark.unwrap_or_else(|| file.benchmark.clone());
