@@ -257,7 +257,10 @@ fn registry_holds_every_optimizer_with_the_reference_spaces() {
     let mut r = Registry::new();
     mpcfolio_optimizers::register(&mut r).unwrap();
     let names: Vec<String> = r.optimizers().map(|(o, _)| o.name().to_string()).collect();
-    assert_eq!(names, ["LQR", "iLQR", "MPPI", "CEM", "Zero"]);
+    assert_eq!(
+        names,
+        ["LQR", "iLQR", "MPPI", "CEM", "Zero", "DirectTranscription"]
+    );
     assert!(
         mpcfolio_optimizers::register(&mut r).is_err(),
         "a clash is reported"
