@@ -49,10 +49,12 @@
 use super::autoselect::{self, MODEL};
 use super::evaluate::Protocol;
 use super::model_file::ModelFile;
-use super::model_tuner::{tune_models, ClassInfo, ModelTuningSpec, Progress};
+use super::model_tuner::{
+    restore_run, tune_models, ClassInfo, LoggedTrial, ModelTuningSpec, Progress, Proposal,
+};
 use super::store::{DirLock, JsonLog};
 use super::worker::{DataRef, Executor, Job, JobResult, Outcome};
-use crate::bo::optimizer::{InitialDesign, Optimizer, Origin, Settings, Status, Trial};
+use crate::bo::optimizer::{InitialDesign, Optimizer, Origin, Settings, Status};
 use crate::control::closed_loop::{
     self, Episode, ModelPlant, Rollout, SimulatorPlant, Termination,
 };
@@ -195,13 +197,6 @@ pub struct RunManifest {
     pub split: Split,
 }
 
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Proposal {
-    pub id: u64,
-    pub config: Configuration,
-    pub origin: Origin,
-}
-
 /// A surrogate model in the run directory.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SurrogateInfo {
@@ -311,6 +306,18 @@ pub struct ControlTrialRecord {
     pub message: String,
     pub wall_s: f64,
     pub worker: u32,
+}
+
+impl LoggedTrial for ControlTrialRecord {
+    fn id(&self) -> u64 {
+        self.id
+    }
+    fn status(&self) -> Status {
+        self.status
+    }
+    fn score(&self) -> Option<f64> {
+        self.score
+    }
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -1675,30 +1682,10 @@ pub fn tune_control(
     let (mut proposals, old_proposals) = JsonLog::open::<Proposal>(&dir.join("proposals.jsonl"))?;
     let (mut trials, old_trials) = JsonLog::open::<ControlTrialRecord>(&dir.join("trials.jsonl"))?;
     let mut opt = Optimizer::new(space, Settings::new(spec.seed, initial_design))?;
-    let at = |file: &Path, i: usize, e: Error| {
-        Error::invalid(
-            file.display().to_string(),
-            format!("line {}", i + 1),
-            e.to_string(),
-        )
-    };
-    for (i, p) in old_proposals.iter().enumerate() {
-        opt.restore_proposal(p.id, &p.config, p.origin)
-            .map_err(|e| at(proposals.path(), i, e))?;
-    }
-    let mut records: BTreeMap<u64, ControlTrialRecord> = BTreeMap::new();
-    for (i, t) in old_trials.into_iter().enumerate() {
-        opt.tell(t.id, t.status, t.score)
-            .map_err(|e| at(trials.path(), i, e))?;
-        records.insert(t.id, t);
-    }
+    let (records, mut requeue) =
+        restore_run(&mut opt, &proposals, &old_proposals, &trials, old_trials)?;
+    let mut records: BTreeMap<u64, ControlTrialRecord> = records;
     let resumed = records.len();
-    let mut requeue: VecDeque<Trial> = opt
-        .trials()
-        .iter()
-        .filter(|t| t.is_pending())
-        .cloned()
-        .collect();
     let total = spec.iterations;
     let mut asked = opt.trials().len();
     let mut exhausted = false;

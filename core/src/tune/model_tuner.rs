@@ -207,31 +207,10 @@ pub fn tune_models(
 
     let settings = Settings::new(spec.seed, initial_design);
     let mut opt = Optimizer::new(space, settings)?;
-    let at = |file: &Path, i: usize, e: Error| {
-        Error::invalid(
-            file.display().to_string(),
-            format!("line {}", i + 1),
-            e.to_string(),
-        )
-    };
-    for (i, p) in old_proposals.iter().enumerate() {
-        opt.restore_proposal(p.id, &p.config, p.origin)
-            .map_err(|e| at(proposals.path(), i, e))?;
-    }
-    let mut records: BTreeMap<u64, TrialRecord> = BTreeMap::new();
-    for (i, t) in old_trials.into_iter().enumerate() {
-        opt.tell(t.id, t.status, t.score)
-            .map_err(|e| at(trials.path(), i, e))?;
-        records.insert(t.id, t);
-    }
+    let (records, mut requeue) =
+        restore_run(&mut opt, &proposals, &old_proposals, &trials, old_trials)?;
+    let mut records: BTreeMap<u64, TrialRecord> = records;
     let resumed = records.len();
-    // Proposals whose result was lost with the last run are evaluated again, first.
-    let mut requeue: VecDeque<Trial> = opt
-        .trials()
-        .iter()
-        .filter(|t| t.is_pending())
-        .cloned()
-        .collect();
 
     let total = spec.iterations;
     let mut asked = opt.trials().len();
@@ -555,6 +534,61 @@ fn report(manifest: &RunManifest, trials: &[TrialRecord], incumbent: &Incumbent)
 }
 
 /// Loads a model from a model file or a run directory (its `model.json`).
+/// A finished trial as a tuner logs it.
+pub(crate) trait LoggedTrial {
+    fn id(&self) -> u64;
+    fn status(&self) -> Status;
+    fn score(&self) -> Option<f64>;
+}
+
+impl LoggedTrial for TrialRecord {
+    fn id(&self) -> u64 {
+        self.id
+    }
+    fn status(&self) -> Status {
+        self.status
+    }
+    fn score(&self) -> Option<f64> {
+        self.score
+    }
+}
+
+/// Rebuilds the optimizer from a run's logs: every proposal restored in order, every finished
+/// trial told. Returns the finished records by id and the proposals whose result was lost with
+/// the last run, to be evaluated again first.
+pub(crate) fn restore_run<R: LoggedTrial>(
+    opt: &mut Optimizer,
+    proposals: &JsonLog,
+    old_proposals: &[Proposal],
+    trials: &JsonLog,
+    old_trials: Vec<R>,
+) -> Result<(BTreeMap<u64, R>, VecDeque<Trial>)> {
+    let at = |file: &Path, i: usize, e: Error| {
+        Error::invalid(
+            file.display().to_string(),
+            format!("line {}", i + 1),
+            e.to_string(),
+        )
+    };
+    for (i, p) in old_proposals.iter().enumerate() {
+        opt.restore_proposal(p.id, &p.config, p.origin)
+            .map_err(|e| at(proposals.path(), i, e))?;
+    }
+    let mut records = BTreeMap::new();
+    for (i, t) in old_trials.into_iter().enumerate() {
+        opt.tell(t.id(), t.status(), t.score())
+            .map_err(|e| at(trials.path(), i, e))?;
+        records.insert(t.id(), t);
+    }
+    let requeue = opt
+        .trials()
+        .iter()
+        .filter(|t| t.is_pending())
+        .cloned()
+        .collect();
+    Ok((records, requeue))
+}
+
 pub fn model_path(path: &Path) -> PathBuf {
     if path.is_dir() {
         path.join("model.json")
