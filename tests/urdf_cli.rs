@@ -45,6 +45,7 @@ fn our_urdf_robots_generate_data() {
         "reacher3-urdf",
         "hopper-urdf",
         "soft-arm-urdf",
+        "quadruped-urdf",
     ] {
         assert!(listed.lines().any(|l| l == name), "{name}");
     }
@@ -110,6 +111,78 @@ fn a_users_urdf_needs_no_code() {
     ]);
     let r = &info(&out)["control_ranges"]["slider"];
     assert!(r[0].as_f64().unwrap() >= -1.0 && r[1].as_f64().unwrap() <= 1.0);
+}
+
+#[test]
+fn a_users_urdf_can_have_a_floating_base() {
+    // Our quadruped's file as a user's: a free torso starting 0.32 m up, ground at 0.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("q.npz");
+    let urdf = robots().join("quadruped.urdf");
+    ok(&[
+        "data",
+        "generate",
+        "--urdf",
+        p(&urdf),
+        "--controls",
+        "fl_hip,fr_hip,hl_hip,hr_hip",
+        "--floating-base",
+        "0.32",
+        "--ground",
+        "0",
+        "--dt",
+        "0.02",
+        "--trajs",
+        "2",
+        "--steps",
+        "20",
+        "-o",
+        p(&out),
+    ]);
+    let i = info(&out);
+    let names: Vec<&str> = i["system"]["state_names"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
+    assert_eq!(names.len(), 7 + 8 + 6 + 8);
+    assert_eq!(
+        &names[..8],
+        [
+            "q.torso.x",
+            "q.torso.y",
+            "q.torso.z",
+            "q.torso.qw",
+            "q.torso.qx",
+            "q.torso.qy",
+            "q.torso.qz",
+            "q.fl_hip"
+        ]
+    );
+    assert_eq!(names[15], "qd.torso.vx");
+    // The controlled hips come first, then the knees in URDF order.
+    assert_eq!(
+        &names[8..12],
+        ["q.fr_hip", "q.hl_hip", "q.hr_hip", "q.fl_knee"]
+    );
+    let z = &i["state_ranges"]["q.torso.z"];
+    assert!(z[1].as_f64().unwrap() <= 0.33, "{z}");
+    user_error(
+        &[
+            "data",
+            "generate",
+            "--urdf",
+            p(&urdf),
+            "--controls",
+            "fl_hip",
+            "--floating-base",
+            "nan",
+            "-o",
+            p(&out),
+        ],
+        &["--floating-base", "NaN", "quadruped.urdf"],
+    );
 }
 
 #[test]

@@ -59,6 +59,15 @@ pub struct GenerateArgs {
     /// With --urdf: a ground plane at this height (default: none).
     #[arg(long, requires = "urdf", allow_hyphen_values = true)]
     ground: Option<f64>,
+    /// With --urdf: the root link moves freely (its pose and twist lead the state, see the
+    /// README); data start with its origin at this height, m.
+    #[arg(
+        long,
+        value_name = "HEIGHT",
+        requires = "urdf",
+        allow_hyphen_values = true
+    )]
+    floating_base: Option<f64>,
     /// Number of trajectories.
     #[arg(long, default_value_t = 100)]
     trajs: usize,
@@ -172,6 +181,7 @@ pub fn run(cmd: DataCommand) -> Result<()> {
                             substeps: a.substeps.unwrap_or(10),
                             control_bounds: a.control_bounds,
                             ground: a.ground,
+                            floating_base: a.floating_base,
                         })?)
                     }
                     (Some(name), None) => {

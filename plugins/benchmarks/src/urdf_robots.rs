@@ -2,7 +2,7 @@
 //! gravity and Big/Small variants, and benchmarks built from a user's own URDF file.
 
 use mpcfolio_core::control::{Task, TaskScore};
-use mpcfolio_core::plugin::{Benchmark, Simulator};
+use mpcfolio_core::plugin::{Benchmark, Simulator, StepReward};
 use mpcfolio_core::rng::Rng;
 use mpcfolio_core::{Error, Result};
 use mpcfolio_sim_rapier::{JointSpring, LinkForces, RapierOptions, RapierSimulator};
@@ -31,8 +31,54 @@ pub struct UrdfRobot {
     spring: Option<(f64, f64)>,
     /// Named parts of the morphology variants and their links.
     pub parts: &'static [(&'static str, &'static [&'static str])],
+    /// The root link moves freely (its pose and twist lead the state).
+    floating: bool,
     task: fn() -> Task,
+    /// The per-step reward of a `TaskScore::RewardSum` task.
+    reward: Option<RewardFn>,
     initial: InitialRanges,
+}
+
+/// r(x_t, u_t, x_{t+1}) of a reward-scored task.
+pub type RewardFn = fn(x: &[f64], u: &[f64], x_next: &[f64]) -> f64;
+
+struct Reward(RewardFn);
+
+impl StepReward for Reward {
+    fn reward(&mut self, x: &[f64], u: &[f64], x_next: &[f64]) -> f64 {
+        (self.0)(x, u, x_next)
+    }
+}
+
+/// The quadruped's state: torso pose (7), 8 joint angles, torso twist (6), 8 joint rates.
+const QUADRUPED_JOINTS: usize = 8;
+const QUADRUPED_STAND: f64 = 0.32;
+
+/// Gym Ant's reward: forward speed of the torso + 1 while healthy (torso height in
+/// [0.15, 1] m, not upside down) − 0.5·Σ(u/2)² (torques bounded by ±2 N·m).
+fn quadruped_reward(_x: &[f64], u: &[f64], x_next: &[f64]) -> f64 {
+    let vx = x_next[7 + QUADRUPED_JOINTS];
+    let z = x_next[2];
+    // Upright when the body z axis points up: 1 − 2(qx² + qy²) > 0.
+    let up = 1.0 - 2.0 * (x_next[4] * x_next[4] + x_next[5] * x_next[5]);
+    let healthy = (0.15..=1.0).contains(&z) && up > 0.0;
+    let ctrl: f64 = u.iter().map(|v| (v / 2.0) * (v / 2.0)).sum();
+    vx + if healthy { 1.0 } else { 0.0 } - 0.5 * ctrl
+}
+
+fn quadruped_initial(joints: usize) -> Vec<(f64, f64)> {
+    let mut ranges = vec![
+        (0.0, 0.0),
+        (0.0, 0.0),
+        (QUADRUPED_STAND, QUADRUPED_STAND),
+        (1.0, 1.0),
+        (0.0, 0.0),
+        (0.0, 0.0),
+        (0.0, 0.0),
+    ];
+    ranges.extend(vec![(-0.1, 0.1); joints]);
+    ranges.extend(vec![(0.0, 0.0); 6 + joints]);
+    ranges
 }
 
 fn threshold(dims: &[usize], goal: &[f64], threshold: f64) -> TaskScore {
@@ -49,7 +95,7 @@ fn uniform_positions(n: usize, q: f64, qd: f64) -> Vec<(f64, f64)> {
         .collect()
 }
 
-pub static URDF_ROBOTS: [UrdfRobot; 5] = [
+pub static URDF_ROBOTS: [UrdfRobot; 6] = [
     UrdfRobot {
         name: "cartpole-urdf",
         file: "cartpole.urdf",
@@ -63,6 +109,8 @@ pub static URDF_ROBOTS: [UrdfRobot; 5] = [
         spring: None,
         parts: &[("cart", &["cart"]), ("pole", &["pole"])],
         // State: q.slider, q.hinge, qd.slider, qd.hinge.
+        floating: false,
+        reward: None,
         task: || Task {
             initial_state: vec![0.0, PI, 0.0, 0.0],
             steps: 200,
@@ -83,6 +131,8 @@ pub static URDF_ROBOTS: [UrdfRobot; 5] = [
         spring: None,
         parts: &[("link1", &["link1"]), ("link2", &["link2"])],
         // State: q.elbow, q.shoulder, qd.elbow, qd.shoulder; upright is shoulder = π.
+        floating: false,
+        reward: None,
         task: || Task {
             initial_state: vec![0.0; 4],
             steps: 200,
@@ -106,6 +156,8 @@ pub static URDF_ROBOTS: [UrdfRobot; 5] = [
             ("link2", &["link2"]),
             ("link3", &["link3"]),
         ],
+        floating: false,
+        reward: None,
         task: || Task {
             initial_state: vec![0.0; 6],
             steps: 200,
@@ -133,6 +185,8 @@ pub static URDF_ROBOTS: [UrdfRobot; 5] = [
         ],
         // State: thigh, leg, foot, rootx, rootz, rooty, then velocities; fallen when the torso
         // drops 0.55 m or pitches more than 0.5 rad.
+        floating: false,
+        reward: None,
         task: || {
             let mut lower = vec![f64::NEG_INFINITY; 12];
             let mut upper = vec![f64::INFINITY; 12];
@@ -170,12 +224,47 @@ pub static URDF_ROBOTS: [UrdfRobot; 5] = [
             ),
         ],
         // Bend the base and tip halves to a target shape.
+        floating: false,
+        reward: None,
         task: || Task {
             initial_state: vec![0.0; 20],
             steps: 200,
             score: threshold(&[0, 1], &[0.4, -0.4], 0.1),
         },
         initial: |n| uniform_positions(n, 0.2, 0.0),
+    },
+    UrdfRobot {
+        name: "quadruped-urdf",
+        file: "quadruped.urdf",
+        text: include_str!("../robots/quadruped.urdf"),
+        description: "quadruped on Rapier with a floating torso and ground contact: hip and knee \
+                      torques on four legs; walk forward (Gym Ant's reward)",
+        controls: &[
+            "fl_hip", "fl_knee", "fr_hip", "fr_knee", "hl_hip", "hl_knee", "hr_hip", "hr_knee",
+        ],
+        dt: 0.02,
+        substeps: 10,
+        ground: Some(0.0),
+        water: false,
+        spring: None,
+        parts: &[
+            ("torso", &["torso"]),
+            ("thighs", &["fl_thigh", "fr_thigh", "hl_thigh", "hr_thigh"]),
+            ("shins", &["fl_shin", "fr_shin", "hl_shin", "hr_shin"]),
+        ],
+        floating: true,
+        reward: Some(quadruped_reward),
+        task: || {
+            let mut initial_state = vec![0.0; 2 * QUADRUPED_JOINTS + 13];
+            initial_state[2] = QUADRUPED_STAND;
+            initial_state[3] = 1.0;
+            Task {
+                initial_state,
+                steps: 200,
+                score: TaskScore::RewardSum { offset: 200.0 },
+            }
+        },
+        initial: quadruped_initial,
     },
 ];
 
@@ -341,6 +430,8 @@ pub struct UrdfSetup {
     /// Uniform ranges of a data trajectory's initial state.
     pub initial_ranges: Vec<(f64, f64)>,
     pub variant_of: Option<(String, String)>,
+    /// The per-step reward when the task is reward-scored.
+    pub reward: Option<RewardFn>,
 }
 
 pub struct UrdfBenchmark {
@@ -398,6 +489,12 @@ impl Benchmark for UrdfBenchmark {
             };
         }
     }
+    fn step_reward(&self) -> Result<Option<Box<dyn StepReward + '_>>> {
+        Ok(self
+            .setup
+            .reward
+            .map(|r| Box::new(Reward(r)) as Box<dyn StepReward>))
+    }
     fn variant_of(&self) -> Option<(&str, &str)> {
         self.setup
             .variant_of
@@ -438,6 +535,7 @@ pub fn benchmark(robot: &'static UrdfRobot, variant: &UrdfVariant) -> Result<Urd
         gravity,
         controls: robot.controls.iter().map(|c| c.to_string()).collect(),
         ground: robot.ground,
+        floating_base: robot.floating,
         ..RapierOptions::default()
     };
     if let Some((stiffness, damping)) = robot.spring {
@@ -471,10 +569,11 @@ pub fn benchmark(robot: &'static UrdfRobot, variant: &UrdfVariant) -> Result<Urd
         options,
         task: (robot.task)(),
         initial_ranges: (robot.initial)(joints),
+        reward: robot.reward,
     }))
 }
 
-/// Every URDF benchmark: 5 robots, each with 4 gravity variants and Big/Small of every part.
+/// Every URDF benchmark: 6 robots, each with 4 gravity variants and Big/Small of every part.
 pub fn all() -> Result<Vec<UrdfBenchmark>> {
     URDF_ROBOTS
         .iter()
@@ -490,11 +589,13 @@ pub struct UserUrdf<'a> {
     pub substeps: usize,
     pub control_bounds: Option<(f64, f64)>,
     pub ground: Option<f64>,
+    /// A free root link, starting with its origin at this height.
+    pub floating_base: Option<f64>,
 }
 
 /// A benchmark from a user's own URDF: torques on the named joints, data from the URDF pose
-/// with joint positions U(±0.1), at rest. Its task holds the URDF pose (seconds any joint is
-/// more than 0.1 from it).
+/// with joint positions U(±0.1), at rest (a floating base upright at its height, at rest). Its
+/// task holds the URDF pose (seconds any joint is more than 0.1 from it).
 pub fn user_benchmark(spec: &UserUrdf) -> Result<UrdfBenchmark> {
     let source = spec.path.display().to_string();
     let urdf = mpcfolio_urdf::read_urdf(spec.path)?;
@@ -513,8 +614,29 @@ pub fn user_benchmark(spec: &UserUrdf) -> Result<UrdfBenchmark> {
         controls: spec.controls.to_vec(),
         control_bounds: spec.control_bounds.map(|b| vec![b; spec.controls.len()]),
         ground: spec.ground,
+        floating_base: spec.floating_base.is_some(),
         ..RapierOptions::default()
     };
+    if let Some(height) = spec.floating_base {
+        if !height.is_finite() {
+            return Err(Error::invalid(
+                &source,
+                "--floating-base",
+                format!("the height must be finite, got {height}"),
+            ));
+        }
+    }
+    // A floating base's pose (7) and twist (6) lead the positions and the velocities.
+    let (base_q, base_v): (Vec<f64>, usize) = match spec.floating_base {
+        Some(height) => (vec![0.0, 0.0, height, 1.0, 0.0, 0.0, 0.0], 6),
+        None => (Vec::new(), 0),
+    };
+    let bq = base_q.len();
+    let mut initial_state = base_q.clone();
+    initial_state.extend(vec![0.0; joints + base_v + joints]);
+    let mut initial_ranges: Vec<(f64, f64)> = base_q.iter().map(|&v| (v, v)).collect();
+    initial_ranges.extend(vec![(-0.1, 0.1); joints]);
+    initial_ranges.extend(vec![(0.0, 0.0); base_v + joints]);
     let name = spec
         .path
         .file_stem()
@@ -530,12 +652,17 @@ pub fn user_benchmark(spec: &UserUrdf) -> Result<UrdfBenchmark> {
         urdf: Arc::new(urdf),
         options,
         task: Task {
-            initial_state: vec![0.0; 2 * joints],
+            initial_state,
             steps: 200,
-            score: threshold(&(0..joints).collect::<Vec<_>>(), &vec![0.0; joints], 0.1),
+            score: threshold(
+                &(bq..bq + joints).collect::<Vec<_>>(),
+                &vec![0.0; joints],
+                0.1,
+            ),
         },
-        initial_ranges: uniform_positions(joints, 0.1, 0.0),
+        initial_ranges,
         variant_of: None,
+        reward: None,
     });
     b.rapier()?;
     Ok(b)

@@ -28,7 +28,8 @@ fn find(name: &str) -> UrdfBenchmark {
 #[test]
 fn every_urdf_benchmark_simulates_deterministically() {
     let all = urdf_robots::all().unwrap();
-    assert_eq!(all.len(), 51);
+    // 5 robots with fixed bases (51 benchmarks) and the quadruped (4 gravity + 6 part variants).
+    assert_eq!(all.len(), 62);
     for b in &all {
         let d = generate(b, &spec(3, 20, 9), &|| {}).unwrap().dataset;
         let again = generate(b, &spec(3, 20, 9), &|| {}).unwrap().dataset;
@@ -161,4 +162,67 @@ fn the_hopper_lands_on_the_ground() {
     // q.rootz = 0 puts the foot 0.04 m above the ground; everything lies above −1.25 + radius.
     assert!(lowest > -1.25, "sank: {lowest}");
     assert!(x[4] < 0.0, "came down: {}", x[4]);
+}
+
+/// The quadruped held in its standing posture by joint PD control for `steps` steps; returns
+/// the lowest torso height and the score's reward sum.
+fn quadruped_stand(b: &UrdfBenchmark, steps: usize) -> (f64, f64, Vec<f64>) {
+    let sim = b.rapier().unwrap();
+    let mut s = mpcfolio_core::plugin::Simulator::session(sim).unwrap();
+    let mut reward = b.step_reward().unwrap().expect("reward-scored");
+    let mut x = b.task().initial_state;
+    let n = x.len();
+    let mut next = vec![0.0; n];
+    let mut lowest = f64::INFINITY;
+    let mut total = 0.0;
+    for _ in 0..steps {
+        // Joint angles at 7..15, rates at 21..29.
+        let u: Vec<f64> = (0..8)
+            .map(|j| (-3.0 * x[7 + j] - 0.03 * x[21 + j]).clamp(-2.0, 2.0))
+            .collect();
+        assert_eq!(s.step(&x, &u, &mut next), StepStatus::Ok);
+        total += reward.reward(&x, &u, &next);
+        x.copy_from_slice(&next);
+        lowest = lowest.min(x[2]);
+    }
+    (lowest, total, x)
+}
+
+#[test]
+fn the_quadruped_stands_on_its_floating_torso() {
+    let b = find("quadruped-urdf");
+    assert_eq!(b.rapier().unwrap().floating_base(), Some("torso"));
+    let (lowest, total, x) = quadruped_stand(&b, 200);
+    println!("quadruped standing 4 s: lowest torso {lowest:.4} m, reward sum {total:.2}");
+    // The legs carry it at about its standing height, upright and in place.
+    assert!(lowest > 0.25, "sagged to {lowest}");
+    assert!(x[0].abs() < 0.05 && x[1].abs() < 0.05, "wandered: {x:?}");
+    assert!(x[3] > 0.99, "tilted: {x:?}");
+    // Healthy all the time, nearly still, small torques: Σ r ≈ 200, the score ≈ 0.
+    assert!((total - 200.0).abs() < 5.0, "{total}");
+
+    // Unpowered, it collapses onto the ground but stays above it.
+    let sim = b.rapier().unwrap();
+    let mut s = mpcfolio_core::plugin::Simulator::session(sim).unwrap();
+    let mut x = b.task().initial_state;
+    let mut next = x.clone();
+    let mut lowest = f64::INFINITY;
+    for _ in 0..200 {
+        assert_eq!(s.step(&x, &[0.0; 8], &mut next), StepStatus::Ok);
+        x.copy_from_slice(&next);
+        lowest = lowest.min(x[2]);
+    }
+    println!(
+        "quadruped unpowered: lowest torso {lowest:.4} m, end {:.4} m",
+        x[2]
+    );
+    assert!(x[2] < 0.2, "should fold: {}", x[2]);
+    assert!(lowest > 0.0, "sank through the ground: {lowest}");
+}
+
+#[test]
+fn heavier_gravity_sags_the_standing_quadruped_more() {
+    let (stock, _, _) = quadruped_stand(&find("quadruped-urdf"), 100);
+    let (heavy, _, _) = quadruped_stand(&find("quadruped-urdf-gravity-one-and-half"), 100);
+    assert!(heavy < stock, "stock {stock}, heavy {heavy}");
 }

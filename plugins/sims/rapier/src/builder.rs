@@ -26,7 +26,7 @@ pub(crate) struct Dof {
     pub parent_link: usize,
     pub child_body: RigidBodyHandle,
     pub parent_body: RigidBodyHandle,
-    /// False when the parent is the fixed root (a reaction on it would do nothing).
+    /// False when the parent is a fixed root (a reaction on it would do nothing).
     pub parent_moves: bool,
     /// Index of the coordinate in Rapier's 6-vector of joint coordinates (3 = AngX, 0 = LinX).
     pub axis: usize,
@@ -43,8 +43,92 @@ pub(crate) struct LinkInfo {
     pub body: RigidBodyHandle,
     /// Multibody link id.
     pub link: usize,
-    /// False for the root link, fixed to the world.
+    /// False for a root link fixed to the world.
     pub moves: bool,
+}
+
+/// The free root of a floating-base robot: its pose and twist lead the state.
+///
+/// Rapier integrates a free root's coordinates with the root body's centre-of-mass velocity
+/// but rotates it about the body origin, which agree only when the two coincide. So the Rapier
+/// root frame sits at the root link's centre of mass (`com`, in the URDF link frame, same
+/// orientation); the state speaks of the URDF link frame and the conversions stay in the
+/// session.
+#[derive(Clone, Debug)]
+pub(crate) struct FloatingBase {
+    pub com: [f64; 3],
+}
+
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+/// v rotated by the unit quaternion (w, x, y, z): v + 2w(u×v) + 2u×(u×v), u = (x, y, z).
+fn rotate(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
+    let u = [q[1], q[2], q[3]];
+    let t = cross(u, v).map(|c| 2.0 * c);
+    let ut = cross(u, t);
+    [0, 1, 2].map(|k| v[k] + q[0] * t[k] + ut[k])
+}
+
+/// (w, x, y, z) scaled to unit length; the identity for a zero quaternion.
+pub(crate) fn unit_quaternion(q: &[f64]) -> [f64; 4] {
+    let norm = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+    if norm > 0.0 && norm.is_finite() {
+        [q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm]
+    } else {
+        [1.0, 0.0, 0.0, 0.0]
+    }
+}
+
+impl FloatingBase {
+    /// The Rapier root pose and generalized velocity (centre-of-mass velocity, angular
+    /// velocity) of a base pose [x, y, z, qw, qx, qy, qz] and twist [v_origin; ω].
+    pub fn to_rapier(&self, pose: &[f64], twist: &[f64]) -> (Pose, [Real; 6]) {
+        let q = unit_quaternion(&pose[3..7]);
+        let c = rotate(q, self.com);
+        let w = [twist[3], twist[4], twist[5]];
+        let wc = cross(w, c);
+        let position = [0, 1, 2].map(|k| pose[k] + c[k]);
+        let rotation =
+            Rotation::from_xyzw(q[1] as Real, q[2] as Real, q[3] as Real, q[0] as Real).normalize();
+        let mut velocity = [0.0; 6];
+        for k in 0..3 {
+            velocity[k] = (twist[k] + wc[k]) as Real;
+            velocity[3 + k] = w[k] as Real;
+        }
+        (Pose::from_parts(vector(position), rotation), velocity)
+    }
+
+    /// The inverse of `to_rapier`, from the free root joint's coordinates and velocity.
+    pub fn read_rapier(
+        &self,
+        coords: SpatialVector,
+        rotation: Rotation,
+        velocity: &[Real],
+        pose: &mut [f64],
+        twist: &mut [f64],
+    ) {
+        let q = unit_quaternion(&[
+            rotation.w as f64,
+            rotation.x as f64,
+            rotation.y as f64,
+            rotation.z as f64,
+        ]);
+        let c = rotate(q, self.com);
+        let w = [0, 1, 2].map(|k| velocity[3 + k] as f64);
+        let wc = cross(w, c);
+        for k in 0..3 {
+            pose[k] = coords[k] as f64 - c[k];
+            twist[k] = velocity[k] as f64 - wc[k];
+            twist[3 + k] = w[k];
+        }
+        pose[3..7].copy_from_slice(&q);
+    }
 }
 
 /// The world every session starts from (cloned, never stepped).
@@ -57,7 +141,7 @@ pub(crate) struct Template {
     pub gravity: Vector,
 }
 
-/// A fixed-base URDF robot on Rapier. Shareable between threads; each `session()` clones the
+/// A URDF robot on Rapier (fixed or floating base). Shareable between threads; each `session()` clones the
 /// template world, so rollouts on different threads never share Rapier state.
 pub struct RapierSimulator {
     name: String,
@@ -71,6 +155,7 @@ pub struct RapierSimulator {
     pub(crate) dofs: Vec<Dof>,
     pub(crate) has_colliders: bool,
     pub(crate) link_forces: Option<Arc<dyn LinkForces>>,
+    pub(crate) floating: Option<FloatingBase>,
 }
 
 /// f64 rotation matrix of a URDF `rpy` (fixed axes x, y, z: R = Rz(yaw)·Ry(pitch)·Rx(roll)).
@@ -417,12 +502,34 @@ impl RapierSimulator {
             .filter(|j| !state_order.contains(j))
             .collect();
         state_order.extend(others);
-        if state_order.is_empty() {
+        let floating = options.floating_base;
+        if state_order.is_empty() && !floating {
             return Err(Error::invalid(
                 source,
                 "robot",
-                "has no moving joints (revolute, continuous or prismatic)",
+                "has no moving joints (revolute, continuous or prismatic) and no floating base",
             ));
+        }
+        if floating {
+            // The free root must carry mass: its own, or that of links welded to it.
+            let mut welded = masses[root];
+            let mut stack = vec![root];
+            while let Some(l) = stack.pop() {
+                for &j in &children[l] {
+                    if robot.joints[j].joint_type == urdf_rs::JointType::Fixed {
+                        let child = link_index[robot.joints[j].child.link.as_str()];
+                        welded += masses[child];
+                        stack.push(child);
+                    }
+                }
+            }
+            if welded <= 0.0 {
+                return Err(Error::invalid(
+                    source,
+                    format!("root link `{}` <inertial>", robot.links[root].name),
+                    "a floating base needs mass on its root link (or on links fixed to it)",
+                ));
+            }
         }
         for &j in &state_order {
             let joint = &robot.joints[j];
@@ -549,21 +656,36 @@ impl RapierSimulator {
         let mut multibodies = MultibodyJointSet::new();
         let mut handles = vec![RigidBodyHandle::invalid(); robot.links.len()];
         let mut poses = vec![Pose::IDENTITY; robot.links.len()];
+        // URDF link frame → Rapier body frame: the identity, except at a free root, whose
+        // Rapier frame sits at its centre of mass (see `FloatingBase`).
+        let mut shifts = vec![Pose::IDENTITY; robot.links.len()];
+        let floating = floating.then(|| FloatingBase {
+            com: robot.links[root].inertial.origin.xyz.0,
+        });
+        let root_body = match &floating {
+            Some(base) => {
+                shifts[root] = Pose::from_translation(-vector(base.com));
+                RigidBodyBuilder::dynamic()
+            }
+            None => RigidBodyBuilder::fixed(),
+        };
         handles[root] = bodies.insert(link_body(
             &robot.links[root],
-            RigidBodyBuilder::fixed(),
+            root_body,
             poses[root],
+            shifts[root],
         ));
         for &j in &order {
             let joint = &robot.joints[j];
             let parent = link_index[joint.parent.link.as_str()];
             let child = link_index[joint.child.link.as_str()];
-            let origin = pose(&joint.origin);
+            let origin = shifts[parent] * pose(&joint.origin);
             poses[child] = poses[parent] * origin;
             handles[child] = bodies.insert(link_body(
                 &robot.links[child],
                 RigidBodyBuilder::dynamic(),
                 poses[child],
+                shifts[child],
             ));
             // The joint frame's x axis is the URDF axis, on both sides, so Rapier's joint
             // coordinate is the URDF joint position with the URDF sign.
@@ -611,13 +733,28 @@ impl RapierSimulator {
                     )
                 })?;
         }
+        if order.is_empty() {
+            // A lone free body: Rapier builds a multibody only from a joint, so weld a massless
+            // body to the root (it adds nothing to the mass matrix).
+            let weld = bodies.insert(RigidBodyBuilder::dynamic().can_sleep(false));
+            multibodies
+                .insert(
+                    handles[root],
+                    weld,
+                    GenericJointBuilder::new(JointAxesMask::LOCKED_FIXED_AXES)
+                        .contacts_enabled(false)
+                        .build(),
+                    false,
+                )
+                .expect("a fixed joint between two new bodies");
+        }
         let has_colliders = options.ground.is_some();
         if let Some(height) = options.ground {
             for (l, shapes) in shapes.into_iter().enumerate() {
                 for (shape, local) in shapes {
                     colliders.insert_with_parent(
                         ColliderBuilder::new(shape)
-                            .position(local)
+                            .position(shifts[l] * local)
                             .density(0.0)
                             .friction(options.ground_friction as Real),
                         handles[l],
@@ -655,9 +792,16 @@ impl RapierSimulator {
                 .get_multibody_mut(index)
                 .expect("the multibody exists");
             mb.set_self_contacts_enabled(false);
-            // Resolves the fixed root (its 6 free DoFs go away) and the link poses.
+            // Resolves the root (a fixed one's 6 free DoFs go away; a free one keeps them as
+            // the first 6) and the link poses.
             mb.forward_kinematics(&bodies, true);
             mb.update_rigid_bodies(&mut bodies, true);
+            // Rapier damps every angular DoF by 0.1 by default; a free root is undamped.
+            if floating.is_some() {
+                for dof in 0..6 {
+                    mb.damping_mut()[dof] = 0.0;
+                }
+            }
         }
         let dofs: Vec<(usize, DofKind, usize, usize, usize)> = state_order
             .iter()
@@ -694,16 +838,17 @@ impl RapierSimulator {
                 parent_link,
                 child_body: handles[child],
                 parent_body: handles[parent],
-                parent_moves: parent != root,
+                parent_moves: parent != root || floating.is_some(),
                 axis,
                 dof,
                 neutral,
             });
         }
         let mb = multibodies.get_multibody(index).expect("exists");
+        let base_dofs = if floating.is_some() { 6 } else { 0 };
         assert_eq!(
             mb.ndofs(),
-            built.len(),
+            base_dofs + built.len(),
             "every DoF of the multibody is a state"
         );
         let links = robot
@@ -714,7 +859,7 @@ impl RapierSimulator {
                 name: link.name.clone(),
                 body: handles[l],
                 link: multibodies.rigid_body_link(handles[l]).expect("in").id,
-                moves: l != root,
+                moves: l != root || floating.is_some(),
             })
             .collect();
 
@@ -730,7 +875,19 @@ impl RapierSimulator {
 
         let gravity = vector(options.gravity);
         let state_joints: Vec<String> = built.iter().map(|d| d.joint.clone()).collect();
-        let mut state_names: Vec<String> = state_joints.iter().map(|j| format!("q.{j}")).collect();
+        let root_name = &robot.links[root].name;
+        let base = |prefix: &str, parts: &[&str]| -> Vec<String> {
+            match floating {
+                Some(_) => parts
+                    .iter()
+                    .map(|p| format!("{prefix}.{root_name}.{p}"))
+                    .collect(),
+                None => Vec::new(),
+            }
+        };
+        let mut state_names = base("q", &["x", "y", "z", "qw", "qx", "qy", "qz"]);
+        state_names.extend(state_joints.iter().map(|j| format!("q.{j}")));
+        state_names.extend(base("qd", &["vx", "vy", "vz", "wx", "wy", "wz"]));
         state_names.extend(state_joints.iter().map(|j| format!("qd.{j}")));
         let system = System::new(
             &state_names.iter().map(String::as_str).collect::<Vec<_>>(),
@@ -761,13 +918,20 @@ impl RapierSimulator {
             links,
             dofs: built,
             has_colliders,
+            floating,
         })
     }
 }
 
 /// A link's Rapier body with the URDF mass, centre of mass and full inertia tensor (rotated
 /// into the link frame; Rapier diagonalizes it into principal inertia and axes).
-fn link_body(link: &urdf_rs::Link, body: RigidBodyBuilder, pose: Pose) -> RigidBodyBuilder {
+/// `shift` maps the URDF link frame to the body frame (a translation).
+fn link_body(
+    link: &urdf_rs::Link,
+    body: RigidBodyBuilder,
+    pose: Pose,
+    shift: Pose,
+) -> RigidBodyBuilder {
     let inertial = &link.inertial;
     let r = rpy_matrix(inertial.origin.rpy.0);
     let i = rotate_inertia(&r, &inertia_matrix(&inertial.inertia));
@@ -779,7 +943,7 @@ fn link_body(link: &urdf_rs::Link, body: RigidBodyBuilder, pose: Pose) -> RigidB
     if inertial.mass.value > 0.0 || i.iter().flatten().any(|&v| v != 0.0) {
         let matrix = Matrix::from_cols_array_2d(&i.map(|row| row.map(|v| v as Real)));
         builder = builder.additional_mass_properties(MassProperties::with_inertia_matrix(
-            vector(inertial.origin.xyz.0),
+            shift * vector(inertial.origin.xyz.0),
             inertial.mass.value as Real,
             matrix,
         ));
@@ -870,10 +1034,38 @@ impl RapierSimulator {
             .map(|b| b.mass_properties().local_mprops.mass() as f64)
     }
 
-    /// The centre of mass of a link's Rapier body in the link frame.
+    /// The centre of mass of a link's Rapier body in the URDF link frame.
     pub fn link_com(&self, link: &str) -> Option<[f64; 3]> {
-        self.body(link)
-            .map(|b| array(b.mass_properties().local_mprops.local_com))
+        let root = self.links.iter().position(|l| l.link == 0);
+        let shift = match (&self.floating, root) {
+            (Some(base), Some(r)) if self.links[r].name == link => base.com,
+            _ => [0.0; 3],
+        };
+        self.body(link).map(|b| {
+            let c = array(b.mass_properties().local_mprops.local_com);
+            [c[0] + shift[0], c[1] + shift[1], c[2] + shift[2]]
+        })
+    }
+
+    /// The root link when the robot has a floating base: then the state starts with its pose
+    /// `q.<root>.{x,y,z,qw,qx,qy,qz}` (URDF link frame in the world, unit quaternion) and its
+    /// velocities start with `qd.<root>.{vx,vy,vz,wx,wy,wz}` (the link origin's velocity and
+    /// the angular velocity, both in world axes), before the joints'.
+    pub fn floating_base(&self) -> Option<&str> {
+        self.floating.as_ref()?;
+        self.links
+            .iter()
+            .find(|l| l.link == 0)
+            .map(|l| l.name.as_str())
+    }
+
+    /// Lengths of the base parts of the state: (positions, velocities), (7, 6) or (0, 0).
+    pub(crate) fn base_len(&self) -> (usize, usize) {
+        if self.floating.is_some() {
+            (7, 6)
+        } else {
+            (0, 0)
+        }
     }
 
     /// The inertia tensor about the centre of mass of a link's Rapier body, in the link frame

@@ -1,10 +1,9 @@
 //! URDF robots simulated on Rapier 0.36 as reduced-coordinate multibodies
 //! (`MultibodyJointSet`), behind the `Simulator` plugin traits.
 //!
-//! * The URDF root link is fixed to the world; every other link is a dynamic body of one
+//! * The URDF root link is fixed to the world, or free (`RapierOptions::floating_base`: 6
+//!   DoFs, its pose and twist lead the state); every other link is a dynamic body of one
 //!   multibody, joined by its URDF joint (revolute, continuous, prismatic or fixed).
-//!   Floating-base robots are not supported: a root link without a fixed joint to a `world`
-//!   link is still fixed in place (our robots use a `world` link or a fixed root).
 //! * Masses and inertias come from the URDF `<inertial>` elements (mass, origin, full tensor,
 //!   diagonalized by `MassProperties::with_inertia_matrix`); colliders (from `<collision>`
 //!   boxes, cylinders, spheres and capsules, used only for ground contact) have zero density.
@@ -13,9 +12,12 @@
 //!   dampers (`JointSpring`, URDF `<dynamics damping>`) use Rapier's implicit multibody joint
 //!   springs (`MultibodyJoint::set_spring`) and per-DoF damping (`Multibody::damping_mut`).
 //!   `<dynamics friction>`, mimic joints and velocity limits are ignored.
-//! * State = joint positions of the controlled joints (in `controls` order), then of the other
-//!   moving joints (URDF order), then the velocities in the same order: `q.<joint>`,
-//!   `qd.<joint>`. Controls are generalized forces (torque or force) on the named joints.
+//! * State = [base pose], joint positions of the controlled joints (in `controls` order),
+//!   then of the other moving joints (URDF order), then [base twist] and the velocities in
+//!   the same order: `q.<joint>`, `qd.<joint>`. A floating base's pose is
+//!   `q.<root>.{x,y,z,qw,qx,qy,qz}`, its twist `qd.<root>.{vx,vy,vz,wx,wy,wz}` (URDF root link
+//!   origin; world axes), as MuJoCo's free joint but with the angular velocity in world axes.
+//!   Controls are generalized forces (torque or force) on the named joints.
 //! * Angles follow the URDF convention: a positive angle rotates the child right-handedly
 //!   about the joint `<axis>`, a positive prismatic position moves it along the axis, and zero
 //!   is the pose the URDF describes.
@@ -80,6 +82,9 @@ pub struct RapierOptions {
     pub joint_springs: Vec<JointSpring>,
     /// External forces on links, applied before each Rapier step.
     pub link_forces: Option<Arc<dyn LinkForces>>,
+    /// The root link moves freely (6 DoFs, its pose and twist lead the state) instead of
+    /// being fixed to the world.
+    pub floating_base: bool,
 }
 
 impl Default for RapierOptions {
@@ -95,6 +100,7 @@ impl Default for RapierOptions {
             ground_friction: 1.0,
             joint_springs: Vec::new(),
             link_forces: None,
+            floating_base: false,
         }
     }
 }
@@ -111,6 +117,7 @@ impl std::fmt::Debug for RapierOptions {
             .field("ground", &self.ground)
             .field("ground_friction", &self.ground_friction)
             .field("joint_springs", &self.joint_springs)
+            .field("floating_base", &self.floating_base)
             .field(
                 "link_forces",
                 &self.link_forces.as_ref().map(|_| "dyn LinkForces"),

@@ -63,7 +63,7 @@ impl<'s> RapierSession<'s> {
         RapierSession {
             sim,
             world: World::new(&sim.template),
-            last: vec![f64::NAN; 2 * sim.dofs.len()],
+            last: vec![f64::NAN; sim.system().n()],
             fresh: true,
             tainted: false,
             forces_set: false,
@@ -94,10 +94,20 @@ impl<'s> RapierSession<'s> {
     /// forward kinematics instead; with colliders the body poses follow, with Rapier's change
     /// tracking, which moves the colliders for the step's contacts. Either way the step's
     /// result is bit-for-bit the same.
+    ///
+    /// A floating base's pose goes to the root body: Rapier's step (and the forward kinematics
+    /// here) takes a free root's joint coordinates from its body's pose.
     fn set_state(&mut self, x: &[f64], kinematics: bool) {
         let sim = self.sim;
-        let n = sim.dofs.len();
+        let (bq, bv) = sim.base_len();
+        let nq = bq + sim.dofs.len();
         let world = &mut self.world;
+        let root_pose = sim.floating.as_ref().map(|base| {
+            let (pose, twist) = base.to_rapier(&x[..7], &x[nq..nq + 6]);
+            let root = sim.links.iter().find(|l| l.link == 0).expect("a root");
+            world.bodies[root.body].set_position(pose, false);
+            (pose, twist)
+        });
         let mb = world
             .multibodies
             .get_multibody_mut(self.sim.template.multibody)
@@ -105,16 +115,21 @@ impl<'s> RapierSession<'s> {
         for (i, dof) in self.sim.dofs.iter().enumerate() {
             let link = mb.link_mut(dof.link).expect("link exists");
             link.joint = dof.neutral;
-            link.joint.apply_displacement(&[x[i] as Real]);
+            link.joint.apply_displacement(&[x[bq + i] as Real]);
         }
         {
             let mut v = mb.generalized_velocity_mut();
+            if let Some((_, twist)) = root_pose {
+                for (k, t) in twist.iter().enumerate() {
+                    v[k] = *t;
+                }
+            }
             for (i, dof) in self.sim.dofs.iter().enumerate() {
-                v[dof.dof] = x[n + i] as Real;
+                v[dof.dof] = x[nq + bv + i] as Real;
             }
         }
         if kinematics || sim.has_colliders || sim.link_forces.is_some() {
-            mb.forward_kinematics(&world.bodies, false);
+            mb.forward_kinematics(&world.bodies, root_pose.is_some());
             if sim.has_colliders {
                 mb.update_rigid_bodies(&mut world.bodies, false);
             }
@@ -124,9 +139,10 @@ impl<'s> RapierSession<'s> {
             self.poses.clear();
             for link in mb.links() {
                 let local = link.joint().body_to_parent();
-                let pose = match link.parent_id() {
-                    Some(parent) => self.poses[parent] * local,
-                    None => local,
+                let pose = match (link.parent_id(), root_pose) {
+                    (Some(parent), _) => self.poses[parent] * local,
+                    (None, Some((root, _))) => root,
+                    (None, None) => local,
                 };
                 self.poses.push(pose);
             }
@@ -135,13 +151,25 @@ impl<'s> RapierSession<'s> {
     }
 
     fn read_state(&self, x: &mut [f64]) {
-        let n = self.sim.dofs.len();
+        let (bq, bv) = self.sim.base_len();
+        let nq = bq + self.sim.dofs.len();
         let mb = self.multibody();
         let v = mb.generalized_velocity();
+        if let Some(base) = &self.sim.floating {
+            let root = mb.root().joint();
+            let (pose, twist) = x.split_at_mut(nq);
+            base.read_rapier(
+                root.coords(),
+                root.joint_rot(),
+                &v.as_slice()[..6],
+                &mut pose[..7],
+                &mut twist[..6],
+            );
+        }
         for (i, dof) in self.sim.dofs.iter().enumerate() {
             let link = mb.link(dof.link).expect("link exists");
-            x[i] = link.joint().coords()[dof.axis] as f64;
-            x[n + i] = v[dof.dof] as f64;
+            x[bq + i] = link.joint().coords()[dof.axis] as f64;
+            x[nq + bv + i] = v[dof.dof] as f64;
         }
     }
 
@@ -299,6 +327,14 @@ impl SimSession for RapierSession<'_> {
                 "non-finite control {} = {}",
                 sim.system().control_names[i],
                 u[i]
+            ));
+        }
+        if sim.floating.is_some() && x[3..7].iter().all(|&q| q == 0.0) {
+            x_next.fill(f64::NAN);
+            self.last.fill(f64::NAN);
+            return StepStatus::Unstable(format!(
+                "the base orientation {}..{} is a zero quaternion",
+                names[3], names[6]
             ));
         }
         let continuing = x
