@@ -308,7 +308,7 @@ fn variants_list_names_the_catalogue() {
         .copied()
         .filter(|n| !n.contains("-urdf"))
         .collect();
-    assert_eq!(all.len() - names.len(), 46, "{text}");
+    assert_eq!(all.len() - names.len(), 56, "{text}");
     assert_eq!(names.len(), 57, "{text}");
     for n in [
         "HopperBigThigh",

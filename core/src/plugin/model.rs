@@ -60,6 +60,12 @@ pub trait Model: Send + Sync {
     fn state_at(&self, traj: &Trajectory, t: usize, out: &mut [f64]);
     /// Next model states of a batch: `states` is rows × d, `controls` rows × m, `out` rows × d.
     fn predict_batch(&self, states: &[f64], controls: &[f64], out: &mut [f64]);
+    /// `predict_batch` with single-precision arithmetic where the model has it (an MLP's
+    /// matrix products: about 1e-7 relative error, twice the speed), for sampling planners
+    /// whose noise dwarfs the rounding. A row's result never depends on the rest of the batch.
+    fn predict_batch_f32(&self, states: &[f64], controls: &[f64], out: &mut [f64]) {
+        self.predict_batch(states, controls, out)
+    }
     /// The fitted parameters, enough for `ModelClass::load` to rebuild the model.
     fn parameters(&self) -> serde_json::Value;
 

@@ -1,8 +1,9 @@
 //! Control steps per second of iLQR and MPPI on the cart-pole swing-up task, planning with the
-//! true dynamics and with a trained MLP (AutoMPC's default 2 × 128 relu network), one thread.
+//! true dynamics and with a trained MLP (AutoMPC's default 2 × 128 relu network). iLQR runs on
+//! one thread; MPPI and CEM roll their paths out on rayon's pool (every core; `--threads N`).
 //!
 //! cargo bench -p mpcfolio-optimizers --bench control_rate -- [--epochs 50] [--trajs 100]
-//!     [--no-mlp] [--count]
+//!     [--no-mlp] [--count] [--threads N]
 //!
 //! Each row is one closed-loop episode of the task (200 steps on the true simulator); the rate
 //! is steps / total time inside `Controller::control`. `--count` also reports model calls per
@@ -157,8 +158,42 @@ fn row(
     }
 }
 
+/// Rows per second of one `predict_batch` / `predict_batch_f32` call on 1,000 states.
+fn batch_rates(model: &dyn Model) {
+    let (d, m, rows) = (model.state_dim(), model.system().m(), 1000);
+    let states: Vec<f64> = (0..rows * d).map(|i| (i as f64 * 0.37).sin()).collect();
+    let controls: Vec<f64> = (0..rows * m).map(|i| (i as f64 * 0.11).cos()).collect();
+    let mut out = vec![0.0; rows * d];
+    let mut time = |f32: bool| {
+        let reps = 200;
+        let t = Instant::now();
+        for _ in 0..reps {
+            if f32 {
+                model.predict_batch_f32(&states, &controls, &mut out);
+            } else {
+                model.predict_batch(&states, &controls, &mut out);
+            }
+        }
+        t.elapsed().as_secs_f64() / (reps * rows) as f64
+    };
+    let (f64_row, f32_row) = (time(false), time(true));
+    println!(
+        "MLP batch of {rows}: predict_batch {:.3} µs/row, predict_batch_f32 {:.3} µs/row ({:.2}×)",
+        f64_row * 1e6,
+        f32_row * 1e6,
+        f64_row / f32_row
+    );
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
+    // MPPI and CEM roll their paths out on rayon's pool; `--threads 1` is one core.
+    if let Some(threads) = arg(&args, "--threads") {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads.parse().unwrap())
+            .build_global()
+            .unwrap();
+    }
     let epochs: usize = arg(&args, "--epochs").map_or(50, |v| v.parse().unwrap());
     let trajs: usize = arg(&args, "--trajs").map_or(100, |v| v.parse().unwrap());
     let bench: Arc<dyn Benchmark> = Arc::new(
@@ -193,7 +228,9 @@ fn main() {
             "MLP (2 × 128 relu) fitted on {trajs} × 200 steps, {epochs} epochs, in {:.1} s",
             started.elapsed().as_secs_f64()
         );
-        models.push(("MLP", Arc::from(mlp)));
+        let mlp: Arc<dyn Model> = Arc::from(mlp);
+        batch_rates(mlp.as_ref());
+        models.push(("MLP", mlp));
     }
     for (name, model) in &models {
         let h = |v: i64| Value::Int(v);

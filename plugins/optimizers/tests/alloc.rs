@@ -1,5 +1,8 @@
 //! No allocation per control step: a counting global allocator around steady-state control
-//! steps of every optimizer, with an allocation-free model and cost.
+//! steps of every optimizer, with an allocation-free model and cost. The count is over every
+//! thread (MPPI and CEM roll out on rayon's workers), so the tests here run one at a time, and
+//! the control steps run on a rayon worker as in tuning (from outside the pool, rayon's
+//! shared injection queue allocates a block every 64 jobs).
 
 mod common;
 
@@ -9,17 +12,20 @@ use mpcfolio_core::control::Ocp;
 use mpcfolio_core::plugin::{Controller, Model, OptimizerClass, SolveStatus};
 use mpcfolio_core::space::Value;
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
 
 struct Counting;
 
-thread_local! {
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
 
 fn count() {
-    let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+    ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+}
+
+fn serial() -> MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
 }
 
 unsafe impl GlobalAlloc for Counting {
@@ -44,7 +50,7 @@ unsafe impl GlobalAlloc for Counting {
 static GLOBAL: Counting = Counting;
 
 fn allocations() -> usize {
-    ALLOCATIONS.with(|c| c.get())
+    ALLOCATIONS.load(Ordering::Relaxed)
 }
 
 /// Diagonal quadratic cost without the scratch vectors of `QuadraticCost::stage`.
@@ -79,6 +85,17 @@ impl Cost for Diag {
 }
 
 fn steady_state_allocations(c: &mut dyn Controller, model: &dyn Model) -> usize {
+    static POOL: std::sync::OnceLock<rayon::ThreadPool> = std::sync::OnceLock::new();
+    let pool = POOL.get_or_init(|| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap()
+    });
+    pool.install(|| steps_allocations(c, model))
+}
+
+fn steps_allocations(c: &mut dyn Controller, model: &dyn Model) -> usize {
     let mut z = [2.5, 0.0];
     let mut next = [0.0; 2];
     let mut u = [0.0];
@@ -100,6 +117,7 @@ fn steady_state_allocations(c: &mut dyn Controller, model: &dyn Model) -> usize 
 
 #[test]
 fn the_counter_counts() {
+    let _serial = serial();
     let before = allocations();
     let v = std::hint::black_box(vec![1.0; 10]);
     assert_eq!(allocations() - before, 1);
@@ -108,6 +126,7 @@ fn the_counter_counts() {
 
 #[test]
 fn lqr_steps_do_not_allocate() {
+    let _serial = serial();
     use mpcfolio_core::control::cost::QuadraticCost;
     let model = common::models::Linear::double_integrator(0.05, [0.0, 0.1]);
     let cost = QuadraticCost::diagonal(&[1.0, 1.0], &[0.1], &[1.0, 1.0], &[1.0, 0.0]).unwrap();
@@ -126,6 +145,7 @@ fn lqr_steps_do_not_allocate() {
 
 #[test]
 fn control_steps_do_not_allocate() {
+    let _serial = serial();
     let model: Arc<dyn Model> = Arc::new(Pendulum::new());
     // A hand-written cost (the trait's general path) and the core's quadratic cost (whose
     // `stage` allocates; the optimizers evaluate it through their own allocation-free path).

@@ -103,6 +103,28 @@ fn deterministic_under_a_seed_and_reset() {
 }
 
 #[test]
+fn parallel_rollouts_do_not_depend_on_the_thread_count() {
+    // 1,000 paths (8 chunks) on one thread and on three give the same controls.
+    let model: Arc<dyn Model> = Arc::new(Pendulum::new());
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let settings = MppiSettings {
+                num_path: 1000,
+                ..mppi_settings()
+            };
+            let mut c =
+                MppiController::new(settings, model.clone(), pendulum_ocp(-4.0, 4.0), 3).unwrap();
+            episode(&mut c, model.as_ref(), &[1.0, 0.0], 20)
+        })
+    };
+    assert_eq!(run(1), run(3));
+}
+
+#[test]
 fn sampling_planners_stabilise_the_pendulum_with_asymmetric_bounds() {
     let model: Arc<dyn Model> = Arc::new(Pendulum::new());
     for (name, build) in builders() {

@@ -7,14 +7,16 @@
 //! `nn::train` with the reference's fixed settings (200 epochs, batch 64, Adam, SmoothL1).
 
 use crate::common::{history_state, number, text, Standardizer};
-use crate::nn::{self, Activation, Architecture, Network, Scratch, TrainSettings};
+use crate::nn::{
+    self, Activation, Architecture, Network, Scratch, SinglePrecision, SingleScratch, TrainSettings,
+};
 use mpcfolio_core::data::{Dataset, System};
 use mpcfolio_core::plugin::{Model, ModelCapabilities, ModelClass, Transitions};
 use mpcfolio_core::space::{Condition, ConfigSpace, Configuration, Hyperparameter, Value};
 use mpcfolio_core::{rng, Error, Result};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 /// The reference's fixed number of epochs.
 pub const DEFAULT_EPOCHS: usize = 200;
@@ -335,6 +337,8 @@ struct MlpModel {
     input: Standardizer,
     output: Standardizer,
     net: Network,
+    /// The f32 weights of `predict_batch_f32`, made on its first call.
+    single: OnceLock<SinglePrecision>,
 }
 
 impl MlpModel {
@@ -355,6 +359,51 @@ impl MlpModel {
             input,
             output,
             net,
+            single: OnceLock::new(),
+        }
+    }
+
+    /// `predict_batch` with `forward(z, rows, y)` as the network: chunks of `PREDICT_CHUNK`
+    /// rows, so a row's prediction never depends on the batch it came in.
+    fn predict_with(
+        &self,
+        states: &[f64],
+        controls: &[f64],
+        out: &mut [f64],
+        mut forward: impl FnMut(&[f64], usize, &mut [f64]),
+    ) {
+        let (n, m, d) = (self.n, self.m, self.d);
+        let rows = states.len() / d;
+        assert!(
+            states.len() == rows * d && controls.len() == rows * m && out.len() == rows * d,
+            "predict_batch: buffers are not rows × {d}, rows × {m}, rows × {d}"
+        );
+        let inputs = d + m;
+        let chunk = rows.min(PREDICT_CHUNK);
+        let mut raw = vec![0.0; inputs];
+        let mut z = vec![0.0; chunk * inputs];
+        let mut y = vec![0.0; chunk * n];
+        for start in (0..rows).step_by(PREDICT_CHUNK.max(1)) {
+            let len = (rows - start).min(PREDICT_CHUNK);
+            for r in 0..len {
+                let i = start + r;
+                self.standardise(
+                    &states[i * d..(i + 1) * d],
+                    &controls[i * m..(i + 1) * m],
+                    &mut raw,
+                    &mut z[r * inputs..(r + 1) * inputs],
+                );
+            }
+            forward(&z[..len * inputs], len, &mut y[..len * n]);
+            for r in 0..len {
+                let i = start + r;
+                self.advance(
+                    &states[i * d..(i + 1) * d],
+                    &controls[i * m..(i + 1) * m],
+                    &y[r * n..(r + 1) * n],
+                    &mut out[i * d..(i + 1) * d],
+                );
+            }
         }
     }
 
@@ -399,41 +448,18 @@ impl Model for MlpModel {
     }
 
     fn predict_batch(&self, states: &[f64], controls: &[f64], out: &mut [f64]) {
-        let (n, m, d) = (self.n, self.m, self.d);
-        let rows = states.len() / d;
-        assert!(
-            states.len() == rows * d && controls.len() == rows * m && out.len() == rows * d,
-            "predict_batch: buffers are not rows × {d}, rows × {m}, rows × {d}"
-        );
-        let inputs = d + m;
-        let chunk = rows.min(PREDICT_CHUNK);
-        let mut raw = vec![0.0; inputs];
-        let mut z = vec![0.0; chunk * inputs];
-        let mut y = vec![0.0; chunk * n];
         let mut scratch = Scratch::default();
-        for start in (0..rows).step_by(PREDICT_CHUNK.max(1)) {
-            let len = (rows - start).min(PREDICT_CHUNK);
-            for r in 0..len {
-                let i = start + r;
-                self.standardise(
-                    &states[i * d..(i + 1) * d],
-                    &controls[i * m..(i + 1) * m],
-                    &mut raw,
-                    &mut z[r * inputs..(r + 1) * inputs],
-                );
-            }
-            self.net
-                .predict(&z[..len * inputs], len, &mut y[..len * n], &mut scratch);
-            for r in 0..len {
-                let i = start + r;
-                self.advance(
-                    &states[i * d..(i + 1) * d],
-                    &controls[i * m..(i + 1) * m],
-                    &y[r * n..(r + 1) * n],
-                    &mut out[i * d..(i + 1) * d],
-                );
-            }
-        }
+        self.predict_with(states, controls, out, |z, rows, y| {
+            self.net.predict(z, rows, y, &mut scratch)
+        });
+    }
+
+    fn predict_batch_f32(&self, states: &[f64], controls: &[f64], out: &mut [f64]) {
+        let single = self.single.get_or_init(|| SinglePrecision::new(&self.net));
+        let mut scratch = SingleScratch::default();
+        self.predict_with(states, controls, out, |z, rows, y| {
+            single.predict(&self.net, z, rows, y, &mut scratch)
+        });
     }
 
     fn parameters(&self) -> serde_json::Value {
@@ -631,6 +657,46 @@ mod tests {
             ),
         ];
         check_model_class(&class, &data, &configs).unwrap();
+    }
+
+    #[test]
+    fn single_precision_batches_agree_with_double() {
+        let data = cartpole(10, 30, 1);
+        let class = MlpClass::armlp().with_epochs(3);
+        for changes in [
+            vec![("history", Value::Int(2))],
+            vec![
+                ("history", Value::Int(3)),
+                ("batchnorm", s("true")),
+                ("nonlintype", s("tanh")),
+                ("n_hidden_layers", s("3")),
+            ],
+        ] {
+            let model = class.fit(&data, &config(&class, &changes), 0).unwrap();
+            let (d, m, rows) = (model.state_dim(), 1, 600);
+            let states: Vec<f64> = (0..rows * d).map(|i| (i as f64 * 0.37).sin()).collect();
+            let controls: Vec<f64> = (0..rows * m).map(|i| 5.0 * (i as f64).cos()).collect();
+            let (mut a, mut b) = (vec![0.0; rows * d], vec![0.0; rows * d]);
+            model.predict_batch(&states, &controls, &mut a);
+            model.predict_batch_f32(&states, &controls, &mut b);
+            // The change x⁺ − x agrees to f32 rounding; the history rows are copied exactly.
+            let mut worst: f64 = 0.0;
+            for r in 0..rows {
+                for j in 0..d {
+                    let (x, da, db) = (states[r * d + j], a[r * d + j], b[r * d + j]);
+                    if j >= 4 {
+                        assert_eq!(da, db);
+                    }
+                    let scale = (da - x).abs().max(1e-3);
+                    worst = worst.max((da - db).abs() / scale);
+                }
+            }
+            assert!(worst < 1e-4, "{changes:?}: relative difference {worst}");
+            // A row's result does not depend on its batch.
+            let mut one = vec![0.0; d];
+            model.predict_batch_f32(&states[d * 300..d * 301], &controls[300..301], &mut one);
+            assert_eq!(one, b[d * 300..d * 301]);
+        }
     }
 
     /// One-step RMSE of a model over every transition of `data`.

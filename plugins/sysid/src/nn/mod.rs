@@ -42,9 +42,11 @@ macro_rules! multiversioned {
 pub mod gemm;
 mod kernels;
 pub mod net;
+pub mod single;
 pub mod train;
 
 pub use net::{Activation, Architecture, Network, Scratch};
+pub use single::{SinglePrecision, SingleScratch};
 pub use train::{huber_loss, train, TrainReport, TrainSettings};
 
 #[cfg(test)]

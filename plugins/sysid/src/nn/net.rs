@@ -175,7 +175,7 @@ impl Network {
 
     /// Eval-mode batch normalisation as an affine map per channel, as PyTorch's CPU kernel
     /// computes it: α = γ/√(running_var + ε), y = z·α + (β − running_mean·α).
-    fn eval_affine(&self, l: usize, scale: &mut Vec<f64>, shift: &mut Vec<f64>) {
+    pub(crate) fn eval_affine(&self, l: usize, scale: &mut Vec<f64>, shift: &mut Vec<f64>) {
         let layer = &self.layers[l];
         scale.clear();
         shift.clear();
