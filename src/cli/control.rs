@@ -96,7 +96,7 @@ pub fn run(cmd: ControlCommand) -> Result<()> {
                 let episode = Episode {
                     task: &task,
                     model: built.model.as_ref(),
-                    state_bounds: None,
+                    state_bounds: built.state_bounds.as_deref(),
                     reward: reward.as_deref_mut(),
                 };
                 let r = closed_loop::run(&mut plant, built.controller.as_mut(), episode)?;

@@ -4,11 +4,13 @@
 use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use mpcfolio_core::bo::optimizer::InitialDesign;
+use mpcfolio_core::control::controller_file::StateBound;
 use mpcfolio_core::data::read_npz;
 use mpcfolio_core::portfolio::Portfolio;
 use mpcfolio_core::tune::autoselect::autoselect_space;
 use mpcfolio_core::tune::control_tuner::{
-    check_system, select_optimizers, tune_control, ControlTuningSpec, Event, Init, Mode,
+    check_system, select_optimizers, tune_control, ControlTuningSpec, Event, GoalRange, Init, Mode,
+    Transformers,
 };
 use mpcfolio_core::tune::evaluate::Protocol;
 use mpcfolio_core::tune::model_tuner::{
@@ -121,6 +123,21 @@ pub struct ControlArgs {
     /// is stopped and recorded as timed out.
     #[arg(long, default_value_t = 600.0)]
     timeout: f64,
+    /// Offer the GaussRegTransformer (a tuned switch and weight: a pull towards the data's
+    /// states, w·(x−μ)ᵀΣ⁻¹(x−μ)).
+    #[arg(long)]
+    gauss_reg: bool,
+    /// Tune the goal of these states: NAME=LO:HI, comma-separated (default: the task's goal).
+    #[arg(long, value_delimiter = ',', value_parser = parse_range, allow_hyphen_values = true)]
+    tunable_goal: Vec<(String, f64, f64)>,
+    /// State bounds of the task: NAME=LO:HI, comma-separated. Episodes that leave them end
+    /// infeasible; a tuned `state_bounds` (delete | keep) chooses whether the optimizer's
+    /// problem holds them (keep only with direct transcription).
+    #[arg(long, value_delimiter = ',', value_parser = parse_range, allow_hyphen_values = true)]
+    state_bounds: Vec<(String, f64, f64)>,
+    /// Round every control to an integer (the Rounded wrapper).
+    #[arg(long)]
+    round_controls: bool,
     /// Seeds the split, the surrogates, the BO and the controllers.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -208,6 +225,28 @@ fn tune_control_command(a: ControlArgs) -> Result<()> {
         bootstraps: a.bootstraps,
         init,
         seed: a.seed,
+        transformers: Transformers {
+            gauss_reg: a.gauss_reg,
+            tunable_goal: a
+                .tunable_goal
+                .iter()
+                .map(|(state, lower, upper)| GoalRange {
+                    state: state.clone(),
+                    lower: *lower,
+                    upper: *upper,
+                })
+                .collect(),
+            state_bounds: a
+                .state_bounds
+                .iter()
+                .map(|(state, lower, upper)| StateBound {
+                    state: state.clone(),
+                    lower: *lower,
+                    upper: *upper,
+                })
+                .collect(),
+            round: a.round_controls,
+        },
     };
     let mut pool = control_worker_pool(&a.out, a.jobs, a.timeout)?;
     let style =
@@ -472,4 +511,24 @@ fn tune_model(a: ModelArgs) -> Result<()> {
     println!("  {}", summary.incumbent.config);
     println!("model saved to {}", summary.model_path.display());
     Ok(())
+}
+
+/// NAME=LO:HI (LO and HI may be ±inf).
+fn parse_range(text: &str) -> std::result::Result<(String, f64, f64), String> {
+    let (name, range) = text
+        .split_once('=')
+        .ok_or_else(|| format!("`{text}`: expected NAME=LO:HI"))?;
+    let (lo, hi) = range
+        .split_once(':')
+        .ok_or_else(|| format!("`{text}`: expected NAME=LO:HI"))?;
+    let number = |v: &str| {
+        v.trim()
+            .parse::<f64>()
+            .map_err(|_| format!("`{text}`: `{v}` is not a number"))
+    };
+    let (lo, hi) = (number(lo)?, number(hi)?);
+    if lo.is_nan() || hi.is_nan() || lo > hi {
+        return Err(format!("`{text}`: need LO ≤ HI"));
+    }
+    Ok((name.trim().to_string(), lo, hi))
 }

@@ -2,7 +2,8 @@
 //! what `control eval` runs and what the control tuner writes for its incumbent.
 
 use crate::control::closed_loop::TrueDynamics;
-use crate::control::cost::QuadraticCost;
+use crate::control::cost::{Cost, GaussRegCost, QuadraticCost};
+use crate::control::rounded::Rounded;
 use crate::control::Ocp;
 use crate::fsutil::write_atomic_bytes;
 use crate::plugin::{Benchmark, Controller, Model, Registry};
@@ -41,6 +42,26 @@ pub struct QuadraticSpec {
     pub f: Weights,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub goal: Option<Weights>,
+    /// The GaussRegTransformer's term, added to the stage cost.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gauss_reg: Option<GaussRegSpec>,
+}
+
+/// w·(x−μ)ᵀΣ⁻¹(x−μ), as fitted on the controller's SysID data.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GaussRegSpec {
+    /// w·Σ⁻¹: n rows of n numbers.
+    pub precision: Vec<Vec<f64>>,
+    /// μ, one number per state.
+    pub mean: Vec<f64>,
+}
+
+/// A box bound on one state: an episode that leaves it ends infeasible.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StateBound {
+    pub state: String,
+    pub lower: f64,
+    pub upper: f64,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -60,6 +81,46 @@ pub struct ControllerFile {
     pub optimizer: OptimizerSpec,
     #[serde(default)]
     pub seed: u64,
+    /// The task's state bounds (states not named are unbounded).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub state_bounds: Vec<StateBound>,
+    /// The bounds stay in the optimizer's problem (KeepBounds: only optimizers that enforce
+    /// state bounds); otherwise they are dropped from it (DeleteBounds) and only end episodes.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub bounds_in_ocp: bool,
+    /// Round the controls to integers (the Rounded wrapper).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub round: bool,
+}
+
+/// Per-state (lower, upper) bounds from named bounds; None when there are none.
+pub fn resolve_state_bounds(
+    context: &str,
+    bounds: &[StateBound],
+    names: &[String],
+) -> Result<Option<Vec<(f64, f64)>>> {
+    if bounds.is_empty() {
+        return Ok(None);
+    }
+    let mut out = vec![(f64::NEG_INFINITY, f64::INFINITY); names.len()];
+    for b in bounds {
+        let i = names.iter().position(|n| *n == b.state).ok_or_else(|| {
+            Error::invalid(
+                context,
+                format!("state_bounds.{}", b.state),
+                format!("not a state of the benchmark; known: {}", names.join(", ")),
+            )
+        })?;
+        if b.lower.is_nan() || b.upper.is_nan() || b.lower > b.upper {
+            return Err(Error::invalid(
+                context,
+                format!("state_bounds.{}", b.state),
+                format!("need lower ≤ upper, got [{}, {}]", b.lower, b.upper),
+            ));
+        }
+        out[i] = (b.lower, b.upper);
+    }
+    Ok(Some(out))
 }
 
 fn resolve(
@@ -117,6 +178,8 @@ pub struct BuiltController {
     pub model: Arc<dyn Model>,
     pub ocp: Ocp,
     pub controller: Box<dyn Controller>,
+    /// The task's state bounds, for the episode's feasibility.
+    pub state_bounds: Option<Vec<(f64, f64)>>,
 }
 
 impl ControllerFile {
@@ -169,12 +232,39 @@ impl ControllerFile {
             Some(g) => resolve(&context, "cost.goal", g, &system.state_names, 0.0)?,
             None => vec![0.0; system.n()],
         };
-        let cost = QuadraticCost::diagonal(&q, &r, &f, &goal).map_err(|e| e.in_file(file_path))?;
+        let quadratic =
+            QuadraticCost::diagonal(&q, &r, &f, &goal).map_err(|e| e.in_file(file_path))?;
+        let cost: Arc<dyn Cost> = match &self.cost.gauss_reg {
+            None => Arc::new(quadratic),
+            Some(g) => {
+                let n = system.n();
+                if g.precision.len() != n || g.precision.iter().any(|row| row.len() != n) {
+                    return Err(Error::invalid(
+                        &context,
+                        "cost.gauss_reg.precision",
+                        format!("must be {n} rows of {n} numbers (one per state)"),
+                    ));
+                }
+                let precision = g.precision.iter().flatten().copied().collect();
+                Arc::new(
+                    GaussRegCost::new(quadratic, precision, g.mean.clone())
+                        .map_err(|e| e.in_file(file_path))?,
+                )
+            }
+        };
+        let state_bounds = resolve_state_bounds(&context, &self.state_bounds, &system.state_names)?;
+        if self.bounds_in_ocp && state_bounds.is_none() {
+            return Err(Error::invalid(
+                &context,
+                "bounds_in_ocp",
+                "is true but the file has no state_bounds",
+            ));
+        }
         let sim = benchmark.simulator()?;
         let ocp = Ocp::new(
-            Arc::new(cost),
+            cost,
             sim.control_bounds().to_vec(),
-            None,
+            state_bounds.clone().filter(|_| self.bounds_in_ocp),
             system.dt,
         )?;
         let optimizer = registry.optimizer(&self.optimizer.name)?;
@@ -221,11 +311,26 @@ impl ControllerFile {
                 ),
             ));
         }
-        let controller = optimizer.build(&config, model.clone(), ocp.clone(), self.seed)?;
+        if self.bounds_in_ocp && !needs.handles_state_bounds {
+            return Err(Error::invalid(
+                &context,
+                "bounds_in_ocp",
+                format!(
+                    "{} does not enforce state bounds: drop them from its problem \
+                     (bounds_in_ocp: false)",
+                    optimizer.name()
+                ),
+            ));
+        }
+        let mut controller = optimizer.build(&config, model.clone(), ocp.clone(), self.seed)?;
+        if self.round {
+            controller = Box::new(Rounded::new(controller, &ocp.control_bounds));
+        }
         Ok(BuiltController {
             model,
             ocp,
             controller,
+            state_bounds,
         })
     }
 }

@@ -191,6 +191,133 @@ impl Cost for QuadraticCost {
     }
 }
 
+/// The GaussRegTransformer's cost (reference §3): a quadratic cost plus
+/// w·(x−μ)ᵀΣ⁻¹(x−μ) per unit time, with μ and Σ the mean and covariance of the data's states —
+/// a pull towards where the model has seen data. P = w·Σ⁻¹ is stored; the terminal cost is the
+/// quadratic's alone.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct GaussRegCost {
+    pub quadratic: QuadraticCost,
+    /// w·Σ⁻¹, n × n row-major.
+    pub precision: Vec<f64>,
+    pub mean: Vec<f64>,
+}
+
+/// Covariance ridge, relative to the mean variance: a constant state dimension (zero variance)
+/// must not make Σ singular.
+const COVARIANCE_RIDGE: f64 = 1e-6;
+
+impl GaussRegCost {
+    /// μ and Σ (unbiased, as `numpy.cov`) of `states` (rows of n values), P = w·(Σ + εI)⁻¹.
+    pub fn fit<'a>(
+        quadratic: QuadraticCost,
+        states: impl IntoIterator<Item = &'a [f64]>,
+        weight: f64,
+    ) -> Result<Self> {
+        let n = quadratic.n();
+        if !(weight.is_finite() && weight >= 0.0) {
+            return Err(Error::invalid(
+                "GaussRegTransformer",
+                "reg_weight",
+                format!("must be finite and ≥ 0, got {weight}"),
+            ));
+        }
+        let rows: Vec<&[f64]> = states.into_iter().collect();
+        if rows.len() < 2 {
+            return Err(Error::invalid(
+                "GaussRegTransformer",
+                "data",
+                format!("needs at least 2 states, got {}", rows.len()),
+            ));
+        }
+        let mut mean = vec![0.0; n];
+        for r in &rows {
+            for (m, v) in mean.iter_mut().zip(*r) {
+                *m += v / rows.len() as f64;
+            }
+        }
+        let mut cov = nalgebra::DMatrix::<f64>::zeros(n, n);
+        for r in &rows {
+            let e = nalgebra::DVector::from_iterator(n, r.iter().zip(&mean).map(|(v, m)| v - m));
+            cov.ger(1.0 / (rows.len() - 1) as f64, &e, &e, 1.0);
+        }
+        if !cov.iter().all(|v| v.is_finite()) {
+            return Err(Error::invalid(
+                "GaussRegTransformer",
+                "data",
+                "the states' covariance is not finite",
+            ));
+        }
+        let ridge = COVARIANCE_RIDGE * (cov.trace() / n as f64).max(1e-12);
+        for i in 0..n {
+            cov[(i, i)] += ridge;
+        }
+        let inverse = cov
+            .cholesky()
+            .ok_or_else(|| {
+                Error::invalid(
+                    "GaussRegTransformer",
+                    "data",
+                    "the states' covariance is not positive definite",
+                )
+            })?
+            .inverse();
+        let precision = (0..n * n)
+            .map(|k| weight * inverse[(k / n, k % n)])
+            .collect();
+        Ok(GaussRegCost {
+            quadratic,
+            precision,
+            mean,
+        })
+    }
+
+    pub fn new(quadratic: QuadraticCost, precision: Vec<f64>, mean: Vec<f64>) -> Result<Self> {
+        let n = quadratic.n();
+        check_weights("gauss_reg.precision", &precision, n * n)?;
+        check_weights("gauss_reg.mean", &mean, n)?;
+        Ok(GaussRegCost {
+            quadratic,
+            precision,
+            mean,
+        })
+    }
+}
+
+// Row-major matrix arithmetic reads best with explicit indices.
+#[allow(clippy::needless_range_loop)]
+impl Cost for GaussRegCost {
+    fn n(&self) -> usize {
+        self.quadratic.n()
+    }
+    fn m(&self) -> usize {
+        self.quadratic.m()
+    }
+    fn stage(&self, x: &[f64], u: &[f64]) -> f64 {
+        self.quadratic.stage(x, u)
+            + QuadraticCost::error_form(&self.precision, x, &self.mean, self.n())
+    }
+    fn terminal(&self, x: &[f64]) -> f64 {
+        self.quadratic.terminal(x)
+    }
+    fn stage_derivatives(&self, x: &[f64], u: &[f64], d: &mut CostDerivatives) -> bool {
+        self.quadratic.stage_derivatives(x, u, d);
+        let (n, p) = (self.n(), &self.precision);
+        for i in 0..n {
+            let mut g = 0.0;
+            for j in 0..n {
+                g += (p[i * n + j] + p[j * n + i]) * (x[j] - self.mean[j]);
+                d.lxx[i * n + j] += p[i * n + j] + p[j * n + i];
+            }
+            d.lx[i] += g;
+        }
+        true
+    }
+    fn terminal_derivatives(&self, x: &[f64], d: &mut CostDerivatives) -> bool {
+        self.quadratic.terminal_derivatives(x, d)
+    }
+}
+
 /// 1 per unit time when max over `dims` of |x_i − g_i| exceeds `threshold` (not differentiable).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ThresholdCost {
@@ -348,6 +475,40 @@ impl Cost for SumCost {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn gauss_reg_fits_the_data_and_adds_its_precision() {
+        // States (1, 0), (3, 0), (2, 2), (2, −2): μ = (2, 0), Σ = diag(2/3, 8/3).
+        let rows = [[1.0, 0.0], [3.0, 0.0], [2.0, 2.0], [2.0, -2.0]];
+        let quad = QuadraticCost::diagonal(&[1.0, 0.0], &[0.5], &[1.0, 0.0], &[0.0; 2]).unwrap();
+        let c = GaussRegCost::fit(quad.clone(), rows.iter().map(|r| &r[..]), 2.0).unwrap();
+        assert_eq!(c.mean, [2.0, 0.0]);
+        let want = [2.0 * 1.5, 0.0, 0.0, 2.0 * 0.375];
+        for (p, w) in c.precision.iter().zip(want) {
+            assert!((p - w).abs() < 1e-5 * w.max(1.0), "{:?}", c.precision);
+        }
+        // At x = (2, 1), u = 1: the quadratic's 4 + 0.5 plus 2·(1²/(8/3)) = 0.75.
+        let x = [2.0, 1.0];
+        assert!((c.stage(&x, &[1.0]) - (4.0 + 0.5 + 0.75)).abs() < 1e-5);
+        assert_eq!(c.terminal(&x), quad.terminal(&x));
+        // Derivatives against central differences.
+        let mut d = CostDerivatives::new(2, 1);
+        assert!(c.stage_derivatives(&x, &[1.0], &mut d));
+        for i in 0..2 {
+            let h = 1e-6;
+            let (mut a, mut b) = (x, x);
+            a[i] += h;
+            b[i] -= h;
+            let fd = (c.stage(&a, &[1.0]) - c.stage(&b, &[1.0])) / (2.0 * h);
+            assert!((d.lx[i] - fd).abs() < 1e-5, "{i}: {} vs {fd}", d.lx[i]);
+        }
+        assert!((d.lxx[3] - 2.0 * 0.75).abs() < 1e-5);
+        // A constant dimension does not make Σ singular; bad weights are named.
+        let flat = [[1.0, 5.0], [2.0, 5.0], [3.0, 5.0]];
+        assert!(GaussRegCost::fit(quad.clone(), flat.iter().map(|r| &r[..]), 1.0).is_ok());
+        let err = GaussRegCost::fit(quad, rows.iter().map(|r| &r[..]), f64::NAN).unwrap_err();
+        assert!(err.to_string().contains("reg_weight"), "{err}");
+    }
 
     #[test]
     fn quadratic_cost_and_its_derivatives() {

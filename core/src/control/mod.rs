@@ -4,6 +4,7 @@ pub mod closed_loop;
 pub mod controller_file;
 pub mod cost;
 mod ocp;
+pub mod rounded;
 
 pub use ocp::Ocp;
 

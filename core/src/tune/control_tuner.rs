@@ -59,14 +59,16 @@ use crate::control::closed_loop::{
     self, Episode, ModelPlant, Rollout, SimulatorPlant, Termination,
 };
 use crate::control::controller_file::{
-    self, ControllerFile, ModelSource, OptimizerSpec, QuadraticSpec, Weights,
+    self, ControllerFile, GaussRegSpec, ModelSource, OptimizerSpec, QuadraticSpec, StateBound,
+    Weights,
 };
-use crate::control::cost::QuadraticCost;
+use crate::control::cost::{Cost, GaussRegCost, QuadraticCost};
+use crate::control::rounded::Rounded;
 use crate::control::{Ocp, Task, TaskScore};
 use crate::data::{self, read_npz, write_npz, Dataset, System};
 use crate::fsutil::write_atomic_bytes;
 use crate::plugin::{Model, ModelClass, OptimizerClass, Registry};
-use crate::space::{ConfigSpace, Configuration, Forbidden, Hyperparameter};
+use crate::space::{Condition, ConfigSpace, Configuration, Forbidden, Hyperparameter};
 use crate::{Error, Result};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -168,7 +170,44 @@ pub struct ControlTuningSpec {
     pub bootstraps: usize,
     pub init: Init,
     pub seed: u64,
+    /// The optional transformers of the joint space.
+    #[serde(default)]
+    pub transformers: Transformers,
 }
+
+/// A tunable goal dimension: `<x>_goal` float in [lower, upper], default the task's goal.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GoalRange {
+    pub state: String,
+    pub lower: f64,
+    pub upper: f64,
+}
+
+/// The joint space's optional transformers (reference §3), beside the QuadCostTransformer.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Transformers {
+    /// Offer the GaussRegTransformer: `gauss_reg` ∈ {false, true} and, when true,
+    /// `GaussReg:reg_weight` float log [1e-3, 1e4] (default 1); LQR is forbidden with it (its
+    /// cost is no longer one quadratic).
+    #[serde(default)]
+    pub gauss_reg: bool,
+    /// States whose goal is tuned.
+    #[serde(default)]
+    pub tunable_goal: Vec<GoalRange>,
+    /// The task's state bounds: episodes that leave them end infeasible, and `state_bounds` ∈
+    /// {delete, keep} chooses whether the optimizer's problem holds them (keep is forbidden
+    /// with optimizers that do not enforce state bounds).
+    #[serde(default)]
+    pub state_bounds: Vec<StateBound>,
+    /// Every controller is wrapped in the Rounded wrapper (integer controls).
+    #[serde(default)]
+    pub round: bool,
+}
+
+/// The GaussRegTransformer's switch, its weight, and the bounds transformer's categorical.
+pub const GAUSS_REG: &str = "gauss_reg";
+pub const GAUSS_REG_WEIGHT: &str = "GaussReg:reg_weight";
+pub const STATE_BOUNDS: &str = "state_bounds";
 
 /// The 50/50 split by trajectory, as recorded in `run.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -245,6 +284,8 @@ pub struct ControlJob {
     /// Also run on the benchmark's simulator (logged, not scored).
     pub true_dynamics: bool,
     pub seed: u64,
+    #[serde(default)]
+    pub transformers: Transformers,
 }
 
 /// One closed-loop episode of a trial.
@@ -378,6 +419,8 @@ pub struct CostNames {
     pub q: Vec<String>,
     pub f: Vec<String>,
     pub r: Vec<String>,
+    /// `<x>_goal`, present in a space only for the tunable goal dimensions.
+    pub goal: Vec<String>,
 }
 
 /// Dimension names made safe for hyperparameter names (see the module docs): letters, digits,
@@ -414,6 +457,7 @@ pub fn cost_names(system: &System) -> CostNames {
         q: states.iter().map(|s| format!("{s}_Q")).collect(),
         f: states.iter().map(|s| format!("{s}_F")).collect(),
         r: controls.iter().map(|s| format!("{s}_R")).collect(),
+        goal: states.iter().map(|s| format!("{s}_goal")).collect(),
     }
 }
 
@@ -471,6 +515,36 @@ pub fn control_space(
     model: ModelPart<'_>,
     system: &System,
     optimizers: &[Arc<dyn OptimizerClass>],
+) -> Result<ConfigSpace> {
+    control_space_with(model, system, optimizers, &Transformers::default(), &[])
+}
+
+/// The state index of a named state, or an error naming `field`.
+fn state_index(system: &System, field: &str, state: &str) -> Result<usize> {
+    system
+        .state_names
+        .iter()
+        .position(|n| n == state)
+        .ok_or_else(|| {
+            Error::invalid(
+                CONTEXT,
+                format!("{field} {state}"),
+                format!(
+                    "not a state of the benchmark; known: {}",
+                    system.state_names.join(", ")
+                ),
+            )
+        })
+}
+
+/// [`control_space`] with the optional transformers; `goal` is the task's (the default of a
+/// tunable goal dimension).
+pub fn control_space_with(
+    model: ModelPart<'_>,
+    system: &System,
+    optimizers: &[Arc<dyn OptimizerClass>],
+    transformers: &Transformers,
+    goal: &[f64],
 ) -> Result<ConfigSpace> {
     if optimizers.is_empty() {
         return Err(Error::invalid(
@@ -558,6 +632,36 @@ pub fn control_space(
     for r in &names.r {
         builder.add(weight(r));
     }
+    for g in &transformers.tunable_goal {
+        let i = state_index(system, "--tunable-goal", &g.state)?;
+        if !(g.lower.is_finite() && g.upper.is_finite() && g.lower < g.upper) {
+            return Err(Error::invalid(
+                CONTEXT,
+                format!("--tunable-goal {}", g.state),
+                format!("needs finite lower < upper, got [{}, {}]", g.lower, g.upper),
+            ));
+        }
+        let default = goal.get(i).copied().unwrap_or(0.0).clamp(g.lower, g.upper);
+        builder.add(Hyperparameter::float(&names.goal[i], g.lower, g.upper).default(default));
+    }
+    if transformers.gauss_reg {
+        builder.add(Hyperparameter::categorical(GAUSS_REG, vec!["false", "true"]).default("false"));
+        builder
+            .add(
+                Hyperparameter::float(GAUSS_REG_WEIGHT, 1e-3, 1e4)
+                    .log()
+                    .default(1.0),
+            )
+            .condition(Condition::equals(GAUSS_REG_WEIGHT, GAUSS_REG, "true"));
+    }
+    if !transformers.state_bounds.is_empty() {
+        for b in &transformers.state_bounds {
+            state_index(system, "--state-bounds", &b.state)?;
+        }
+        builder.add(
+            Hyperparameter::categorical(STATE_BOUNDS, vec!["delete", "keep"]).default("delete"),
+        );
+    }
     let optimizer_names: Vec<&str> = usable.iter().map(|o| o.name()).collect();
     builder.add(
         Hyperparameter::categorical(OPTIMIZER, optimizer_names.clone())
@@ -565,6 +669,21 @@ pub fn control_space(
     );
     for o in &usable {
         builder.add_subspace(o.name(), &o.space(), OPTIMIZER, o.name());
+    }
+    for o in &usable {
+        let needs = o.needs();
+        if transformers.gauss_reg && needs.quadratic_cost {
+            builder.forbid(Forbidden::and([
+                Forbidden::equals(OPTIMIZER, o.name()),
+                Forbidden::equals(GAUSS_REG, "true"),
+            ]));
+        }
+        if !transformers.state_bounds.is_empty() && !needs.handles_state_bounds {
+            builder.forbid(Forbidden::and([
+                Forbidden::equals(OPTIMIZER, o.name()),
+                Forbidden::equals(STATE_BOUNDS, "keep"),
+            ]));
+        }
     }
     if let ModelPart::Tuned(classes) = model {
         for o in &usable {
@@ -592,6 +711,23 @@ pub struct ControllerChoice {
     pub optimizer: String,
     /// The optimizer's own (unprefixed) configuration.
     pub optimizer_config: Configuration,
+    /// Tuned goal values: (state index, goal).
+    pub goal: Vec<(usize, f64)>,
+    /// The GaussRegTransformer's weight, when it is on.
+    pub gauss_reg: Option<f64>,
+    /// The state bounds stay in the optimizer's problem (`state_bounds` = keep).
+    pub bounds_in_ocp: bool,
+}
+
+impl ControllerChoice {
+    /// The task's goal with the tuned dimensions replaced.
+    pub fn goal(&self, task_goal: &[f64]) -> Vec<f64> {
+        let mut goal = task_goal.to_vec();
+        for &(i, v) in &self.goal {
+            goal[i] = v;
+        }
+        goal
+    }
 }
 
 pub fn split_config(config: &Configuration, system: &System) -> Result<ControllerChoice> {
@@ -629,6 +765,18 @@ pub fn split_config(config: &Configuration, system: &System) -> Result<Controlle
                 .map(|n| (n.to_string(), value.clone()))
         })
         .collect();
+    let goal = names
+        .goal
+        .iter()
+        .enumerate()
+        .filter(|(_, name)| config.contains(name))
+        .map(|(i, name)| get(name).map(|v| (i, v)))
+        .collect::<Result<Vec<_>>>()?;
+    let gauss_reg = match config.get(GAUSS_REG).and_then(|v| v.as_str()) {
+        Some("true") => Some(get(&GAUSS_REG_WEIGHT.to_string())?),
+        _ => None,
+    };
+    let bounds_in_ocp = config.get(STATE_BOUNDS).and_then(|v| v.as_str()) == Some("keep");
     Ok(ControllerChoice {
         model,
         q,
@@ -636,6 +784,9 @@ pub fn split_config(config: &Configuration, system: &System) -> Result<Controlle
         r,
         optimizer,
         optimizer_config,
+        goal,
+        gauss_reg,
+        bounds_in_ocp,
     })
 }
 
@@ -747,6 +898,37 @@ fn summarise(plant: String, r: &Rollout) -> EpisodeSummary {
 
 /// Scores one controller configuration (see the module docs). Never an error: failures are
 /// `Outcome::Failed` with the reason, and whatever was measured before.
+/// The GaussRegTransformer's term of a choice, fitted on the states of `sysid`.
+fn gauss_reg_cost(
+    choice: &ControllerChoice,
+    goal: &[f64],
+    sysid: &Dataset,
+) -> Result<Option<GaussRegCost>> {
+    let quadratic = QuadraticCost::diagonal(&choice.q, &choice.r, &choice.f, goal)?;
+    let Some(weight) = choice.gauss_reg else {
+        return Ok(None);
+    };
+    let states = sysid
+        .trajectories()
+        .iter()
+        .flat_map(|t| (0..t.len()).map(move |i| t.state(i)));
+    GaussRegCost::fit(quadratic, states, weight).map(Some)
+}
+
+/// The cost of a choice: its quadratic, plus the GaussRegTransformer's term when on.
+fn controller_cost(
+    choice: &ControllerChoice,
+    goal: &[f64],
+    sysid: &Dataset,
+) -> Result<Arc<dyn Cost>> {
+    Ok(match gauss_reg_cost(choice, goal, sysid)? {
+        Some(c) => Arc::new(c),
+        None => Arc::new(QuadraticCost::diagonal(
+            &choice.q, &choice.r, &choice.f, goal,
+        )?),
+    })
+}
+
 pub fn evaluate_control(
     registry: &Registry,
     job: &ControlJob,
@@ -838,19 +1020,26 @@ pub fn evaluate_control(
         return failed(Status::Invalid, message, Some(measured));
     }
     let task = bench.task();
-    let goal = task_goal(&task, system.n());
-    let ocp =
-        match QuadraticCost::diagonal(&choice.q, &choice.r, &choice.f, &goal).and_then(|cost| {
-            Ocp::new(
-                Arc::new(cost),
-                sim.control_bounds().to_vec(),
-                None,
-                system.dt,
-            )
-        }) {
-            Ok(o) => o,
-            Err(e) => return failed(Status::Invalid, e.to_string(), Some(measured)),
-        };
+    let goal = choice.goal(&task_goal(&task, system.n()));
+    let state_bounds = match controller_file::resolve_state_bounds(
+        CONTEXT,
+        &job.transformers.state_bounds,
+        &system.state_names,
+    ) {
+        Ok(b) => b,
+        Err(e) => return failed(Status::Invalid, e.to_string(), Some(measured)),
+    };
+    let ocp = match controller_cost(&choice, &goal, sysid).and_then(|cost| {
+        Ocp::new(
+            cost,
+            sim.control_bounds().to_vec(),
+            state_bounds.clone().filter(|_| choice.bounds_in_ocp),
+            system.dt,
+        )
+    }) {
+        Ok(o) => o,
+        Err(e) => return failed(Status::Invalid, e.to_string(), Some(measured)),
+    };
 
     // Every surrogate, then the true dynamics, in parallel; each with its own controller.
     let plants: Vec<Option<&Arc<dyn Model>>> = surrogates
@@ -869,12 +1058,15 @@ pub fn evaluate_control(
                         format!("building the {} controller failed: {e}", optimizer.name()),
                     )
                 })?;
+            if job.transformers.round {
+                controller = Box::new(Rounded::new(controller, &ocp.control_bounds));
+            }
             let crash = |e: Error| (Status::Crashed, e.to_string());
             let mut reward = bench.step_reward().map_err(crash)?;
             let episode = Episode {
                 task: &task,
                 model: model.as_ref(),
-                state_bounds: None,
+                state_bounds: state_bounds.as_deref(),
                 reward: reward.as_deref_mut(),
             };
             match plant {
@@ -1474,11 +1666,14 @@ fn record_of(
 }
 
 /// The controller file of a configuration.
+#[allow(clippy::too_many_arguments)]
 pub fn controller_file(
     benchmark: &str,
     choice: &ControllerChoice,
     system: &System,
     goal: &[f64],
+    gauss_reg: Option<&GaussRegCost>,
+    transformers: &Transformers,
     model: PathBuf,
     seed: u64,
 ) -> ControllerFile {
@@ -1504,12 +1699,23 @@ pub fn controller_file(
             r: by_name(&system.control_names, &choice.r),
             f: by_name(&system.state_names, &choice.f),
             goal: Some(Weights::List(goal.to_vec())),
+            gauss_reg: gauss_reg.map(|g| GaussRegSpec {
+                precision: g
+                    .precision
+                    .chunks(system.n())
+                    .map(|row| row.to_vec())
+                    .collect(),
+                mean: g.mean.clone(),
+            }),
         },
         optimizer: OptimizerSpec {
             name: choice.optimizer.clone(),
             config,
         },
         seed,
+        state_bounds: transformers.state_bounds.clone(),
+        bounds_in_ocp: choice.bounds_in_ocp,
+        round: transformers.round,
     }
 }
 
@@ -1543,7 +1749,13 @@ pub fn tune_control(
     let optimizers = select_optimizers(registry, &spec.optimizers)?;
     if spec.mode == Mode::EndToEnd {
         // Space errors (no usable optimizer, name clashes) before any work.
-        control_space(ModelPart::Tuned(&classes), &system, &optimizers)?;
+        control_space_with(
+            ModelPart::Tuned(&classes),
+            &system,
+            &optimizers,
+            &spec.transformers,
+            &task_goal(&bench.task(), system.n()),
+        )?;
     }
     let mut spec = spec.clone();
     spec.classes = classes.iter().map(|c| c.name().to_string()).collect();
@@ -1628,7 +1840,13 @@ pub fn tune_control(
         Some(c) => ModelPart::Fixed(c.as_ref()),
         None => ModelPart::Tuned(&classes),
     };
-    let space = control_space(model_part, &system, &optimizers)?;
+    let space = control_space_with(
+        model_part,
+        &system,
+        &optimizers,
+        &spec.transformers,
+        &task_goal(&bench.task(), system.n()),
+    )?;
     for (o, why) in &usable_optimizers(model_part, &optimizers).left_out {
         progress(Event::Stage(format!("optimizer {o} is left out: it {why}")));
     }
@@ -1719,6 +1937,7 @@ pub fn tune_control(
                 surrogates: surrogates.clone(),
                 true_dynamics: true,
                 seed: spec.seed,
+                transformers: spec.transformers.clone(),
             }))?;
         }
         if executor.running() == 0 {
@@ -1781,13 +2000,16 @@ pub fn tune_control(
         }
         (None, None) => unreachable!("an end-to-end configuration has a model part"),
     }
-    let goal = task_goal(&bench.task(), system.n());
+    let goal = choice.goal(&task_goal(&bench.task(), system.n()));
+    let gauss_reg = gauss_reg_cost(&choice, &goal, &sysid_half)?;
     let controller_path = dir.join("controller.json");
     controller_file(
         &spec.benchmark,
         &choice,
         &system,
         &goal,
+        gauss_reg.as_ref(),
+        &spec.transformers,
         PathBuf::from("controller-model.json"),
         spec.seed,
     )
