@@ -299,3 +299,59 @@ fn bad_inputs_are_one_line_errors() {
         assert!(!out(name).join("trials.jsonl").exists(), "{name}");
     }
 }
+
+#[test]
+fn transformers_and_a_warm_start_from_the_command_line() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = data(tmp.path(), "d.npz", "double-integrator", "8", "1");
+    let run = tmp.path().join("run");
+    // A warm-start member that gives only the cost and the optimizer.
+    let warm = tmp.path().join("warm.json");
+    std::fs::write(
+        &warm,
+        r#"[{"x_Q": 5.0, "v_Q": 0.5, "optimizer": "iLQR", "iLQR:horizon": 10,
+             "gauss_reg": "true", "GaussReg:reg_weight": 0.01, "x_goal": 0.05}]"#,
+    )
+    .unwrap();
+    let mut a = args(&d, &run, "3");
+    a.extend([
+        "--gauss-reg",
+        "--tunable-goal",
+        "x=-0.1:0.1",
+        "--state-bounds",
+        "x=-50:50,v=-30:30",
+        "--round-controls",
+        "--warm-start",
+        p(&warm),
+    ]);
+    let o = mpcfolio(&a);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let records = trials(&run);
+    assert_eq!(records.len(), 3);
+    // The warm-start member ran first, completed with defaults.
+    let first = &records[0]["config"];
+    assert_eq!(first["x_Q"], 5.0);
+    assert_eq!(first["GaussReg:reg_weight"], 0.01);
+    assert_eq!(first["state_bounds"], "delete");
+    assert!(first["model"].is_string(), "{first}");
+    let controller = json(&run.join("controller.json"));
+    assert_eq!(controller["round"], true);
+    assert_eq!(controller["state_bounds"].as_array().unwrap().len(), 2);
+    let eval: Value =
+        serde_json::from_str(&ok(&["control", "eval", "--controller", p(&run), "--json"])).unwrap();
+    assert!(eval["episodes"][0]["score"].is_number(), "{eval}");
+
+    // A member naming a hyperparameter outside the space fails before any work.
+    std::fs::write(&warm, r#"[{"nope_Q": 1.0}]"#).unwrap();
+    let run2 = tmp.path().join("run2");
+    let mut a = args(&d, &run2, "3");
+    a.extend(["--warm-start", p(&warm)]);
+    user_error(&a, &["warm-start member 0", "nope_Q"]);
+    assert!(!run2.join("trials.jsonl").exists());
+    // A malformed range is named.
+    let mut a = args(&d, &run2, "3");
+    a.extend(["--state-bounds", "x=5:-5"]);
+    let o = mpcfolio(&a);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("x=5:-5"));
+}

@@ -503,6 +503,7 @@ fn spec(iterations: usize) -> ControlTuningSpec {
         init: Init::Sobol,
         seed: 3,
         transformers: Default::default(),
+        warm_start: Vec::new(),
     }
 }
 

@@ -18,7 +18,7 @@ use mpcfolio_core::tune::model_tuner::{
 };
 use mpcfolio_core::tune::worker::WorkerPool;
 use mpcfolio_core::{Error, Result};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 #[derive(Subcommand, Debug)]
@@ -138,6 +138,12 @@ pub struct ControlArgs {
     /// Round every control to an integer (the Rounded wrapper).
     #[arg(long)]
     round_controls: bool,
+    /// Warm start: a JSON array of (partial) joint configurations, or a portfolio file whose
+    /// members are; they are evaluated first, in order, instead of the --init design. A member
+    /// may give only some hyperparameters (e.g. cost weights and the optimizer): the rest take
+    /// their defaults.
+    #[arg(long)]
+    warm_start: Option<PathBuf>,
     /// Seeds the split, the surrogates, the BO and the controllers.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -246,6 +252,10 @@ fn tune_control_command(a: ControlArgs) -> Result<()> {
                 })
                 .collect(),
             round: a.round_controls,
+        },
+        warm_start: match &a.warm_start {
+            Some(path) => read_warm_start(path)?,
+            None => Vec::new(),
         },
     };
     let mut pool = control_worker_pool(&a.out, a.jobs, a.timeout)?;
@@ -531,4 +541,28 @@ fn parse_range(text: &str) -> std::result::Result<(String, f64, f64), String> {
         return Err(format!("`{text}`: need LO ≤ HI"));
     }
     Ok((name.trim().to_string(), lo, hi))
+}
+
+/// The members of a warm-start file: a JSON array of configurations, or a portfolio.
+fn read_warm_start(path: &Path) -> Result<Vec<serde_json::Value>> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let json: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| Error::invalid(path.display().to_string(), "warm start", e.to_string()))?;
+    if let serde_json::Value::Array(members) = json {
+        return Ok(members);
+    }
+    let p = Portfolio::read(path)?;
+    p.members
+        .iter()
+        .enumerate()
+        .map(|(i, m)| {
+            m.config.clone().ok_or_else(|| {
+                Error::invalid(
+                    path.display().to_string(),
+                    format!("member {i} (`{}`)", m.name),
+                    "has no configuration",
+                )
+            })
+        })
+        .collect()
 }

@@ -173,6 +173,55 @@ pub struct ControlTuningSpec {
     /// The optional transformers of the joint space.
     #[serde(default)]
     pub transformers: Transformers,
+    /// Warm start: (partial) joint configurations evaluated first, in order, instead of the
+    /// `init` design (see [`complete_member`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub warm_start: Vec<serde_json::Value>,
+}
+
+/// A warm-start member completed to a configuration of `space`: its values over the default
+/// configuration, then every hyperparameter its choices leave inactive dropped and every one
+/// they activate without a value set to its default — so a member may give only, say, the
+/// cost weights and the optimizer. A name outside the space or a value outside its domain is
+/// an error naming it.
+pub fn complete_member(space: &ConfigSpace, member: &serde_json::Value) -> Result<Configuration> {
+    let object = member.as_object().ok_or_else(|| {
+        Error::invalid(
+            CONTEXT,
+            "warm-start member",
+            format!("expected an object of hyperparameter name to value, got {member}"),
+        )
+    })?;
+    let mut config = space.default_configuration();
+    for (name, json) in object {
+        if space.get(name).is_none() {
+            return Err(Error::invalid(
+                CONTEXT,
+                format!("warm-start member's {name}"),
+                "not a hyperparameter of the joint space",
+            ));
+        }
+        let value = crate::space::Value::from_json(json).ok_or_else(|| {
+            Error::invalid(
+                CONTEXT,
+                format!("warm-start member's {name}"),
+                format!("{json} is not a string, number or bool"),
+            )
+        })?;
+        config.insert(name.as_str(), value);
+    }
+    // Hyperparameters come in condition order: one pass settles parents before children.
+    let mut complete = Configuration::new();
+    for hp in space.hyperparameters() {
+        if space.is_active(&complete, hp.name()) {
+            let value = config
+                .get(hp.name())
+                .cloned()
+                .unwrap_or_else(|| hp.default_value());
+            complete.insert(hp.name(), value);
+        }
+    }
+    space.canonical(&complete)
 }
 
 /// A tunable goal dimension: `<x>_goal` float in [lower, upper], default the task's goal.
@@ -1749,13 +1798,18 @@ pub fn tune_control(
     let optimizers = select_optimizers(registry, &spec.optimizers)?;
     if spec.mode == Mode::EndToEnd {
         // Space errors (no usable optimizer, name clashes) before any work.
-        control_space_with(
+        let space = control_space_with(
             ModelPart::Tuned(&classes),
             &system,
             &optimizers,
             &spec.transformers,
             &task_goal(&bench.task(), system.n()),
         )?;
+        for (i, m) in spec.warm_start.iter().enumerate() {
+            complete_member(&space, m).map_err(|e| {
+                Error::invalid(CONTEXT, format!("warm-start member {i}"), e.to_string())
+            })?;
+        }
     }
     let mut spec = spec.clone();
     spec.classes = classes.iter().map(|c| c.name().to_string()).collect();
@@ -1863,9 +1917,24 @@ pub fn tune_control(
         }
         old.initial_design
     } else {
-        let design = match spec.init {
-            Init::Sobol => InitialDesign::smac_sobol(&space, spec.iterations),
-            Init::Default => InitialDesign::Default,
+        let design = if !spec.warm_start.is_empty() {
+            InitialDesign::List {
+                configurations: spec
+                    .warm_start
+                    .iter()
+                    .enumerate()
+                    .map(|(i, m)| {
+                        complete_member(&space, m).map_err(|e| {
+                            Error::invalid(CONTEXT, format!("warm-start member {i}"), e.to_string())
+                        })
+                    })
+                    .collect::<Result<Vec<_>>>()?,
+            }
+        } else {
+            match spec.init {
+                Init::Sobol => InitialDesign::smac_sobol(&space, spec.iterations),
+                Init::Default => InitialDesign::Default,
+            }
         };
         write_json(
             &space_path,
