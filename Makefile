@@ -27,9 +27,11 @@ demo: build
 	# The paper's fixed iLQR and cost, planning with the tuned model, scored on the true dynamics.
 	$(BIN) control eval --controller examples/controllers/cartpole-paper-ilqr.json \
 		--model $$(ls -d $(DEMO_DIR)/tune-* | tail -1) -o $(DEMO_DIR)/paper-ilqr.npz
-	# A tuned controller: model, cost weights and optimizer together, then its closed-loop score.
+	# A tuned controller: model, cost weights and optimizer together, warm-started from the
+	# paper's iLQR settings, then its closed-loop score.
 	$(BIN) tune control --benchmark cartpole-swingup --data $(DEMO_DIR)/cartpole.npz --iters 10 \
 		--surrogate-iters 5 --models mlp,sindy --surrogate-models mlp,sindy --optimizers ilqr,mppi \
+		--warm-start examples/warm-starts/cartpole-swingup-control.json \
 		--jobs 2 --timeout 200 --seed 0 --out $(DEMO_DIR)/control-$$(date +%Y%m%d-%H%M%S)
 	$(BIN) control eval --controller $$(ls -d $(DEMO_DIR)/control-* | tail -1)
 
