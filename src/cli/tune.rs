@@ -163,22 +163,31 @@ pub fn run(cmd: TuneCommand) -> Result<()> {
 }
 
 /// Worker processes of this binary (`mpcfolio worker`), their stderr appended to
-/// `out/workers.log`.
-fn control_worker_pool(out: &std::path::Path, jobs: usize, timeout: f64) -> Result<WorkerPool> {
+/// `out/workers.log`. Each gets cores / jobs threads for its own parallel work (a trial's
+/// surrogates, MPPI's rollouts), so `--jobs` workers do not oversubscribe the cores; an
+/// explicit `RAYON_NUM_THREADS` is passed on unchanged.
+fn worker_pool(out: &std::path::Path, jobs: usize, timeout: f64) -> Result<WorkerPool> {
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let log_path = out.join("workers.log");
+    // /proc/self/exe names the running binary even after it was replaced on disk (a rebuild
+    // or reinstall during a long run); elsewhere the path it was started from.
     let proc_exe = std::path::Path::new("/proc/self/exe");
     let exe = if proc_exe.exists() {
         proc_exe.to_path_buf()
     } else {
         std::env::current_exe().map_err(|e| Error::io("mpcfolio", e))?
     };
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = (cores / jobs.max(1)).max(1);
     WorkerPool::new(
         jobs,
         Duration::from_secs_f64(timeout),
         Box::new(move || {
             let mut c = std::process::Command::new(&exe);
             c.arg("worker");
+            if std::env::var_os("RAYON_NUM_THREADS").is_none() {
+                c.env("RAYON_NUM_THREADS", threads.to_string());
+            }
             if let Ok(log) = std::fs::OpenOptions::new()
                 .create(true)
                 .append(true)
@@ -258,7 +267,7 @@ fn tune_control_command(a: ControlArgs) -> Result<()> {
             None => Vec::new(),
         },
     };
-    let mut pool = control_worker_pool(&a.out, a.jobs, a.timeout)?;
+    let mut pool = worker_pool(&a.out, a.jobs, a.timeout)?;
     let style =
         ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} trials, {msg} ({elapsed})")
             .expect("template");
@@ -455,32 +464,7 @@ fn tune_model(a: ModelArgs) -> Result<()> {
         initial_design,
         portfolio,
     };
-    std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;
-    let log_path = a.out.join("workers.log");
-    // /proc/self/exe names the running binary even after it was replaced on disk (a rebuild
-    // or reinstall during a long run); elsewhere the path it was started from.
-    let proc_exe = std::path::Path::new("/proc/self/exe");
-    let exe = if proc_exe.exists() {
-        proc_exe.to_path_buf()
-    } else {
-        std::env::current_exe().map_err(|e| Error::io("mpcfolio", e))?
-    };
-    let mut pool = WorkerPool::new(
-        a.jobs,
-        Duration::from_secs_f64(a.timeout),
-        Box::new(move || {
-            let mut c = std::process::Command::new(&exe);
-            c.arg("worker");
-            if let Ok(log) = std::fs::OpenOptions::new()
-                .create(true)
-                .append(true)
-                .open(&log_path)
-            {
-                c.stderr(log);
-            }
-            c
-        }),
-    )?;
+    let mut pool = worker_pool(&a.out, a.jobs, a.timeout)?;
     let bar = ProgressBar::new(a.iters as u64).with_style(
         ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} trials, {msg} ({elapsed})")
             .expect("template"),
