@@ -11,7 +11,7 @@ use crate::plugin::StepReward;
 use serde::Serialize;
 
 /// How a finished closed-loop trajectory is scored; lower is better.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case")]
 pub enum TaskScore {
     /// Seconds outside the goal: Σ_t dt·[max_i |x_t,i − g_i| > threshold] over the chosen dims
@@ -91,7 +91,7 @@ impl TaskScore {
 }
 
 /// Where a closed loop starts, how long it runs and how it is scored.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct Task {
     pub initial_state: Vec<f64>,
     pub steps: usize,

@@ -14,7 +14,9 @@ pub use optimizer::{ControlStep, Controller, OptimizerClass, OptimizerNeeds, Sol
 use crate::control::Task;
 use crate::data::System;
 use crate::rng::Rng;
+use crate::space::{ConfigSpace, Configuration};
 use crate::{Error, Result};
+use std::path::Path;
 use std::sync::Arc;
 
 /// What one simulator step reports. An unstable step is data, not an error.
@@ -34,6 +36,18 @@ pub trait Simulator: Send + Sync {
     fn session(&self) -> Result<Box<dyn SimSession + '_>>;
 }
 
+/// A kind of simulator that opens model files (e.g. MuJoCo and MJCF files), so a robot can be a
+/// file and a task rather than code.
+pub trait SimulatorClass: Send + Sync {
+    fn name(&self) -> &str;
+    fn version(&self) -> &str;
+    fn description(&self) -> &str;
+    /// Options of `open` (e.g. substeps per time step).
+    fn space(&self) -> ConfigSpace;
+    /// A simulator of the model in `path` under a valid configuration of `space()`.
+    fn open(&self, path: &Path, config: &Configuration) -> Result<Arc<dyn Simulator>>;
+}
+
 pub trait SimSession {
     /// x_{t+1} = f(x_t, u_t) over one time step `dt`, written into `x_next`.
     fn step(&mut self, x: &[f64], u: &[f64], x_next: &mut [f64]) -> StepStatus;
@@ -48,6 +62,10 @@ pub trait StepReward {
 /// A robot with its task and its data-generation distribution.
 pub trait Benchmark: Send + Sync {
     fn name(&self) -> &str;
+    /// Empty when the benchmark is versioned with the crate that registers it.
+    fn version(&self) -> &str {
+        ""
+    }
     fn description(&self) -> &str;
     /// The true dynamics. May fail when it needs files that are missing (e.g. robot models).
     fn simulator(&self) -> Result<&dyn Simulator>;
@@ -93,6 +111,7 @@ pub struct Registry {
     benchmarks: Vec<(Arc<dyn Benchmark>, Source)>,
     model_classes: Vec<(Arc<dyn ModelClass>, Source)>,
     optimizers: Vec<(Arc<dyn OptimizerClass>, Source)>,
+    simulators: Vec<(Arc<dyn SimulatorClass>, Source)>,
 }
 
 impl Registry {
@@ -215,6 +234,46 @@ impl Registry {
                     "--benchmark",
                     name,
                     format!("unknown benchmark; known: {}", known.join(", ")),
+                )
+            })
+    }
+
+    pub fn register_simulator(
+        &mut self,
+        simulator: Arc<dyn SimulatorClass>,
+        source: Source,
+    ) -> Result<()> {
+        if let Some((_, other)) = self
+            .simulators
+            .iter()
+            .find(|(s, _)| s.name() == simulator.name())
+        {
+            return Err(Error::invalid(
+                "plugin registry",
+                format!("simulator `{}`", simulator.name()),
+                format!("registered by both {other} and {source}"),
+            ));
+        }
+        self.simulators.push((simulator, source));
+        Ok(())
+    }
+
+    pub fn simulators(&self) -> impl Iterator<Item = (&Arc<dyn SimulatorClass>, &Source)> {
+        self.simulators.iter().map(|(s, src)| (s, src))
+    }
+
+    /// A simulator class by name, case-insensitively (`MuJoCo` finds `mujoco`).
+    pub fn simulator(&self, name: &str) -> Result<Arc<dyn SimulatorClass>> {
+        self.simulators
+            .iter()
+            .find(|(s, _)| s.name().eq_ignore_ascii_case(name))
+            .map(|(s, _)| s.clone())
+            .ok_or_else(|| {
+                let known: Vec<&str> = self.simulators.iter().map(|(s, _)| s.name()).collect();
+                Error::invalid(
+                    "--simulator",
+                    name,
+                    format!("unknown simulator; known: {}", known.join(", ")),
                 )
             })
     }
