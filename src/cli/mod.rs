@@ -4,6 +4,7 @@ mod data;
 mod model;
 mod opt;
 mod paper;
+mod plugins;
 mod portfolio;
 mod space;
 mod tune;
@@ -16,6 +17,10 @@ use mpcfolio_core::Result;
 #[derive(Parser, Debug)]
 #[command(name = "mpcfolio", version, about, propagate_version = true)]
 pub struct Cli {
+    /// A directory of plugin libraries (or one library file) to load next to the built-ins;
+    /// repeatable. Directories in MPCFOLIO_PLUGIN_PATH (separated like PATH) load too.
+    #[arg(long, global = true, value_name = "DIR")]
+    plugins: Vec<std::path::PathBuf>,
     #[command(subcommand)]
     command: Command,
 }
@@ -46,6 +51,9 @@ enum Command {
     /// Gravity and morphology variants of the robots.
     #[command(subcommand)]
     Variants(variants::VariantsCommand),
+    /// List the registered plugins: built-ins and loaded libraries.
+    #[command(subcommand)]
+    Plugins(plugins::PluginsCommand),
     /// Show configuration spaces.
     #[command(subcommand)]
     Space(space::SpaceCommand),
@@ -55,7 +63,9 @@ enum Command {
 }
 
 pub fn run(cli: Cli) -> Result<()> {
+    crate::wiring::add_plugin_dirs(&cli.plugins)?;
     match cli.command {
+        Command::Plugins(c) => plugins::run(c),
         Command::Benchmarks(c) => benchmarks::run(c),
         Command::Data(c) => data::run(c),
         Command::Opt(c) => opt::run(c),
