@@ -206,3 +206,170 @@ pub fn check_model_class(
     }
     Ok(())
 }
+
+/// A short closed loop: a model of `class` fitted to `data` (default configuration, seed 7)
+/// drives a controller of `optimizer` (its default configuration) towards the data's first
+/// state for `steps` steps, on the model itself as the plant. Checks that every control is
+/// finite and within the bounds (the data's control range), that the controller never
+/// fails, and that a second run with the same seeds gives the same controls.
+pub fn check_closed_loop(
+    class: &dyn ModelClass,
+    optimizer: &dyn super::OptimizerClass,
+    data: &Dataset,
+    steps: usize,
+) -> Result<(), String> {
+    use crate::control::closed_loop::{run, Episode, ModelPlant, Termination};
+    use crate::control::cost::QuadraticCost;
+    use crate::control::{Ocp, Task, TaskScore};
+    use std::sync::Arc;
+
+    let config = class.space().default_configuration();
+    let what = |e: String| {
+        format!(
+            "closed loop of model class `{}` with optimizer `{}`: {e}",
+            class.name(),
+            optimizer.name()
+        )
+    };
+    let system = data.system();
+    let (n, m) = (system.n(), system.m());
+    let model: Arc<dyn Model> = Arc::from(
+        class
+            .fit(data, &config, 7)
+            .map_err(|e| what(format!("fit failed: {e}")))?,
+    );
+    let goal = data.trajectories()[0].state(0).to_vec();
+    let cost = QuadraticCost::diagonal(&vec![1.0; n], &vec![0.1; m], &vec![1.0; n], &goal)
+        .map_err(|e| what(e.to_string()))?;
+    let (_, control_ranges) = data.ranges();
+    let bounds: Vec<(f64, f64)> = control_ranges
+        .iter()
+        .map(|&(lo, hi)| {
+            if lo < hi {
+                (lo, hi)
+            } else {
+                (lo - 1.0, hi + 1.0)
+            }
+        })
+        .collect();
+    let start = data.trajectories()[0].state(data.trajectories()[0].len() / 2);
+    let task = Task {
+        initial_state: start.to_vec(),
+        steps,
+        score: TaskScore::StepsOutsideBox {
+            lower: vec![f64::NEG_INFINITY; n],
+            upper: vec![f64::INFINITY; n],
+        },
+    };
+    let mut controls = Vec::new();
+    for _ in 0..2 {
+        let ocp = Ocp::new(Arc::new(cost.clone()), bounds.clone(), None, system.dt)
+            .map_err(|e| what(e.to_string()))?;
+        let mut controller = optimizer
+            .build(
+                &optimizer.space().default_configuration(),
+                model.clone(),
+                ocp,
+                7,
+            )
+            .map_err(|e| what(format!("build failed: {e}")))?;
+        let mut plant = ModelPlant::new(model.as_ref());
+        let episode = Episode {
+            task: &task,
+            model: model.as_ref(),
+            state_bounds: None,
+            reward: None,
+        };
+        let rollout =
+            run(&mut plant, controller.as_mut(), episode).map_err(|e| what(e.to_string()))?;
+        if let Termination::ControllerFailed { step, reason } = &rollout.termination {
+            return Err(what(format!(
+                "the controller failed at step {step}: {reason}"
+            )));
+        }
+        for (i, u) in rollout.controls.chunks(m).enumerate() {
+            for (j, (v, (lo, hi))) in u.iter().zip(&bounds).enumerate() {
+                if !(v.is_finite() && lo <= v && v <= hi) {
+                    return Err(what(format!(
+                        "step {i}: control {j} = {v} outside [{lo}, {hi}]"
+                    )));
+                }
+            }
+        }
+        controls.push(rollout.controls);
+    }
+    if controls[0] != controls[1] {
+        return Err(what(
+            "two runs with one seed chose different controls".into(),
+        ));
+    }
+    Ok(())
+}
+
+/// A simulator's sessions: a step has the system's dimensions, is finite from a finite
+/// state, and two sessions agree on the same step (no hidden shared state).
+pub fn check_simulator(sim: &dyn super::Simulator, x: &[f64]) -> Result<(), String> {
+    let what = |e: String| format!("simulator `{}`: {e}", sim.name());
+    let system = sim.system();
+    let (n, m) = (system.n(), system.m());
+    if x.len() != n {
+        return Err(what(format!("{} state values for {n} states", x.len())));
+    }
+    if sim.control_bounds().len() != m {
+        return Err(what(format!(
+            "{} control bounds for {m} controls",
+            sim.control_bounds().len()
+        )));
+    }
+    let u: Vec<f64> = sim
+        .control_bounds()
+        .iter()
+        .map(|&(lo, hi)| 0.0f64.clamp(lo, hi))
+        .collect();
+    let mut next = Vec::new();
+    for _ in 0..2 {
+        let mut session = sim.session().map_err(|e| what(e.to_string()))?;
+        let mut x_next = vec![f64::NAN; n];
+        if let super::StepStatus::Unstable(why) = session.step(x, &u, &mut x_next) {
+            return Err(what(format!("unstable first step: {why}")));
+        }
+        if let Some(i) = x_next.iter().position(|v| !v.is_finite()) {
+            return Err(what(format!("non-finite next state at entry {i}")));
+        }
+        next.push(x_next);
+    }
+    if next[0] != next[1] {
+        return Err(what("two sessions step the same state differently".into()));
+    }
+    Ok(())
+}
+
+/// A benchmark: its task fits its simulator, initial states are finite and repeat under a
+/// seed, and its simulator passes `check_simulator` from the task's initial state.
+pub fn check_benchmark(bench: &dyn super::Benchmark) -> Result<(), String> {
+    let what = |e: String| format!("benchmark `{}`: {e}", bench.name());
+    let sim = bench.simulator().map_err(|e| what(e.to_string()))?;
+    let n = sim.system().n();
+    let task = bench.task();
+    if task.initial_state.len() != n || task.steps == 0 {
+        return Err(what(format!(
+            "task of {} initial values and {} steps for {n} states",
+            task.initial_state.len(),
+            task.steps
+        )));
+    }
+    let mut draws = Vec::new();
+    for _ in 0..2 {
+        let mut rng = crate::rng::seeded(11);
+        let mut x0 = vec![f64::NAN; n];
+        bench.sample_data_initial_state(&mut rng, &mut x0);
+        if let Some(i) = x0.iter().position(|v| !v.is_finite()) {
+            return Err(what(format!("non-finite initial state at entry {i}")));
+        }
+        draws.push(x0);
+    }
+    if draws[0] != draws[1] {
+        return Err(what("one seed drew two initial states".into()));
+    }
+    check_simulator(sim, &task.initial_state).map_err(what)
+}

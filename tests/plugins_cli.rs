@@ -1,0 +1,87 @@
+//! End-to-end tests of the plugin host: the templates built as cdylibs, loaded and used like
+//! built-ins, and the bad inputs of the issue.
+
+mod common;
+mod plugin_support;
+
+use common::{ok, p};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+
+fn data(dir: &Path, name: &str, benchmark: &str, plugins: Option<&Path>) -> PathBuf {
+    let f = dir.join(name);
+    let mut args = vec![
+        "data",
+        "generate",
+        "--benchmark",
+        benchmark,
+        "--trajs",
+        "8",
+        "--steps",
+        "40",
+        "--seed",
+        "3",
+        "-o",
+        p(&f),
+    ];
+    if let Some(dir) = plugins {
+        args.extend(["--plugins", p(dir)]);
+    }
+    ok(&args);
+    f
+}
+
+#[test]
+fn model_class_template_is_tuned_in_autoselect_next_to_the_built_ins() {
+    let lib = plugin_support::build("mpcfolio-example-ridge");
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = plugin_support::plugin_dir(tmp.path(), "plugins", &[&lib]);
+    let list = ok(&["plugins", "list", "--plugins", p(&dir)]);
+    let ridge = list
+        .lines()
+        .find(|l| l.split_whitespace().nth(1) == Some("Ridge"))
+        .unwrap_or_else(|| panic!("no Ridge in:\n{list}"));
+    assert!(ridge.starts_with("model-class"), "{ridge}");
+    assert!(
+        ridge.contains(p(&dir.join(lib.file_name().unwrap()))),
+        "{ridge}"
+    );
+    assert!(list.contains("built-in (mpcfolio-sysid)"), "{list}");
+
+    let train = data(tmp.path(), "train.npz", "cartpole-swingup", None);
+    let run = tmp.path().join("run");
+    ok(&[
+        "tune",
+        "model",
+        "--data",
+        p(&train),
+        "--models",
+        "ridge,arx",
+        "--iters",
+        "8",
+        "--jobs",
+        "2",
+        "--seed",
+        "1",
+        "--out",
+        p(&run),
+        "--plugins",
+        p(&dir),
+    ]);
+    let trials: Vec<Value> = std::fs::read_to_string(run.join("trials.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let ridge_ok = trials.iter().filter(|t| {
+        t["config"]["model"] == "Ridge" && t["status"] == "success" && t["score"].is_number()
+    });
+    assert!(
+        ridge_ok.count() > 0,
+        "no successful Ridge trial: {trials:#?}"
+    );
+    assert!(
+        trials.iter().any(|t| t["config"]["model"] == "ARX"),
+        "{trials:#?}"
+    );
+}
