@@ -54,6 +54,24 @@ pub fn config_from_text(space: &ConfigSpace, text: &str) -> Result<Configuration
         .map_err(|e| e.to_string())
 }
 
+/// A configuration from JSON text, with the hyperparameters it leaves out at their defaults
+/// (for options such as a simulator's, where a partial configuration is the usual call).
+pub fn config_with_defaults(space: &ConfigSpace, text: &str) -> Result<Configuration, String> {
+    let json = parse_json("configuration", text)?;
+    let object = json
+        .as_object()
+        .ok_or_else(|| format!("configuration: expected an object, got {json:.200}"))?;
+    let mut full = space.default_configuration().to_json();
+    if let Some(full) = full.as_object_mut() {
+        for (k, v) in object {
+            full.insert(k.clone(), v.clone());
+        }
+    }
+    space
+        .configuration_from_json(&full)
+        .map_err(|e| e.to_string())
+}
+
 pub fn dataset_to_ffi(data: &Dataset) -> Result<FfiDataset, String> {
     let mut states = Vec::new();
     let mut controls = Vec::new();

@@ -384,7 +384,7 @@ impl FfiSimulatorClass for ExportSimulatorClass {
 
     fn open(&self, path: RStr<'_>, config: RStr<'_>) -> FfiResult<FfiSimulatorBox> {
         guard("open", || {
-            let config = config_from_text(&self.0.space(), config.as_str())?;
+            let config = config_with_defaults(&self.0.space(), config.as_str())?;
             let sim = self
                 .0
                 .open(std::path::Path::new(path.as_str()), &config)

@@ -9,7 +9,7 @@ use crate::export::{export_model, export_ocp};
 use crate::ffi::*;
 use abi_stable::std_types::{RResult, RSlice, RSliceMut, RStr};
 use mpcfolio_core::control::cost::{Cost, CostDerivatives, QuadraticCost};
-use mpcfolio_core::control::{Ocp, Task};
+use mpcfolio_core::control::{Ocp, Task, TaskScore};
 use mpcfolio_core::data::{Dataset, System, Trajectory};
 use mpcfolio_core::plugin::{
     Benchmark, ControlStep, Controller, LinearForm, Model, ModelCapabilities, ModelClass,
@@ -769,6 +769,46 @@ impl SimSession for DynSession {
 
 // ---- benchmarks ----
 
+/// A task from JSON. JSON has no infinities (serde_json writes null), so an open side of a
+/// task's box arrives as null and is read back as ±∞.
+fn task_from_json(task: &serde_json::Value) -> std::result::Result<Task, String> {
+    let score = task.get("score");
+    if score.and_then(|s| s.get("kind")).and_then(|k| k.as_str()) != Some("steps-outside-box") {
+        return from_json("field `task`", task);
+    }
+    let side = |name: &str, open: f64| -> std::result::Result<Vec<f64>, String> {
+        let values = score
+            .and_then(|s| s.get(name))
+            .and_then(|v| v.as_array())
+            .ok_or_else(|| format!("field `task.score.{name}` is missing or not a list"))?;
+        values
+            .iter()
+            .map(|v| match v {
+                serde_json::Value::Null => Ok(open),
+                v => v
+                    .as_f64()
+                    .ok_or_else(|| format!("field `task.score.{name}`: {v} is not a number")),
+            })
+            .collect()
+    };
+    let initial_state = task
+        .get("initial_state")
+        .ok_or_else(|| "field `task.initial_state` is missing".to_string())
+        .and_then(|v| from_json("field `task.initial_state`", v))?;
+    let steps = task
+        .get("steps")
+        .and_then(|v| v.as_u64())
+        .ok_or_else(|| "field `task.steps` is missing or not a count".to_string())?;
+    Ok(Task {
+        initial_state,
+        steps: steps as usize,
+        score: TaskScore::StepsOutsideBox {
+            lower: side("lower", f64::NEG_INFINITY)?,
+            upper: side("upper", f64::INFINITY)?,
+        },
+    })
+}
+
 pub struct DynBenchmark {
     ffi: FfiBenchmarkBox,
     origin: Arc<Origin>,
@@ -789,7 +829,7 @@ impl DynBenchmark {
         let task: Task = info
             .get("task")
             .ok_or_else(|| "field `task` is missing".to_string())
-            .and_then(|t| from_json("field `task`", t))
+            .and_then(task_from_json)
             .map_err(|e| origin.error(&what, e))?;
         check_finite(
             &origin,

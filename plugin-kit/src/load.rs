@@ -43,9 +43,16 @@ impl fmt::Display for LoadError {
 impl std::error::Error for LoadError {}
 
 fn load_error(path: &Path, message: impl Into<String>) -> LoadError {
+    let message = message.into();
+    // Errors of the wrappers already start with the file; say it once.
+    let prefix = format!("{}: ", path.display());
+    let message = match message.strip_prefix(&prefix) {
+        Some(rest) => rest.to_string(),
+        None => message,
+    };
     LoadError {
         path: path.to_path_buf(),
-        message: message.into(),
+        message,
     }
 }
 

@@ -49,6 +49,7 @@ pub fn build(package: &str) -> PathBuf {
 }
 
 /// A fresh plugin directory holding copies of `libs`.
+#[allow(dead_code)] // not every test binary uses it
 pub fn plugin_dir(parent: &Path, name: &str, libs: &[&Path]) -> PathBuf {
     let dir = parent.join(name);
     std::fs::create_dir_all(&dir).unwrap();
