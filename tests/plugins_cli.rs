@@ -85,3 +85,62 @@ fn model_class_template_is_tuned_in_autoselect_next_to_the_built_ins() {
         "{trials:#?}"
     );
 }
+
+#[test]
+fn robot_template_generates_a_dataset_and_is_tuned_for() {
+    let lib = plugin_support::build("mpcfolio-example-robot");
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = plugin_support::plugin_dir(tmp.path(), "plugins", &[&lib]);
+    let list = ok(&["plugins", "list", "--plugins", p(&dir)]);
+    for name in ["two-link-arm", "two-link-arm-heavy-tip"] {
+        let row = list
+            .lines()
+            .find(|l| l.split_whitespace().nth(1) == Some(name))
+            .unwrap_or_else(|| panic!("no {name} in:\n{list}"));
+        assert!(row.starts_with("benchmark"), "{row}");
+        assert!(row.contains("libmpcfolio_example_robot"), "{row}");
+    }
+    let benchmarks = ok(&["benchmarks", "list", "--plugins", p(&dir)]);
+    assert!(benchmarks.contains("two-link-arm"), "{benchmarks}");
+
+    let train = data(tmp.path(), "arm.npz", "two-link-arm", Some(&dir));
+    let info = ok(&["data", "info", p(&train)]);
+    assert!(info.contains("two-link-arm"), "{info}");
+    assert!(info.contains("shoulder"), "{info}");
+    // The same seed gives the same file, through the plugin as through any built-in.
+    let again = data(tmp.path(), "arm-again.npz", "two-link-arm", Some(&dir));
+    assert_eq!(
+        std::fs::read(&train).unwrap(),
+        std::fs::read(&again).unwrap()
+    );
+
+    let run = tmp.path().join("run");
+    ok(&[
+        "tune",
+        "model",
+        "--data",
+        p(&train),
+        "--models",
+        "arx",
+        "--iters",
+        "3",
+        "--jobs",
+        "1",
+        "--out",
+        p(&run),
+        "--plugins",
+        p(&dir),
+    ]);
+    assert!(run.join("incumbent.json").is_file());
+    // Without the plugin the benchmark is unknown, and the message lists what is known.
+    let o = common::mpcfolio(&[
+        "data",
+        "generate",
+        "--benchmark",
+        "two-link-arm",
+        "-o",
+        p(&tmp.path().join("x.npz")),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("unknown benchmark"));
+}
