@@ -144,3 +144,134 @@ fn robot_template_generates_a_dataset_and_is_tuned_for() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("unknown benchmark"));
 }
+
+/// Every bad input of the issue in one plugin directory, next to a good plugin: each is one
+/// short paragraph naming its file, and the host goes on with the rest.
+#[test]
+fn bad_plugins_are_short_errors_naming_the_file_and_the_host_goes_on() {
+    let ridge = plugin_support::build("mpcfolio-example-ridge");
+    let fixtures = plugin_support::build_examples(
+        "mpcfolio-plugin-fixtures",
+        &[
+            "panics",
+            "bad_values",
+            "other_version",
+            "other_layout",
+            "no_root_module",
+        ],
+    );
+    let tmp = tempfile::tempdir().unwrap();
+    let mut libs: Vec<&Path> = fixtures.iter().map(PathBuf::as_path).collect();
+    libs.push(&ridge);
+    let dir = plugin_support::plugin_dir(tmp.path(), "plugins", &libs);
+    let junk = dir.join(format!("libjunk{}", std::env::consts::DLL_SUFFIX));
+    std::fs::write(&junk, "not a library").unwrap();
+    // A clash: the same model class from a second file.
+    let clash_dir = plugin_support::plugin_dir(tmp.path(), "more", &[&ridge]);
+    let clash = clash_dir.join("libridge_copy.so");
+    std::fs::rename(clash_dir.join(ridge.file_name().unwrap()), &clash).unwrap();
+    let missing = tmp.path().join("no-such-dir");
+
+    let o = common::mpcfolio(&[
+        "plugins",
+        "list",
+        "--plugins",
+        p(&dir),
+        "--plugins",
+        p(&clash_dir),
+        "--plugins",
+        p(&missing),
+    ]);
+    assert!(o.status.success());
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    for name in ["Ridge", "Panicky", "NaNModel", "ShortModel", "MLP"] {
+        assert!(
+            stdout
+                .lines()
+                .any(|l| l.split_whitespace().nth(1) == Some(name)),
+            "{name} missing:\n{stdout}"
+        );
+    }
+    let errors: Vec<&str> = stderr.split("error: plugin ").skip(1).collect();
+    let expect = [
+        (p(&missing), "no such plugin directory"),
+        (p(&junk), "not a plugin"),
+        ("libno_root_module", "exports no abi_stable root module"),
+        ("libother_version", "plugin interface 2.0.0"),
+        ("libother_layout", "layout differs"),
+        ("libbad_values", "nan-task"),
+        (p(&clash), "registered by both"),
+    ];
+    for (file, what) in expect {
+        let e = errors
+            .iter()
+            .find(|e| e.starts_with(file) || e.starts_with(&format!("{}/{file}", p(&dir))))
+            .unwrap_or_else(|| panic!("no error for {file}:\n{stderr}"));
+        assert!(e.contains(what), "`{what}` missing from: {e}");
+        assert!(e.lines().count() <= 12, "not one paragraph: {e}");
+    }
+    // The clash names both files.
+    let clash_error = errors
+        .iter()
+        .find(|e| e.contains("registered by both"))
+        .unwrap();
+    assert!(
+        clash_error.contains(p(&ridge_in(&dir, &ridge))),
+        "{clash_error}"
+    );
+
+    // Tuning goes on: the panicking and broken classes' trials fail with messages naming
+    // their library, the good one succeeds.
+    let train = data(tmp.path(), "train.npz", "cartpole-swingup", None);
+    let run = tmp.path().join("run");
+    ok(&[
+        "tune",
+        "model",
+        "--data",
+        p(&train),
+        "--models",
+        "panicky,nanmodel,shortmodel,ridge",
+        "--iters",
+        "8",
+        "--jobs",
+        "2",
+        "--init",
+        "default",
+        "--out",
+        p(&run),
+        "--plugins",
+        p(&dir),
+    ]);
+    let trials = std::fs::read_to_string(run.join("trials.jsonl")).unwrap();
+    let by_class = |class: &str| -> Vec<Value> {
+        trials
+            .lines()
+            .map(|l| serde_json::from_str::<Value>(l).unwrap())
+            .filter(|t| t["config"]["model"] == class)
+            .collect()
+    };
+    for (class, lib, what) in [
+        ("Panicky", "libpanics", "panicked: fit exploded on purpose"),
+        ("ShortModel", "libbad_values", "state_dim 1"),
+    ] {
+        let ts = by_class(class);
+        assert!(!ts.is_empty(), "no {class} trial:\n{trials}");
+        for t in ts {
+            assert_ne!(t["status"], "success", "{t}");
+            let text = t.to_string();
+            assert!(text.contains(lib) && text.contains(what), "{text}");
+        }
+    }
+    for t in by_class("NaNModel") {
+        assert_ne!(t["status"], "success", "{t}");
+    }
+    assert!(
+        by_class("Ridge").iter().any(|t| t["status"] == "success"),
+        "{trials}"
+    );
+}
+
+fn ridge_in(dir: &Path, ridge: &Path) -> PathBuf {
+    dir.join(ridge.file_name().unwrap())
+}

@@ -772,6 +772,13 @@ impl SimSession for DynSession {
 /// A task from JSON. JSON has no infinities (serde_json writes null), so an open side of a
 /// task's box arrives as null and is read back as ±∞.
 fn task_from_json(task: &serde_json::Value) -> std::result::Result<Task, String> {
+    let initial = task.get("initial_state").and_then(|v| v.as_array());
+    if let Some(i) = initial.and_then(|v| v.iter().position(|x| !x.is_number())) {
+        return Err(format!(
+            "field `task.initial_state`: entry {i} is not a finite number (NaN and ±∞ arrive \
+             as null): {task:.200}"
+        ));
+    }
     let score = task.get("score");
     if score.and_then(|s| s.get("kind")).and_then(|k| k.as_str()) != Some("steps-outside-box") {
         return from_json("field `task`", task);

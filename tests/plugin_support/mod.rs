@@ -18,14 +18,14 @@ fn target_and_profile() -> (PathBuf, String) {
     (target.to_path_buf(), profile)
 }
 
-/// `cargo build -p <package>` as a cdylib; the path of the library it wrote.
-pub fn build(package: &str) -> PathBuf {
+fn cargo_build(package: &str, extra: &[&str]) -> (PathBuf, String) {
     static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
     let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let (target, profile) = target_and_profile();
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let mut cmd = Command::new(cargo);
     cmd.args(["build", "--locked", "-p", package])
+        .args(extra)
         .env("CARGO_TARGET_DIR", &target)
         .current_dir(env!("CARGO_MANIFEST_DIR"));
     if profile == "release" {
@@ -37,6 +37,13 @@ pub fn build(package: &str) -> PathBuf {
         "building {package}: {}",
         String::from_utf8_lossy(&out.stderr)
     );
+    (target, profile)
+}
+
+/// `cargo build -p <package>` as a cdylib; the path of the library it wrote.
+#[allow(dead_code)] // not every test binary uses it
+pub fn build(package: &str) -> PathBuf {
+    let (target, profile) = cargo_build(package, &[]);
     let file = format!(
         "{}{}{}",
         std::env::consts::DLL_PREFIX,
@@ -46,6 +53,25 @@ pub fn build(package: &str) -> PathBuf {
     let lib = target.join(&profile).join(file);
     assert!(lib.is_file(), "{} was not built", lib.display());
     lib
+}
+
+/// The cdylib examples of `package` (`cargo build --examples`), by name.
+#[allow(dead_code)] // not every test binary uses it
+pub fn build_examples(package: &str, names: &[&str]) -> Vec<PathBuf> {
+    let (target, profile) = cargo_build(package, &["--examples"]);
+    names
+        .iter()
+        .map(|name| {
+            let file = format!(
+                "{}{name}{}",
+                std::env::consts::DLL_PREFIX,
+                std::env::consts::DLL_SUFFIX
+            );
+            let lib = target.join(&profile).join("examples").join(file);
+            assert!(lib.is_file(), "{} was not built", lib.display());
+            lib
+        })
+        .collect()
 }
 
 /// A fresh plugin directory holding copies of `libs`.
