@@ -9,7 +9,7 @@
 use mpcfolio_core::data::Dataset;
 use mpcfolio_core::plugin::{Model, ModelClass, Registry};
 use mpcfolio_core::space::Configuration;
-use mpcfolio_plugin_kit::conformance::data_of_linear_system;
+use mpcfolio_plugin_kit::conformance::{data_of_linear_system, through_ffi};
 use mpcfolio_plugin_kit::load_file;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -128,9 +128,20 @@ fn main() {
         let config = fixed.space().canonical(&config).unwrap();
         let a = fixed.fit(&data, &config, 0).unwrap();
         let b = dynamic.fit(&data, &config, 0).unwrap();
+        // The same machine code behind the FFI objects: the boundary's cost alone, without the
+        // code-layout differences between two compilations of the class.
+        let c = through_ffi(fixed.clone()).fit(&data, &config, 0).unwrap();
+        let label = match class {
+            "MLP" => format!("MLP {} hidden", config["hidden_size_1"]),
+            _ => class.to_string(),
+        };
         report(
-            &format!("{class} {config}"),
+            &format!("{label}, cdylib"),
             compare(a.as_ref(), b.as_ref(), &data, reps),
+        );
+        report(
+            &format!("{label}, in-process FFI"),
+            compare(a.as_ref(), c.as_ref(), &data, reps),
         );
     }
     // The template against its own rlib, the smallest prediction (so the largest share).
@@ -140,7 +151,12 @@ fn main() {
     let a = fixed.fit(&data, &config, 0).unwrap();
     let b = dynamic.fit(&data, &config, 0).unwrap();
     report(
-        "Ridge (template)",
+        "Ridge (template), cdylib",
         compare(a.as_ref(), b.as_ref(), &data, reps),
+    );
+    let c = through_ffi(Arc::new(fixed)).fit(&data, &config, 0).unwrap();
+    report(
+        "Ridge (template), in-process FFI",
+        compare(a.as_ref(), c.as_ref(), &data, reps),
     );
 }
