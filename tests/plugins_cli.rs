@@ -133,16 +133,16 @@ fn robot_template_generates_a_dataset_and_is_tuned_for() {
     ]);
     assert!(run.join("incumbent.json").is_file());
     // Without the plugin the benchmark is unknown, and the message lists what is known.
-    let o = common::mpcfolio(&[
+    let x = tmp.path().join("x.npz");
+    let args = [
         "data",
         "generate",
         "--benchmark",
         "two-link-arm",
         "-o",
-        p(&tmp.path().join("x.npz")),
-    ]);
-    assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("unknown benchmark"));
+        p(&x),
+    ];
+    common::user_error(&args, &["unknown benchmark", "cartpole-swingup"]);
 }
 
 /// Every bad input of the issue in one plugin directory, next to a good plugin: each is one

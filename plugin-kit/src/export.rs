@@ -123,7 +123,7 @@ impl FfiModel for ExportModel {
     ) -> FfiResult<()> {
         guard("predict_batch", || {
             let (d, m) = self.dims();
-            let rows = if d == 0 { 0 } else { states.len() / d };
+            let rows = states.len().checked_div(d).unwrap_or(0);
             check_len("predict_batch states", states.len(), rows * d)?;
             check_len("predict_batch controls", controls.len(), rows * m)?;
             check_len("predict_batch output", out.len(), rows * d)?;

@@ -7,8 +7,13 @@
 //! Methods are only ever added at the end of a trait (after its `last_prefix_field`), so a
 //! host of interface 1.x loads plugins of any 1.y.
 
-// abi_stable's `sabi_trait` expansion defines impls inside a const block.
-#![allow(non_local_definitions)]
+// abi_stable's `sabi_trait` expansion defines impls inside a const block, and its vtable
+// entries for `FfiCost::stage_derivatives` (five output slices) are long.
+#![allow(
+    non_local_definitions,
+    clippy::too_many_arguments,
+    clippy::type_complexity
+)]
 
 use abi_stable::library::RootModule;
 use abi_stable::sabi_types::VersionStrings;
@@ -155,7 +160,6 @@ pub trait FfiCost: Send + Sync {
     fn stage(&self, x: RSlice<'_, f64>, u: RSlice<'_, f64>) -> FfiResult<f64>;
     fn terminal(&self, x: RSlice<'_, f64>) -> FfiResult<f64>;
     /// Writes lx, lu, lxx, luu, lux; Ok(false) when not differentiable.
-    #[allow(clippy::too_many_arguments)]
     fn stage_derivatives(
         &self,
         x: RSlice<'_, f64>,

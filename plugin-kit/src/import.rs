@@ -460,7 +460,7 @@ pub fn import_ocp(ocp: FfiOcp, origin: &Arc<Origin>) -> Result<Ocp> {
         quadratic,
     };
     let pairs = |what: &str, flat: &[f64]| {
-        if flat.len() % 2 != 0 {
+        if !flat.len().is_multiple_of(2) {
             return Err(origin.error(
                 what,
                 format!(
