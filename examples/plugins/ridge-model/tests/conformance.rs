@@ -21,3 +21,16 @@ fn ridge_passes_the_conformance_checks() {
     )
     .unwrap();
 }
+
+#[test]
+fn ridge_models_drive_lqr_in_a_short_closed_loop() {
+    use mpcfolio_plugin_kit::conformance::{check_closed_loop, optimizer_through_ffi};
+    use std::sync::Arc;
+    let data = data_of_linear_system(3);
+    let lqr = mpcfolio_optimizers::lqr::Lqr;
+    check_closed_loop(&Ridge, &lqr, &data, 30).unwrap();
+    // Both sides across the boundary: the optimizer plugin plans with the host's model.
+    let ridge = through_ffi(Arc::new(Ridge));
+    let lqr = optimizer_through_ffi(Arc::new(lqr));
+    check_closed_loop(ridge.as_ref(), lqr.as_ref(), &data, 30).unwrap();
+}
