@@ -132,6 +132,23 @@ impl FfiModel for ExportModel {
         })
     }
 
+    fn predict_batch_f32(
+        &self,
+        states: RSlice<'_, f64>,
+        controls: RSlice<'_, f64>,
+        mut out: RSliceMut<'_, f64>,
+    ) -> FfiResult<()> {
+        guard("predict_batch_f32", || {
+            let (d, m) = self.dims();
+            let rows = states.len().checked_div(d).unwrap_or(0);
+            check_len("predict_batch_f32 states", states.len(), rows * d)?;
+            check_len("predict_batch_f32 controls", controls.len(), rows * m)?;
+            check_len("predict_batch_f32 output", out.len(), rows * d)?;
+            self.0.predict_batch_f32(&states, &controls, &mut out);
+            Ok(())
+        })
+    }
+
     fn parameters(&self) -> FfiResult<RString> {
         guard("parameters", || to_json_text(&self.0.parameters()))
     }

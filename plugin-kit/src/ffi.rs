@@ -139,6 +139,13 @@ pub trait FfiModel: Send + Sync {
         controls: RSlice<'_, f64>,
         out: RSliceMut<'_, f64>,
     ) -> FfiResult<()>;
+    /// `Model::predict_batch_f32` (single-precision products where the model has them).
+    fn predict_batch_f32(
+        &self,
+        states: RSlice<'_, f64>,
+        controls: RSlice<'_, f64>,
+        out: RSliceMut<'_, f64>,
+    ) -> FfiResult<()>;
     /// The fitted parameters as JSON text.
     fn parameters(&self) -> FfiResult<RString>;
     fn linear_form(&self) -> FfiResult<ROption<FfiLinearForm>>;

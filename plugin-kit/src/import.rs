@@ -301,6 +301,19 @@ impl Model for DynModel {
         }
     }
 
+    fn predict_batch_f32(&self, states: &[f64], controls: &[f64], out: &mut [f64]) {
+        let r = self.ffi.predict_batch_f32(
+            RSlice::from_slice(states),
+            RSlice::from_slice(controls),
+            RSliceMut::from_mut_slice(out),
+        );
+        if let RResult::RErr(e) = r {
+            self.origin
+                .warn(&format!("{} predict_batch_f32", self.label), &e);
+            out.fill(f64::NAN);
+        }
+    }
+
     fn parameters(&self) -> serde_json::Value {
         let parsed = match self.ffi.parameters() {
             RResult::ROk(text) => parse_json("parameters", &text),
