@@ -84,12 +84,13 @@ pub fn run(cmd: PluginsCommand) -> Result<()> {
     }
     if !json {
         for lib in libraries {
+            let count = lib.plugins.len();
             eprintln!(
-                "loaded {} ({} {}): {} plugins",
+                "loaded {} ({} {}): {count} plugin{}",
                 lib.path.display(),
                 lib.crate_name,
                 lib.version,
-                lib.plugins.len()
+                if count == 1 { "" } else { "s" }
             );
         }
     }
