@@ -23,6 +23,25 @@ use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, OnceLock};
 
+/// The name, version, description and space accessors every wrapped plugin class shares (the
+/// fields of the same names, read from its info JSON at load time).
+macro_rules! class_metadata {
+    () => {
+        fn name(&self) -> &str {
+            &self.name
+        }
+        fn version(&self) -> &str {
+            &self.version
+        }
+        fn description(&self) -> &str {
+            &self.description
+        }
+        fn space(&self) -> ConfigSpace {
+            self.space.clone()
+        }
+    };
+}
+
 /// Where FFI objects come from (a library file, or "the host"), for every message about them.
 #[derive(Debug)]
 pub struct Origin {
@@ -166,18 +185,7 @@ impl DynModelClass {
 }
 
 impl ModelClass for DynModelClass {
-    fn name(&self) -> &str {
-        &self.name
-    }
-    fn version(&self) -> &str {
-        &self.version
-    }
-    fn description(&self) -> &str {
-        &self.description
-    }
-    fn space(&self) -> ConfigSpace {
-        self.space.clone()
-    }
+    class_metadata!();
     fn capabilities(&self) -> ModelCapabilities {
         self.capabilities
     }
@@ -532,18 +540,7 @@ impl DynOptimizer {
 }
 
 impl OptimizerClass for DynOptimizer {
-    fn name(&self) -> &str {
-        &self.name
-    }
-    fn version(&self) -> &str {
-        &self.version
-    }
-    fn description(&self) -> &str {
-        &self.description
-    }
-    fn space(&self) -> ConfigSpace {
-        self.space.clone()
-    }
+    class_metadata!();
     fn needs(&self) -> OptimizerNeeds {
         self.needs
     }
@@ -650,18 +647,7 @@ impl DynSimulatorClass {
 }
 
 impl SimulatorClass for DynSimulatorClass {
-    fn name(&self) -> &str {
-        &self.name
-    }
-    fn version(&self) -> &str {
-        &self.version
-    }
-    fn description(&self) -> &str {
-        &self.description
-    }
-    fn space(&self) -> ConfigSpace {
-        self.space.clone()
-    }
+    class_metadata!();
     fn open(&self, path: &Path, config: &Configuration) -> Result<Arc<dyn Simulator>> {
         let path_text = path.to_string_lossy();
         let config = config_text(config);
