@@ -354,4 +354,9 @@ fn transformers_and_a_warm_start_from_the_command_line() {
     let o = mpcfolio(&a);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("x=5:-5"));
+    let mut a = args(&d, &run2, "3");
+    a.extend(["--state-bounds", "x=-inf:5"]);
+    let o = mpcfolio(&a);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("must be finite"));
 }

@@ -507,7 +507,7 @@ fn tune_model(a: ModelArgs) -> Result<()> {
     Ok(())
 }
 
-/// NAME=LO:HI (LO and HI may be ±inf).
+/// NAME=LO:HI with finite LO ≤ HI (run and controller files are JSON, which has no ±inf).
 fn parse_range(text: &str) -> std::result::Result<(String, f64, f64), String> {
     let (name, range) = text
         .split_once('=')
@@ -521,7 +521,12 @@ fn parse_range(text: &str) -> std::result::Result<(String, f64, f64), String> {
             .map_err(|_| format!("`{text}`: `{v}` is not a number"))
     };
     let (lo, hi) = (number(lo)?, number(hi)?);
-    if lo.is_nan() || hi.is_nan() || lo > hi {
+    if !(lo.is_finite() && hi.is_finite()) {
+        return Err(format!(
+            "`{text}`: LO and HI must be finite (for a one-sided bound give a large number)"
+        ));
+    }
+    if lo > hi {
         return Err(format!("`{text}`: need LO ≤ HI"));
     }
     Ok((name.trim().to_string(), lo, hi))
