@@ -48,8 +48,9 @@
 //! `Fallback` to the previous plan's next control, or `Failed` when no plan is left (none yet,
 //! or all H of its controls used).
 //!
-//! Unlike the other optimizers a control step allocates (the QP's matrices and Clarabel's
-//! workspace are built per QP).
+//! The QP's sparsity pattern is fixed per controller, so one Clarabel solver is set up on the
+//! first QP and updated in place after that (`QpWorkspace`): a control step allocates nothing
+//! of ours; Clarabel's `solve` itself allocates once per call.
 
 // Row-major matrix arithmetic reads best with explicit indices.
 #![allow(clippy::needless_range_loop)]
@@ -151,6 +152,7 @@ pub struct DtController {
     lower: Vec<f64>,
     upper: Vec<f64>,
     radius0: Vec<f64>,
+    radius: Vec<f64>,
     // The iterate: states (H+1)×d (z_0 the current state), controls H×m.
     zs: Vec<f64>,
     us: Vec<f64>,
@@ -169,17 +171,222 @@ pub struct DtController {
     terminal: CostDerivatives,
     pred: Vec<f64>,
     stats: DtStats,
+    qp: QpWorkspace,
 }
 
 /// Why a QP could not be used.
 struct QpFailure(String);
 
-/// A solved QP: the step, the largest multiplier of the dynamics and state-bound rows, and
-/// the model's value gᵀw + ½wᵀPw.
+/// A solved QP (its step is in `QpWorkspace::w`): the largest multiplier of the dynamics and
+/// state-bound rows, and the model's value gᵀw + ½wᵀPw.
 struct QpStep {
-    w: Vec<f64>,
     multiplier: f64,
     model: f64,
+}
+
+/// The QP of every SQP iteration, built once per controller: its sparsity pattern is fixed
+/// (dense stage and terminal blocks in P, dense A_t and B_t blocks and the bound rows in A), so
+/// an iteration writes values in place and updates one Clarabel solver instead of setting up
+/// a new one.
+struct QpWorkspace {
+    nvar: usize,
+    n_eq: usize,
+    n_state: usize,
+    p: CscMatrix<f64>,
+    /// Position in `p.nzval` of each block entry (r ≤ c, blocks in order), then of the
+    /// diagonal of each variable without a block; filled by `write_block`.
+    p_index: Vec<usize>,
+    /// The number of block entries in `p_index`.
+    blocks_end: usize,
+    a: CscMatrix<f64>,
+    /// Position in `a.nzval` of each constraint entry, in `solve_qp`'s order.
+    a_index: Vec<usize>,
+    q: Vec<f64>,
+    b: Vec<f64>,
+    cones: Vec<SupportedConeT<f64>>,
+    solver: Option<DefaultSolver<f64>>,
+    w: Vec<f64>,
+    /// A k × k block and its Cholesky scratch (k ≤ n + m).
+    block: Vec<f64>,
+    factor: Vec<f64>,
+}
+
+/// `CscMatrix` of the distinct (row, col) entries in order, and each entry's position in its
+/// `nzval` (the triplets carry their ordinal + 1, so no value is a structural zero).
+fn pattern(rows: usize, cols: usize, entries: &[(usize, usize)]) -> (CscMatrix<f64>, Vec<usize>) {
+    let (ri, ci): (Vec<usize>, Vec<usize>) = entries.iter().copied().unzip();
+    let ordinals = (1..=entries.len()).map(|k| k as f64).collect();
+    let mut m = CscMatrix::new_from_triplets(rows, cols, ri, ci, ordinals);
+    let mut index = vec![0; entries.len()];
+    for (at, v) in m.nzval.iter().enumerate() {
+        index[*v as usize - 1] = at;
+    }
+    m.nzval.fill(0.0);
+    (m, index)
+}
+
+impl QpWorkspace {
+    fn new(dims: Dims, h: usize, ocp: &Ocp) -> Self {
+        let Dims { n, m, d } = dims;
+        let nu = h * m;
+        let nvar = nu + h * d;
+        let iu = |t: usize, i: usize| t * m + i;
+        let iz = |t: usize, j: usize| nu + (t - 1) * d + j;
+        let mut p_entries = Vec::new();
+        let mut push_block = |idx: &[usize]| {
+            for a in 0..idx.len() {
+                for b in a..idx.len() {
+                    let (r, c) = (idx[a].min(idx[b]), idx[a].max(idx[b]));
+                    p_entries.push((r, c));
+                }
+            }
+        };
+        for t in 0..h {
+            let nx = if t == 0 { 0 } else { n };
+            let idx: Vec<usize> = (0..nx)
+                .map(|i| iz(t, i))
+                .chain((0..m).map(|i| iu(t, i)))
+                .collect();
+            push_block(&idx);
+        }
+        let idx: Vec<usize> = (0..n).map(|i| iz(h, i)).collect();
+        push_block(&idx);
+        // The states n..d of a model state beyond the system's (history, lifting) have no cost
+        // block: only the ridge.
+        let mut covered = vec![false; nvar];
+        for &(r, c) in &p_entries {
+            if r == c {
+                covered[r] = true;
+            }
+        }
+        let blocks_end = p_entries.len();
+        let extra: Vec<usize> = (0..nvar).filter(|&k| !covered[k]).collect();
+        p_entries.extend(extra.iter().map(|&k| (k, k)));
+        let (p, p_index) = pattern(nvar, nvar, &p_entries);
+
+        let mut a_entries = Vec::new();
+        let mut row = 0;
+        for t in 0..h {
+            for r in 0..d {
+                a_entries.push((row, iz(t + 1, r)));
+                if t > 0 {
+                    a_entries.extend((0..d).map(|c| (row, iz(t, c))));
+                }
+                a_entries.extend((0..m).map(|c| (row, iu(t, c))));
+                row += 1;
+            }
+        }
+        let n_eq = row;
+        if let Some(sb) = &ocp.state_bounds {
+            for t in 1..=h {
+                for (i, (lo, hi)) in sb.iter().enumerate() {
+                    for finite in [hi.is_finite(), lo.is_finite()] {
+                        if finite {
+                            a_entries.push((row, iz(t, i)));
+                            row += 1;
+                        }
+                    }
+                }
+            }
+        }
+        let n_state = row - n_eq;
+        for t in 0..h {
+            for i in 0..m {
+                a_entries.push((row, iu(t, i)));
+                a_entries.push((row + 1, iu(t, i)));
+                row += 2;
+            }
+        }
+        let (a, a_index) = pattern(row, nvar, &a_entries);
+        let mut cones: Vec<SupportedConeT<f64>> = vec![ZeroConeT(n_eq)];
+        if row > n_eq {
+            cones.push(NonnegativeConeT(row - n_eq));
+        }
+        let k = n.max(d) + m;
+        QpWorkspace {
+            nvar,
+            n_eq,
+            n_state,
+            p,
+            p_index,
+            blocks_end,
+            a,
+            a_index,
+            q: vec![0.0; nvar],
+            b: vec![0.0; row],
+            cones,
+            solver: None,
+            w: vec![0.0; nvar],
+            block: vec![0.0; k * k],
+            factor: vec![0.0; k * k],
+        }
+    }
+
+    /// Writes the symmetric k × k `block` (made positive semi-definite) plus the ridge into P
+    /// at the block entries from `entry` on; returns the next block's first entry. The ridge
+    /// of variables without a block comes after the last block.
+    fn write_block(&mut self, k: usize, entry: usize) -> usize {
+        if !self.semidefinite(k) {
+            project_psd(&mut self.block[..k * k], k);
+        }
+        let mut e = entry;
+        for a in 0..k {
+            for b in a..k {
+                let v = self.block[a * k + b] + if a == b { RIDGE } else { 0.0 };
+                self.p.nzval[self.p_index[e]] = v;
+                e += 1;
+            }
+        }
+        if e == self.blocks_end {
+            for &at in &self.p_index[e..] {
+                self.p.nzval[at] = RIDGE;
+            }
+        }
+        e
+    }
+
+    /// Whether block + (RIDGE/2)·I is positive definite (Cholesky in `factor`): then the block,
+    /// with P's ridge, needs no projection. No allocation.
+    fn semidefinite(&mut self, k: usize) -> bool {
+        let f = &mut self.factor[..k * k];
+        f.copy_from_slice(&self.block[..k * k]);
+        for i in 0..k {
+            f[i * k + i] += 0.5 * RIDGE;
+        }
+        for j in 0..k {
+            let mut s = f[j * k + j];
+            for p in 0..j {
+                s -= f[j * k + p] * f[j * k + p];
+            }
+            // NaN is not positive either.
+            if s.is_nan() || s <= 0.0 {
+                return false;
+            }
+            let l = s.sqrt();
+            f[j * k + j] = l;
+            for i in j + 1..k {
+                let mut s = f[i * k + j];
+                for p in 0..j {
+                    s -= f[i * k + p] * f[j * k + p];
+                }
+                f[i * k + j] = s / l;
+            }
+        }
+        true
+    }
+}
+
+/// The nearest positive semi-definite matrix (negative eigenvalues clipped to 0). Allocates;
+/// reached only by a non-convex cost Hessian.
+fn project_psd(block: &mut [f64], k: usize) {
+    let eig = DMatrix::from_row_slice(k, k, block).symmetric_eigen();
+    let clipped = eig.eigenvalues.map(|v| v.max(0.0));
+    let psd = &eig.eigenvectors * DMatrix::from_diagonal(&clipped) * eig.eigenvectors.transpose();
+    for a in 0..k {
+        for b in 0..k {
+            block[a * k + b] = psd[(a, b)];
+        }
+    }
 }
 
 impl DtController {
@@ -206,6 +413,7 @@ impl DtController {
         }
         let (lower, upper) = ocp.control_bounds.iter().copied().unzip();
         let radius0 = common::range_scale(&ocp.control_bounds, 1.0, UNBOUNDED_RADIUS);
+        let qp = QpWorkspace::new(dm, h, &ocp);
         Ok(DtController {
             settings,
             cost: common::CostFn::new(&ocp.cost),
@@ -214,6 +422,7 @@ impl DtController {
             dims: dm,
             lower,
             upper,
+            radius: radius0.clone(),
             radius0,
             zs: vec![0.0; (h + 1) * d],
             us: vec![0.0; h * m],
@@ -229,6 +438,7 @@ impl DtController {
             terminal: CostDerivatives::new(n, m),
             pred: vec![0.0; h * d],
             stats: DtStats::default(),
+            qp,
         })
     }
 
@@ -358,186 +568,174 @@ impl DtController {
             && common::all_finite(&self.fb)
     }
 
-    /// Builds and solves the QP at the iterate with trust region `radius` (per control).
-    fn solve_qp(&self, radius: &[f64]) -> std::result::Result<QpStep, QpFailure> {
+    /// Fills the QP at the iterate with trust region `radius` (per control) into the
+    /// workspace and solves it; the step is left in `self.qp.w`.
+    fn solve_qp(&mut self, radius: &[f64]) -> std::result::Result<QpStep, QpFailure> {
         let Dims { n, m, d } = self.dims;
         let h = self.settings.horizon;
         let dt = self.ocp.dt;
+        let qp = &mut self.qp;
         let nu = h * m;
-        let nvar = nu + h * d;
         let iu = |t: usize, i: usize| t * m + i;
         let iz = |t: usize, j: usize| nu + (t - 1) * d + j;
 
-        // Objective: upper-triangular triplets of P and the gradient q.
-        let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
-        let mut q = vec![0.0; nvar];
-        let mut push_block = |idx: &[usize], block: DMatrix<f64>| {
-            let k = idx.len();
-            let eig = block.symmetric_eigen();
-            let clipped = eig.eigenvalues.map(|v| v.max(0.0));
-            let psd =
-                &eig.eigenvectors * DMatrix::from_diagonal(&clipped) * eig.eigenvectors.transpose();
-            for a in 0..k {
-                for b in 0..k {
-                    let (r, c) = (idx[a], idx[b]);
-                    if r <= c && psd[(a, b)] != 0.0 {
-                        pi.push(r);
-                        pj.push(c);
-                        pv.push(psd[(a, b)]);
-                    }
-                }
-            }
-        };
+        // Objective: the stage and terminal blocks, each made positive semi-definite.
+        qp.q.fill(0.0);
+        let mut entry = 0;
         for t in 0..h {
             let l = &self.stage[t];
             let nx = if t == 0 { 0 } else { n };
-            let mut idx = Vec::with_capacity(nx + m);
+            let k = nx + m;
             for i in 0..nx {
-                idx.push(iz(t, i));
-                q[iz(t, i)] += dt * l.lx[i];
+                qp.q[iz(t, i)] += dt * l.lx[i];
             }
             for i in 0..m {
-                idx.push(iu(t, i));
-                q[iu(t, i)] += dt * l.lu[i];
+                qp.q[iu(t, i)] += dt * l.lu[i];
             }
-            let block = DMatrix::from_fn(nx + m, nx + m, |a, b| {
-                let v = match (a < nx, b < nx) {
-                    (true, true) => l.lxx[a * n + b],
-                    (false, false) => l.luu[(a - nx) * m + (b - nx)],
-                    (false, true) => l.lux[(a - nx) * n + b],
-                    (true, false) => l.lux[(b - nx) * n + a],
-                };
-                dt * v
-            });
-            let sym = (&block + block.transpose()) * 0.5;
-            push_block(&idx, sym);
-        }
-        {
-            let idx: Vec<usize> = (0..n).map(|i| iz(h, i)).collect();
-            for i in 0..n {
-                q[iz(h, i)] += self.terminal.lx[i];
+            for a in 0..k {
+                for b in 0..k {
+                    let v = match (a < nx, b < nx) {
+                        (true, true) => 0.5 * (l.lxx[a * n + b] + l.lxx[b * n + a]),
+                        (false, false) => {
+                            let (a, b) = (a - nx, b - nx);
+                            0.5 * (l.luu[a * m + b] + l.luu[b * m + a])
+                        }
+                        (false, true) => l.lux[(a - nx) * n + b],
+                        (true, false) => l.lux[(b - nx) * n + a],
+                    };
+                    qp.block[a * k + b] = dt * v;
+                }
             }
-            let block = DMatrix::from_fn(n, n, |a, b| self.terminal.lxx[a * n + b]);
-            let sym = (&block + block.transpose()) * 0.5;
-            push_block(&idx, sym);
+            entry = qp.write_block(k, entry);
         }
-        for k in 0..nvar {
-            pi.push(k);
-            pj.push(k);
-            pv.push(RIDGE);
+        for i in 0..n {
+            qp.q[iz(h, i)] += self.terminal.lx[i];
         }
-        let p = CscMatrix::new_from_triplets(nvar, nvar, pi.clone(), pj.clone(), pv.clone());
+        for a in 0..n {
+            for b in 0..n {
+                qp.block[a * n + b] =
+                    0.5 * (self.terminal.lxx[a * n + b] + self.terminal.lxx[b * n + a]);
+            }
+        }
+        qp.write_block(n, entry);
 
-        // Constraints A w + s = b: dynamics (s = 0), then bounds (s ≥ 0).
-        let (mut ai, mut aj, mut av) = (Vec::new(), Vec::new(), Vec::new());
-        let mut b = Vec::new();
+        // Constraints A w + s = b: dynamics (s = 0), then bounds (s ≥ 0), in the pattern's
+        // order (`QpWorkspace::new`).
+        let mut a_at = 0;
+        let mut set = |v: f64| {
+            qp.a.nzval[qp.a_index[a_at]] = v;
+            a_at += 1;
+        };
+        let mut row = 0;
         for t in 0..h {
             let a_t = &self.fa[t * d * d..(t + 1) * d * d];
             let b_t = &self.fb[t * d * m..(t + 1) * d * m];
             for r in 0..d {
-                let row = t * d + r;
-                ai.push(row);
-                aj.push(iz(t + 1, r));
-                av.push(1.0);
+                set(1.0);
                 if t > 0 {
                     for c in 0..d {
-                        if a_t[r * d + c] != 0.0 {
-                            ai.push(row);
-                            aj.push(iz(t, c));
-                            av.push(-a_t[r * d + c]);
-                        }
+                        set(-a_t[r * d + c]);
                     }
                 }
                 for c in 0..m {
-                    if b_t[r * m + c] != 0.0 {
-                        ai.push(row);
-                        aj.push(iu(t, c));
-                        av.push(-b_t[r * m + c]);
-                    }
+                    set(-b_t[r * m + c]);
                 }
-                b.push(self.fz[t * d + r] - self.zs[(t + 1) * d + r]);
+                qp.b[row] = self.fz[t * d + r] - self.zs[(t + 1) * d + r];
+                row += 1;
             }
         }
-        let n_eq = h * d;
-        let mut add = |col: usize, sign: f64, rhs: f64, b: &mut Vec<f64>| {
-            ai.push(b.len());
-            aj.push(col);
-            av.push(sign);
-            b.push(rhs);
-        };
-        // State bounds first (their multipliers enter ν), then the controls' boxes.
         if let Some(sb) = &self.ocp.state_bounds {
             for t in 1..=h {
                 for (i, (lo, hi)) in sb.iter().enumerate() {
                     let x = self.zs[t * d + i];
                     if hi.is_finite() {
-                        add(iz(t, i), 1.0, hi - x, &mut b);
+                        set(1.0);
+                        qp.b[row] = hi - x;
+                        row += 1;
                     }
                     if lo.is_finite() {
-                        add(iz(t, i), -1.0, x - lo, &mut b);
+                        set(-1.0);
+                        qp.b[row] = x - lo;
+                        row += 1;
                     }
                 }
             }
         }
-        let n_state = b.len() - n_eq;
         for t in 0..h {
             for i in 0..m {
                 let u = self.us[t * m + i];
-                let hi = (self.upper[i] - u).min(radius[i]);
-                let lo = (self.lower[i] - u).max(-radius[i]);
-                if hi.is_finite() {
-                    add(iu(t, i), 1.0, hi, &mut b);
-                }
-                if lo.is_finite() {
-                    add(iu(t, i), -1.0, -lo, &mut b);
-                }
+                set(1.0);
+                qp.b[row] = (self.upper[i] - u).min(radius[i]);
+                set(-1.0);
+                qp.b[row + 1] = -(self.lower[i] - u).max(-radius[i]);
+                row += 2;
             }
         }
-        let rows = b.len();
-        let a = CscMatrix::new_from_triplets(rows, nvar, ai, aj, av);
-        let mut cones: Vec<SupportedConeT<f64>> = vec![ZeroConeT(n_eq)];
-        if rows > n_eq {
-            cones.push(NonnegativeConeT(rows - n_eq));
-        }
-        let settings = DefaultSettings {
-            verbose: false,
-            ..DefaultSettings::default()
+        debug_assert_eq!(row, qp.b.len());
+
+        let solver = match &mut qp.solver {
+            Some(solver) => {
+                let updated = solver
+                    .update_P(&qp.p.nzval)
+                    .and_then(|_| solver.update_q(&qp.q))
+                    .and_then(|_| solver.update_A(&qp.a.nzval))
+                    .and_then(|_| solver.update_b(&qp.b));
+                updated.map_err(|e| QpFailure(format!("the QP could not be updated: {e}")))?;
+                solver
+            }
+            None => {
+                let settings = DefaultSettings {
+                    verbose: false,
+                    // Data updates need the problem as given (no rows removed).
+                    presolve_enable: false,
+                    ..DefaultSettings::default()
+                };
+                let solver = DefaultSolver::new(&qp.p, &qp.q, &qp.a, &qp.b, &qp.cones, settings)
+                    .map_err(|e| QpFailure(format!("the QP could not be set up: {e}")))?;
+                qp.solver.insert(solver)
+            }
         };
-        let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings)
-            .map_err(|e| QpFailure(format!("the QP could not be set up: {e}")))?;
         solver.solve();
         let status = solver.solution.status;
         if !matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
             return Err(QpFailure(format!("the QP was not solved: {status:?}")));
         }
-        let w = solver.solution.x.clone();
-        if !common::all_finite(&w) {
+        qp.w.copy_from_slice(&solver.solution.x);
+        if !common::all_finite(&qp.w) {
             return Err(QpFailure("the QP's solution is not finite".into()));
         }
-        let multiplier = solver.solution.z[..n_eq + n_state]
+        let multiplier = solver.solution.z[..qp.n_eq + qp.n_state]
             .iter()
             .fold(0.0f64, |acc, v| acc.max(v.abs()));
+        // gᵀw + ½wᵀPw with P's upper triangle.
         let mut model = 0.0;
-        for k in 0..nvar {
-            model += q[k] * w[k];
+        for (k, qk) in qp.q.iter().enumerate() {
+            model += qk * qp.w[k];
         }
-        for ((r, c), v) in pi.iter().zip(&pj).zip(&pv) {
-            let f = if r == c { 0.5 } else { 1.0 };
-            model += f * v * w[*r] * w[*c];
+        for c in 0..qp.nvar {
+            for at in qp.p.colptr[c]..qp.p.colptr[c + 1] {
+                let r = qp.p.rowval[at];
+                let f = if r == c { 0.5 } else { 1.0 };
+                model += f * qp.p.nzval[at] * qp.w[r] * qp.w[c];
+            }
         }
-        Ok(QpStep {
-            w,
-            multiplier,
-            model,
-        })
+        Ok(QpStep { multiplier, model })
     }
 
     /// The SQP loop from the warm start; the QPs solved, or the reason it failed.
     fn optimise(&mut self) -> std::result::Result<usize, String> {
+        // The trust region's buffer lives in the controller (no allocation per step).
+        let mut radius = std::mem::take(&mut self.radius);
+        radius.copy_from_slice(&self.radius0);
+        let result = self.sqp(&mut radius);
+        self.radius = radius;
+        result
+    }
+
+    fn sqp(&mut self, radius: &mut [f64]) -> std::result::Result<usize, String> {
         let Dims { m, d, .. } = self.dims;
         let h = self.settings.horizon;
         let nu = h * m;
-        let mut radius = self.radius0.clone();
         let mut penalty = 0.0f64;
         let (mut j, mut infeasibility) = self.evaluate(false);
         self.stats = DtStats {
@@ -549,16 +747,16 @@ impl DtController {
             if !self.linearise() {
                 return Err("non-finite model Jacobians or cost derivatives".into());
             }
-            let step = self.solve_qp(&radius).map_err(|QpFailure(e)| e)?;
+            let step = self.solve_qp(radius).map_err(|QpFailure(e)| e)?;
             qps += 1;
             penalty = penalty.max(1.5 * step.multiplier);
             self.us_new.copy_from_slice(&self.us);
             self.zs_new.copy_from_slice(&self.zs);
             for k in 0..nu {
-                self.us_new[k] += step.w[k];
+                self.us_new[k] += self.qp.w[k];
             }
             for k in 0..h * d {
-                self.zs_new[d + k] += step.w[nu + k];
+                self.zs_new[d + k] += self.qp.w[nu + k];
             }
             for t in 0..h {
                 clamp(
@@ -574,7 +772,7 @@ impl DtController {
             let predicted = -step.model + penalty * infeasibility;
             let (j_new, inf_new) = self.evaluate(true);
             let merit_new = j_new + penalty * inf_new;
-            let largest = step.w.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            let largest = self.qp.w.iter().fold(0.0f64, |a, v| a.max(v.abs()));
             let tiny = predicted.is_finite() && predicted <= 1e-12 * (1.0 + merit.abs());
             let rho = (merit - merit_new) / predicted;
             let accept = merit_new.is_finite() && (tiny || !merit.is_finite() || rho > 1e-4);

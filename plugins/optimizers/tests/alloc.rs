@@ -1,8 +1,9 @@
 //! No allocation per control step: a counting global allocator around steady-state control
-//! steps of every optimizer, with an allocation-free model and cost. The count is over every
-//! thread (MPPI and CEM roll out on rayon's workers), so the tests here run one at a time, and
-//! the control steps run on a rayon worker as in tuning (from outside the pool, rayon's
-//! shared injection queue allocates a block every 64 jobs).
+//! steps of every optimizer, with an allocation-free model and cost. It counts on the test's
+//! thread and on the workers of the tests' rayon pool (MPPI and CEM roll out there), not on the
+//! test harness's threads; the tests here run one at a time, and the control steps run on a
+//! rayon worker as in tuning (from outside the pool, rayon's shared injection queue allocates
+//! a block every 64 jobs).
 
 mod common;
 
@@ -12,6 +13,7 @@ use mpcfolio_core::control::Ocp;
 use mpcfolio_core::plugin::{Controller, Model, OptimizerClass, SolveStatus};
 use mpcfolio_core::space::Value;
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 
@@ -20,12 +22,22 @@ struct Counting;
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
 static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
 
-fn count() {
-    ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+thread_local! {
+    /// This thread's allocations count: the test's own thread and the pool's workers.
+    static COUNTED: Cell<bool> = const { Cell::new(false) };
 }
 
+fn count() {
+    if COUNTED.try_with(|c| c.get()).unwrap_or(false) {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
+/// Runs the tests one at a time and counts this thread's allocations.
 fn serial() -> MutexGuard<'static, ()> {
-    ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
+    let guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    COUNTED.with(|c| c.set(true));
+    guard
 }
 
 unsafe impl GlobalAlloc for Counting {
@@ -89,6 +101,7 @@ fn steady_state_allocations(c: &mut dyn Controller, model: &dyn Model) -> usize 
     let pool = POOL.get_or_init(|| {
         rayon::ThreadPoolBuilder::new()
             .num_threads(2)
+            .start_handler(|_| COUNTED.with(|c| c.set(true)))
             .build()
             .unwrap()
     });
@@ -185,5 +198,47 @@ fn control_steps_do_not_allocate() {
                 class.name()
             );
         }
+    }
+}
+
+#[test]
+fn direct_transcription_allocates_only_inside_clarabel() {
+    // One Clarabel solver per controller, updated in place: ours allocate nothing per step;
+    // Clarabel's `solve` allocates once per call (measured on Clarabel 0.11), so a step
+    // allocates at most once per QP it solves — with and without state bounds.
+    use mpcfolio_optimizers::dt::{DtController, DtSettings};
+    let _serial = serial();
+    let model: Arc<dyn Model> = Arc::new(Pendulum::new());
+    for bounds in [None, Some(vec![(-3.0, 3.0), (-8.0, 8.0)])] {
+        let ocp = Ocp::new(Arc::new(Diag), vec![(-4.0, 4.0)], bounds, 0.05).unwrap();
+        let mut c = DtController::new(
+            DtSettings {
+                horizon: 10,
+                iterations: 3,
+            },
+            model.clone(),
+            ocp,
+        )
+        .unwrap();
+        let mut z = [2.5, 0.0];
+        let mut next = [0.0; 2];
+        let mut u = [0.0];
+        for _ in 0..5 {
+            c.control(&z, &mut u);
+            model.predict_batch(&z, &u, &mut next);
+            z = next;
+        }
+        let before = allocations();
+        let mut qps = 0;
+        for step in 0..30 {
+            let s = c.control(&z, &mut u);
+            assert_eq!(s.status, SolveStatus::Solved, "step {step}");
+            qps += c.last_solve().iterations;
+            model.predict_batch(&z, &u, &mut next);
+            z = next;
+        }
+        let n = allocations() - before;
+        println!("DirectTranscription: {n} allocations in 30 steps, {qps} QPs");
+        assert!(n <= qps, "{n} allocations for {qps} QPs");
     }
 }
