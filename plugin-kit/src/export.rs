@@ -83,6 +83,26 @@ impl ExportModel {
     fn dims(&self) -> (usize, usize) {
         (self.0.state_dim(), self.0.system().m())
     }
+
+    /// A batch prediction (`what`) with its buffers' lengths checked first.
+    fn batch(
+        &self,
+        what: &str,
+        states: RSlice<'_, f64>,
+        controls: RSlice<'_, f64>,
+        mut out: RSliceMut<'_, f64>,
+        predict: impl FnOnce(&dyn Model, &[f64], &[f64], &mut [f64]),
+    ) -> FfiResult<()> {
+        guard(what, || {
+            let (d, m) = self.dims();
+            let rows = states.len().checked_div(d).unwrap_or(0);
+            check_len(&format!("{what} states"), states.len(), rows * d)?;
+            check_len(&format!("{what} controls"), controls.len(), rows * m)?;
+            check_len(&format!("{what} output"), out.len(), rows * d)?;
+            predict(self.0.as_ref(), &states, &controls, &mut out);
+            Ok(())
+        })
+    }
 }
 
 impl FfiModel for ExportModel {
@@ -119,16 +139,10 @@ impl FfiModel for ExportModel {
         &self,
         states: RSlice<'_, f64>,
         controls: RSlice<'_, f64>,
-        mut out: RSliceMut<'_, f64>,
+        out: RSliceMut<'_, f64>,
     ) -> FfiResult<()> {
-        guard("predict_batch", || {
-            let (d, m) = self.dims();
-            let rows = states.len().checked_div(d).unwrap_or(0);
-            check_len("predict_batch states", states.len(), rows * d)?;
-            check_len("predict_batch controls", controls.len(), rows * m)?;
-            check_len("predict_batch output", out.len(), rows * d)?;
-            self.0.predict_batch(&states, &controls, &mut out);
-            Ok(())
+        self.batch("predict_batch", states, controls, out, |m, s, u, o| {
+            m.predict_batch(s, u, o)
         })
     }
 
@@ -136,16 +150,10 @@ impl FfiModel for ExportModel {
         &self,
         states: RSlice<'_, f64>,
         controls: RSlice<'_, f64>,
-        mut out: RSliceMut<'_, f64>,
+        out: RSliceMut<'_, f64>,
     ) -> FfiResult<()> {
-        guard("predict_batch_f32", || {
-            let (d, m) = self.dims();
-            let rows = states.len().checked_div(d).unwrap_or(0);
-            check_len("predict_batch_f32 states", states.len(), rows * d)?;
-            check_len("predict_batch_f32 controls", controls.len(), rows * m)?;
-            check_len("predict_batch_f32 output", out.len(), rows * d)?;
-            self.0.predict_batch_f32(&states, &controls, &mut out);
-            Ok(())
+        self.batch("predict_batch_f32", states, controls, out, |m, s, u, o| {
+            m.predict_batch_f32(s, u, o)
         })
     }
 

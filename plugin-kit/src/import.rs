@@ -231,6 +231,15 @@ pub struct DynModel {
 }
 
 impl DynModel {
+    /// A call that cannot return its error (a prediction): one warning naming the plugin's file,
+    /// and NaN outputs, which the tuner records as a failed trial.
+    fn nan_on_error(&self, call: &str, r: FfiResult<()>, out: &mut [f64]) {
+        if let RResult::RErr(e) = r {
+            self.origin.warn(&format!("{} {call}", self.label), &e);
+            out.fill(f64::NAN);
+        }
+    }
+
     pub fn new(ffi: FfiModelBox, origin: Arc<Origin>, label: &str) -> Result<Self> {
         let info = info_json(&origin, label, ffi.info())?;
         let what = format!("{label} info");
@@ -290,10 +299,7 @@ impl Model for DynModel {
             (t - first) as u64,
             RSliceMut::from_mut_slice(out),
         );
-        if let RResult::RErr(e) = r {
-            self.origin.warn(&format!("{} state_at", self.label), &e);
-            out.fill(f64::NAN);
-        }
+        self.nan_on_error("state_at", r, out);
     }
 
     fn predict_batch(&self, states: &[f64], controls: &[f64], out: &mut [f64]) {
@@ -302,11 +308,7 @@ impl Model for DynModel {
             RSlice::from_slice(controls),
             RSliceMut::from_mut_slice(out),
         );
-        if let RResult::RErr(e) = r {
-            self.origin
-                .warn(&format!("{} predict_batch", self.label), &e);
-            out.fill(f64::NAN);
-        }
+        self.nan_on_error("predict_batch", r, out);
     }
 
     fn predict_batch_f32(&self, states: &[f64], controls: &[f64], out: &mut [f64]) {
@@ -315,11 +317,7 @@ impl Model for DynModel {
             RSlice::from_slice(controls),
             RSliceMut::from_mut_slice(out),
         );
-        if let RResult::RErr(e) = r {
-            self.origin
-                .warn(&format!("{} predict_batch_f32", self.label), &e);
-            out.fill(f64::NAN);
-        }
+        self.nan_on_error("predict_batch_f32", r, out);
     }
 
     fn parameters(&self) -> serde_json::Value {

@@ -947,21 +947,22 @@ fn summarise(plant: String, r: &Rollout) -> EpisodeSummary {
 
 /// Scores one controller configuration (see the module docs). Never an error: failures are
 /// `Outcome::Failed` with the reason, and whatever was measured before.
-/// The GaussRegTransformer's term of a choice, fitted on the states of `sysid`.
+/// The GaussRegTransformer's cost of a choice (its quadratic plus the term fitted on the
+/// states of `sysid`), or the plain quadratic when the transformer is off.
 fn gauss_reg_cost(
     choice: &ControllerChoice,
     goal: &[f64],
     sysid: &Dataset,
-) -> Result<Option<GaussRegCost>> {
+) -> Result<std::result::Result<GaussRegCost, QuadraticCost>> {
     let quadratic = QuadraticCost::diagonal(&choice.q, &choice.r, &choice.f, goal)?;
     let Some(weight) = choice.gauss_reg else {
-        return Ok(None);
+        return Ok(Err(quadratic));
     };
     let states = sysid
         .trajectories()
         .iter()
         .flat_map(|t| (0..t.len()).map(move |i| t.state(i)));
-    GaussRegCost::fit(quadratic, states, weight).map(Some)
+    GaussRegCost::fit(quadratic, states, weight).map(Ok)
 }
 
 /// The cost of a choice: its quadratic, plus the GaussRegTransformer's term when on.
@@ -971,10 +972,8 @@ fn controller_cost(
     sysid: &Dataset,
 ) -> Result<Arc<dyn Cost>> {
     Ok(match gauss_reg_cost(choice, goal, sysid)? {
-        Some(c) => Arc::new(c),
-        None => Arc::new(QuadraticCost::diagonal(
-            &choice.q, &choice.r, &choice.f, goal,
-        )?),
+        Ok(c) => Arc::new(c),
+        Err(quadratic) => Arc::new(quadratic),
     })
 }
 
@@ -2070,7 +2069,7 @@ pub fn tune_control(
         (None, None) => unreachable!("an end-to-end configuration has a model part"),
     }
     let goal = choice.goal(&task_goal(&bench.task(), system.n()));
-    let gauss_reg = gauss_reg_cost(&choice, &goal, &sysid_half)?;
+    let gauss_reg = gauss_reg_cost(&choice, &goal, &sysid_half)?.ok();
     let controller_path = dir.join("controller.json");
     controller_file(
         &spec.benchmark,

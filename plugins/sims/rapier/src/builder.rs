@@ -57,6 +57,9 @@ pub(crate) struct LinkInfo {
 #[derive(Clone, Debug)]
 pub(crate) struct FloatingBase {
     pub com: [f64; 3],
+    /// The root link's index in `RapierSimulator::links` (URDF order) and its Rapier body.
+    pub link: usize,
+    pub body: RigidBodyHandle,
 }
 
 fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
@@ -659,8 +662,10 @@ impl RapierSimulator {
         // URDF link frame → Rapier body frame: the identity, except at a free root, whose
         // Rapier frame sits at its centre of mass (see `FloatingBase`).
         let mut shifts = vec![Pose::IDENTITY; robot.links.len()];
-        let floating = floating.then(|| FloatingBase {
+        let mut floating = floating.then(|| FloatingBase {
             com: robot.links[root].inertial.origin.xyz.0,
+            link: root,
+            body: RigidBodyHandle::invalid(),
         });
         let root_body = match &floating {
             Some(base) => {
@@ -675,6 +680,9 @@ impl RapierSimulator {
             poses[root],
             shifts[root],
         ));
+        if let Some(base) = &mut floating {
+            base.body = handles[root];
+        }
         for &j in &order {
             let joint = &robot.joints[j];
             let parent = link_index[joint.parent.link.as_str()];
@@ -1036,9 +1044,8 @@ impl RapierSimulator {
 
     /// The centre of mass of a link's Rapier body in the URDF link frame.
     pub fn link_com(&self, link: &str) -> Option<[f64; 3]> {
-        let root = self.links.iter().position(|l| l.link == 0);
-        let shift = match (&self.floating, root) {
-            (Some(base), Some(r)) if self.links[r].name == link => base.com,
+        let shift = match &self.floating {
+            Some(base) if self.links[base.link].name == link => base.com,
             _ => [0.0; 3],
         };
         self.body(link).map(|b| {
@@ -1052,11 +1059,8 @@ impl RapierSimulator {
     /// velocities start with `qd.<root>.{vx,vy,vz,wx,wy,wz}` (the link origin's velocity and
     /// the angular velocity, both in world axes), before the joints'.
     pub fn floating_base(&self) -> Option<&str> {
-        self.floating.as_ref()?;
-        self.links
-            .iter()
-            .find(|l| l.link == 0)
-            .map(|l| l.name.as_str())
+        let base = self.floating.as_ref()?;
+        Some(self.links[base.link].name.as_str())
     }
 
     /// Lengths of the base parts of the state: (positions, velocities), (7, 6) or (0, 0).

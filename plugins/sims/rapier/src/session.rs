@@ -104,8 +104,7 @@ impl<'s> RapierSession<'s> {
         let world = &mut self.world;
         let root_pose = sim.floating.as_ref().map(|base| {
             let (pose, twist) = base.to_rapier(&x[..7], &x[nq..nq + 6]);
-            let root = sim.links.iter().find(|l| l.link == 0).expect("a root");
-            world.bodies[root.body].set_position(pose, false);
+            world.bodies[base.body].set_position(pose, false);
             (pose, twist)
         });
         let mb = world
