@@ -6,6 +6,7 @@ pub mod control;
 pub mod data;
 pub mod error;
 pub mod fsutil;
+pub mod meta;
 pub mod plugin;
 pub mod rng;
 

@@ -125,6 +125,8 @@ fn spec(iterations: usize) -> ModelTuningSpec {
         seed: 1,
         initial_design: InitialDesign::Sobol { n: 4 },
         portfolio: None,
+        time_budget_s: None,
+        retrain: true,
     }
 }
 

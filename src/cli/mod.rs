@@ -1,6 +1,7 @@
 mod benchmarks;
 mod control;
 mod data;
+mod meta;
 mod model;
 mod opt;
 mod paper;
@@ -45,9 +46,12 @@ enum Command {
     /// Tune models and controllers.
     #[command(subcommand)]
     Tune(tune::TuneCommand),
-    /// Evaluate saved models.
+    /// Evaluate saved models and score configurations.
     #[command(subcommand)]
     Model(model::ModelCommand),
+    /// Meta-learning: portfolios from meta-training datasets (candidates, matrix, greedy).
+    #[command(subcommand)]
+    Meta(meta::MetaCommand),
     /// Gravity and morphology variants of the robots.
     #[command(subcommand)]
     Variants(variants::VariantsCommand),
@@ -73,12 +77,35 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Portfolio(c) => portfolio::run(c),
         Command::Tune(c) => tune::run(c),
         Command::Model(c) => model::run(c),
+        Command::Meta(c) => meta::run(c),
         Command::Space(c) => space::run(c),
         Command::Variants(c) => variants::run(c),
         Command::Worker => {
+            die_with_parent();
             let registry = crate::wiring::registry()?;
             let stdin = std::io::stdin().lock();
             mpcfolio_core::tune::worker::serve(&registry, stdin, std::io::stdout().lock())
+        }
+    }
+}
+
+/// The variable through which a worker learns its parent's process id.
+pub(crate) const WORKER_PARENT: &str = "MPCFOLIO_WORKER_PARENT";
+
+/// A worker ends when the process that started it does, however that one ended (a kill -9
+/// of a tuner must not leave its workers computing a 600-second trial for nobody).
+fn die_with_parent() {
+    #[cfg(target_os = "linux")]
+    {
+        // SAFETY: prctl with PR_SET_PDEATHSIG takes a signal number and touches no memory;
+        // getppid and raise have no preconditions.
+        unsafe {
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+            // The parent may have died before the call: then this process was reparented.
+            let parent = std::env::var(WORKER_PARENT).ok();
+            if parent.is_some_and(|p| p != libc::getppid().to_string()) {
+                libc::raise(libc::SIGKILL);
+            }
         }
     }
 }

@@ -23,10 +23,144 @@ pub enum ModelCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Score one configuration on a dataset with the tuner's own evaluator: the same folds and
+    /// the same number `tune model` (and a `meta` matrix cell) would record.
+    Score(ScoreArgs),
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ScoreArgs {
+    /// The dataset (.npz).
+    #[arg(long)]
+    data: PathBuf,
+    /// An AutoSelect configuration (`{"model": "ARX", "ARX:history": 2, …}`) inline or in a
+    /// JSON file; a file holding `{"config": …}` (a run's incumbent.json, a trial line) works too.
+    #[arg(long)]
+    config: String,
+    /// k-fold cross-validation by trajectory.
+    #[arg(long, default_value_t = 3, conflicts_with = "holdout")]
+    folds: usize,
+    /// Hold out this fraction of the trajectories instead of cross-validating.
+    #[arg(long)]
+    holdout: Option<f64>,
+    /// Prediction horizon of the RMSE (1 = one-step).
+    #[arg(long, default_value_t = 1)]
+    horizon: usize,
+    /// Seeds the folds and the fit, as `tune model --seed` does.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Seconds the evaluation may take (in a worker process) before it is stopped.
+    #[arg(long, default_value_t = 600.0)]
+    timeout: f64,
+    #[arg(long)]
+    json: bool,
+}
+
+/// The configuration of `--config`: inline JSON, or a file of it; `{"config": …}` is unwrapped.
+pub fn read_config_arg(text: &str) -> Result<(String, serde_json::Value)> {
+    let (context, body) = if text.trim_start().starts_with('{') {
+        ("--config".to_string(), text.to_string())
+    } else {
+        let path = std::path::Path::new(text);
+        (
+            path.display().to_string(),
+            std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?,
+        )
+    };
+    let json: serde_json::Value =
+        serde_json::from_str(&body).map_err(|e| Error::invalid(&context, "json", e.to_string()))?;
+    let json = match json.get("config") {
+        Some(inner) if json.get("model").is_none() => inner.clone(),
+        _ => json,
+    };
+    Ok((context, json))
+}
+
+fn score(a: ScoreArgs) -> Result<()> {
+    use mpcfolio_core::tune::autoselect::{autoselect_space, split};
+    use mpcfolio_core::tune::evaluate::{splits, Protocol};
+    use mpcfolio_core::tune::model_tuner::select_classes;
+    use mpcfolio_core::tune::worker::{DataRef, Executor, Job};
+    let registry = crate::wiring::registry()?;
+    if !(a.timeout.is_finite() && a.timeout > 0.0) {
+        return Err(Error::invalid(
+            "model score",
+            "--timeout",
+            format!("must be > 0 seconds, got {}", a.timeout),
+        ));
+    }
+    let (context, json) = read_config_arg(&a.config)?;
+    let space = autoselect_space(&select_classes(&registry, &["all".to_string()])?)?;
+    // Missing hyperparameters take their defaults, so `{"model": "MLP"}` is the default MLP.
+    let config = space
+        .complete_from_json(&json, true)
+        .map_err(|e| e.in_file(&context))?;
+    let data = read_npz(&a.data)?;
+    let protocol = match a.holdout {
+        Some(fraction) => Protocol::Holdout {
+            fraction,
+            seed: a.seed,
+        },
+        None => Protocol::KFold {
+            folds: a.folds,
+            seed: a.seed,
+        },
+    };
+    splits(&protocol, data.trajectories().len()).map_err(|e| e.in_file(&a.data))?;
+    let data_ref = DataRef {
+        path: std::fs::canonicalize(&a.data).map_err(|e| Error::io(&a.data, e))?,
+        hash: data.content_hash(),
+    };
+    let (class, own) = split(&config)?;
+    let scratch = std::env::temp_dir().join(format!("mpcfolio-score-{}", std::process::id()));
+    let mut pool = crate::cli::tune::worker_pool(&scratch, 1, a.timeout)?;
+    pool.submit(Job::Evaluate {
+        id: 0,
+        class: class.to_string(),
+        config: own,
+        data: data_ref.clone(),
+        protocol,
+        horizon: a.horizon,
+        seed: a.seed,
+    })?;
+    let result = pool.wait();
+    drop(pool);
+    let _ = std::fs::remove_dir_all(&scratch);
+    let result = result?;
+    let (status, score, fold_scores, message) = result.outcome.as_score();
+    if a.json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "data": data_ref, "config": config, "class": class, "protocol": protocol,
+                "horizon": a.horizon, "seed": a.seed, "status": status, "score": score,
+                "fold_scores": fold_scores, "message": message, "wall_s": result.wall_s,
+            })
+        );
+    } else if let Some(score) = score {
+        println!(
+            "{class} on {}: score {score} (folds {}) in {:.2} s",
+            a.data.display(),
+            fold_scores
+                .iter()
+                .map(|v| format!("{v:.6}"))
+                .collect::<Vec<_>>()
+                .join(", "),
+            result.wall_s
+        );
+    } else {
+        println!("{class} on {}: {status:?}: {message}", a.data.display());
+    }
+    if score.is_none() {
+        // The configuration failed on these data: a result, but not a success.
+        std::process::exit(1);
+    }
+    Ok(())
 }
 
 pub fn run(cmd: ModelCommand) -> Result<()> {
     match cmd {
+        ModelCommand::Score(a) => score(a),
         ModelCommand::Eval {
             model,
             data,

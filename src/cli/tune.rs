@@ -166,7 +166,7 @@ pub fn run(cmd: TuneCommand) -> Result<()> {
 /// `out/workers.log`. Each gets cores / jobs threads for its own parallel work (a trial's
 /// surrogates, MPPI's rollouts), so `--jobs` workers do not oversubscribe the cores; an
 /// explicit `RAYON_NUM_THREADS` is passed on unchanged.
-fn worker_pool(out: &std::path::Path, jobs: usize, timeout: f64) -> Result<WorkerPool> {
+pub(crate) fn worker_pool(out: &std::path::Path, jobs: usize, timeout: f64) -> Result<WorkerPool> {
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let log_path = out.join("workers.log");
     // /proc/self/exe names the running binary even after it was replaced on disk (a rebuild
@@ -184,7 +184,8 @@ fn worker_pool(out: &std::path::Path, jobs: usize, timeout: f64) -> Result<Worke
         Duration::from_secs_f64(timeout),
         Box::new(move || {
             let mut c = std::process::Command::new(&exe);
-            c.arg("worker");
+            c.arg("worker")
+                .env(crate::cli::WORKER_PARENT, std::process::id().to_string());
             if std::env::var_os("RAYON_NUM_THREADS").is_none() {
                 c.env("RAYON_NUM_THREADS", threads.to_string());
             }
@@ -463,6 +464,8 @@ fn tune_model(a: ModelArgs) -> Result<()> {
         seed: a.seed,
         initial_design,
         portfolio,
+        time_budget_s: None,
+        retrain: true,
     };
     let mut pool = worker_pool(&a.out, a.jobs, a.timeout)?;
     let bar = ProgressBar::new(a.iters as u64).with_style(
@@ -503,7 +506,9 @@ fn tune_model(a: ModelArgs) -> Result<()> {
         summary.incumbent.trial, summary.incumbent.class, summary.incumbent.score
     );
     println!("  {}", summary.incumbent.config);
-    println!("model saved to {}", summary.model_path.display());
+    if let Some(path) = &summary.model_path {
+        println!("model saved to {}", path.display());
+    }
     Ok(())
 }
 
@@ -554,4 +559,26 @@ fn read_warm_start(path: &Path) -> Result<Vec<serde_json::Value>> {
             })
         })
         .collect()
+}
+
+/// A duration: seconds, or a number with `s`, `m`, `min` or `h` (`30m`, `1.5h`, `90s`).
+pub(crate) fn parse_duration(text: &str) -> std::result::Result<f64, String> {
+    let t = text.trim();
+    let (number, scale) = if let Some(n) = t.strip_suffix("min") {
+        (n, 60.0)
+    } else if let Some(n) = t.strip_suffix('h') {
+        (n, 3600.0)
+    } else if let Some(n) = t.strip_suffix('m') {
+        (n, 60.0)
+    } else if let Some(n) = t.strip_suffix('s') {
+        (n, 1.0)
+    } else {
+        (t, 1.0)
+    };
+    match number.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v * scale),
+        _ => Err(format!(
+            "`{text}` is not a positive duration (e.g. 30m, 1.5h, 90s)"
+        )),
+    }
 }

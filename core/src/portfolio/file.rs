@@ -38,6 +38,10 @@ pub struct Provenance {
     pub raw_matrix: Vec<Vec<Option<f64>>>,
     /// Normalised losses in [0, 1], datasets × candidates, after imputing failed cells.
     pub normalised_matrix: Vec<Vec<f64>>,
+    /// Where the matrix came from when `meta run` built it: the plan and the budget each
+    /// dataset's tuning spent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub meta: Option<Value>,
 }
 
 /// A greedy portfolio and where it came from.
@@ -113,6 +117,7 @@ impl Portfolio {
                 dropped_duplicates: dropped,
                 raw_matrix,
                 normalised_matrix: normalised.rows(),
+                meta: None,
             },
         })
     }

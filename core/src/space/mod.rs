@@ -518,6 +518,67 @@ impl ConfigSpace {
         Ok(out)
     }
 
+    /// A partial configuration completed: its values over the default configuration, then
+    /// every hyperparameter its choices leave inactive dropped and every one they activate
+    /// without a value set to its default. A name outside the space or a value outside its
+    /// domain is an error naming it; with `strict`, so is a value given for a hyperparameter
+    /// that its configuration leaves inactive.
+    pub fn complete_from_json(
+        &self,
+        json: &serde_json::Value,
+        strict: bool,
+    ) -> Result<Configuration> {
+        let object = json.as_object().ok_or_else(|| {
+            Error::invalid(
+                CONFIG_CONTEXT,
+                "",
+                format!("expected an object of hyperparameter name to value, got {json}"),
+            )
+        })?;
+        let mut config = self.default_configuration();
+        for (name, json_value) in object {
+            if self.get(name).is_none() {
+                return Err(Error::invalid(
+                    CONFIG_CONTEXT,
+                    name,
+                    format!(
+                        "not a hyperparameter of the space{}",
+                        self.name().map_or(String::new(), |n| format!(" `{n}`"))
+                    ),
+                ));
+            }
+            let value = Value::from_json(json_value).ok_or_else(|| {
+                Error::invalid(
+                    CONFIG_CONTEXT,
+                    name,
+                    format!("value {json_value} is not a string, number or bool"),
+                )
+            })?;
+            config.insert(name.as_str(), value);
+        }
+        // Hyperparameters come in condition order: one pass settles parents before children.
+        let mut complete = Configuration::new();
+        for hp in self.hyperparameters() {
+            if self.is_active(&complete, hp.name()) {
+                let value = config
+                    .get(hp.name())
+                    .cloned()
+                    .unwrap_or_else(|| hp.default_value());
+                complete.insert(hp.name(), value);
+            }
+        }
+        if strict {
+            if let Some(name) = object.keys().find(|n| complete.get(n).is_none()) {
+                return Err(Error::invalid(
+                    CONFIG_CONTEXT,
+                    name,
+                    "is inactive in this configuration (its condition does not hold)",
+                ));
+            }
+        }
+        self.canonical(&complete)
+    }
+
     /// A configuration from a flat JSON object, coerced as [`ConfigSpace::canonical`] and
     /// validated.
     pub fn configuration_from_json(&self, json: &serde_json::Value) -> Result<Configuration> {

@@ -477,6 +477,37 @@ fn invalid_configurations_name_the_hyperparameter_and_value() {
 }
 
 #[test]
+fn reference_bools_load_as_string_choices_and_are_written_as_strings() {
+    // The reference writes `MLP:batchnorm` as a bool; ours is the choice "false" / "true".
+    let space = build(|b| {
+        b.add(Hyperparameter::categorical("batchnorm", ["false", "true"]).default("false"));
+    })
+    .unwrap();
+    for (json, want) in [
+        (serde_json::json!({"batchnorm": false}), "false"),
+        (serde_json::json!({"batchnorm": true}), "true"),
+        (serde_json::json!({"batchnorm": "true"}), "true"),
+    ] {
+        let config = space.configuration_from_json(&json).unwrap();
+        assert_eq!(config["batchnorm"], Value::Str(want.into()), "{json}");
+        assert_eq!(config.to_json()["batchnorm"], serde_json::json!(want));
+    }
+    // A bool never matches an unrelated string or a number.
+    invalid_field(
+        space.configuration_from_json(&serde_json::json!({"batchnorm": 0})),
+        "batchnorm",
+    );
+    let other = build(|b| {
+        b.add(Hyperparameter::categorical("act", ["relu", "tanh"]));
+    })
+    .unwrap();
+    invalid_field(
+        other.configuration_from_json(&serde_json::json!({"act": true})),
+        "act",
+    );
+}
+
+#[test]
 fn configuration_from_json_coerces_and_orders() {
     let space = conditional_space();
     let json = serde_json::json!({"h": 20.0, "c": 0, "b": 7, "a": "x", "o": "lo", "d": 1});

@@ -60,10 +60,15 @@ impl Value {
     }
 
     /// Equality that also matches an int with the float of the same number, as JSON readers
-    /// (and Python's `==`) do; bools never match numbers here.
+    /// (and Python's `==`) do, and a bool with the string `"true"`/`"false"` in any case (the
+    /// reference's ConfigSpace writes `MLP:batchnorm` as a bool where ours is a string choice);
+    /// bools never match numbers here.
     pub fn loosely_equals(&self, other: &Value) -> bool {
         match (self, other) {
             (Value::Int(i), Value::Float(x)) | (Value::Float(x), Value::Int(i)) => *i as f64 == *x,
+            (Value::Bool(b), Value::Str(s)) | (Value::Str(s), Value::Bool(b)) => {
+                s.eq_ignore_ascii_case(if *b { "true" } else { "false" })
+            }
             _ => self == other,
         }
     }

@@ -185,43 +185,7 @@ pub struct ControlTuningSpec {
 /// cost weights and the optimizer. A name outside the space or a value outside its domain is
 /// an error naming it.
 pub fn complete_member(space: &ConfigSpace, member: &serde_json::Value) -> Result<Configuration> {
-    let object = member.as_object().ok_or_else(|| {
-        Error::invalid(
-            CONTEXT,
-            "warm-start member",
-            format!("expected an object of hyperparameter name to value, got {member}"),
-        )
-    })?;
-    let mut config = space.default_configuration();
-    for (name, json) in object {
-        if space.get(name).is_none() {
-            return Err(Error::invalid(
-                CONTEXT,
-                format!("warm-start member's {name}"),
-                "not a hyperparameter of the joint space",
-            ));
-        }
-        let value = crate::space::Value::from_json(json).ok_or_else(|| {
-            Error::invalid(
-                CONTEXT,
-                format!("warm-start member's {name}"),
-                format!("{json} is not a string, number or bool"),
-            )
-        })?;
-        config.insert(name.as_str(), value);
-    }
-    // Hyperparameters come in condition order: one pass settles parents before children.
-    let mut complete = Configuration::new();
-    for hp in space.hyperparameters() {
-        if space.is_active(&complete, hp.name()) {
-            let value = config
-                .get(hp.name())
-                .cloned()
-                .unwrap_or_else(|| hp.default_value());
-            complete.insert(hp.name(), value);
-        }
-    }
-    space.canonical(&complete)
+    space.complete_from_json(member, false)
 }
 
 /// A tunable goal dimension: `<x>_goal` float in [lower, upper], default the task's goal.
@@ -1468,18 +1432,14 @@ fn model_spec(
     seed: u64,
 ) -> Result<ModelTuningSpec> {
     let space = autoselect::autoselect_space(classes)?;
-    Ok(ModelTuningSpec {
-        iterations,
-        classes: classes.iter().map(|c| c.name().to_string()).collect(),
-        protocol: Protocol::KFold {
-            folds: SURROGATE_FOLDS,
-            seed,
-        },
-        horizon: 1,
+    let names: Vec<String> = classes.iter().map(|c| c.name().to_string()).collect();
+    let protocol = Protocol::KFold {
+        folds: SURROGATE_FOLDS,
         seed,
-        initial_design: InitialDesign::smac_sobol(&space, iterations),
-        portfolio: None,
-    })
+    };
+    Ok(ModelTuningSpec::sobol(
+        &space, &names, iterations, protocol, seed,
+    ))
 }
 
 /// The seed of the k-th bootstrap resample (k ≥ 1).

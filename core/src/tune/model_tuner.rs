@@ -40,6 +40,46 @@ pub struct ModelTuningSpec {
     pub initial_design: InitialDesign,
     /// Where the initial design's members came from, if a portfolio.
     pub portfolio: Option<String>,
+    /// Stop proposing once the finished trials' wall times sum to this many seconds (compute
+    /// time, so the budget does not depend on `--jobs` and survives a resume).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time_budget_s: Option<f64>,
+    /// Retrain the incumbent on all data and write `model.json` at the end (the meta pipeline
+    /// needs only the incumbent's configuration).
+    #[serde(default = "yes")]
+    pub retrain: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+impl ModelTuningSpec {
+    /// A cold-started (Sobol) spec with the defaults of `tune model`.
+    pub fn sobol(
+        space: &ConfigSpace,
+        classes: &[String],
+        iterations: usize,
+        protocol: Protocol,
+        seed: u64,
+    ) -> Self {
+        ModelTuningSpec {
+            iterations,
+            classes: classes.to_vec(),
+            protocol,
+            horizon: 1,
+            seed,
+            initial_design: InitialDesign::smac_sobol(space, iterations),
+            portfolio: None,
+            time_budget_s: None,
+            retrain: true,
+        }
+    }
+}
+
+/// Seconds of trial time spent: the sum of the finished trials' wall times.
+pub fn time_spent<'a>(trials: impl IntoIterator<Item = &'a TrialRecord>) -> f64 {
+    trials.into_iter().map(|t| t.wall_s).sum()
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -91,7 +131,9 @@ pub struct Incumbent {
     pub config: Configuration,
     pub class: String,
     pub score: f64,
-    pub model: String,
+    /// The incumbent retrained on all data (absent when the run was asked not to retrain).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model: Option<String>,
 }
 
 /// What the host sees after each finished trial.
@@ -105,7 +147,7 @@ pub struct Progress<'a> {
 pub struct Summary {
     pub trials: Vec<TrialRecord>,
     pub incumbent: Incumbent,
-    pub model_path: PathBuf,
+    pub model_path: Option<PathBuf>,
     /// Trials found on disk when the run was resumed.
     pub resumed: usize,
 }
@@ -215,9 +257,13 @@ pub fn tune_models(
     let total = spec.iterations;
     let mut asked = opt.trials().len();
     let mut exhausted = false;
+    let over_budget = |records: &BTreeMap<u64, TrialRecord>| {
+        spec.time_budget_s
+            .is_some_and(|budget| time_spent(records.values()) >= budget)
+    };
     while records.len() < total {
         while executor.running() < executor.capacity()
-            && ((asked < total && !exhausted) || !requeue.is_empty())
+            && ((asked < total && !exhausted && !over_budget(&records)) || !requeue.is_empty())
         {
             let trial = match requeue.pop_front() {
                 Some(t) => t,
@@ -276,33 +322,38 @@ pub fn tune_models(
             ),
         )
     })?;
-    let model_path = dir.join("model.json");
-    let (class, own) = autoselect::split(&best.config)?;
-    executor.submit(Job::Fit {
-        id: u64::MAX,
-        class: class.to_string(),
-        config: own,
-        data: data_ref,
-        seed: spec.seed,
-        out: model_path.clone(),
-    })?;
-    let fitted = executor.wait()?;
-    if let Outcome::Failed { message, .. } = fitted.outcome {
-        return Err(Error::invalid(
-            dir.display().to_string(),
-            "model.json",
-            format!(
-                "retraining the incumbent (trial {}) on all data failed: {message}",
-                best.id
-            ),
-        ));
-    }
+    let model_path = if spec.retrain {
+        let model_path = dir.join("model.json");
+        let (class, own) = autoselect::split(&best.config)?;
+        executor.submit(Job::Fit {
+            id: u64::MAX,
+            class: class.to_string(),
+            config: own,
+            data: data_ref,
+            seed: spec.seed,
+            out: model_path.clone(),
+        })?;
+        let fitted = executor.wait()?;
+        if let Outcome::Failed { message, .. } = fitted.outcome {
+            return Err(Error::invalid(
+                dir.display().to_string(),
+                "model.json",
+                format!(
+                    "retraining the incumbent (trial {}) on all data failed: {message}",
+                    best.id
+                ),
+            ));
+        }
+        Some(model_path)
+    } else {
+        None
+    };
     let incumbent = Incumbent {
         trial: best.id,
         config: best.config.clone(),
         class: best.class.clone(),
         score: best.score.expect("the incumbent succeeded"),
-        model: "model.json".into(),
+        model: model_path.as_ref().map(|_| "model.json".to_string()),
     };
     write_atomic_bytes(
         &dir.join("incumbent.json"),
@@ -340,27 +391,7 @@ fn record_of(opt: &Optimizer, result: &JobResult) -> Result<TrialRecord> {
         )
     })?;
     let class = autoselect::split(&trial.config)?.0.to_string();
-    let (status, score, fold_scores, message) = match &result.outcome {
-        Outcome::Scored { score, fold_scores } if score.is_finite() => (
-            Status::Success,
-            Some(*score),
-            fold_scores.clone(),
-            String::new(),
-        ),
-        Outcome::Scored { score, .. } => (
-            Status::Crashed,
-            None,
-            vec![],
-            format!("non-finite score {score}"),
-        ),
-        Outcome::Failed { status, message } => (*status, None, vec![], message.clone()),
-        Outcome::Fitted { .. } => (
-            Status::Crashed,
-            None,
-            vec![],
-            "a fit result for an evaluation".into(),
-        ),
-    };
+    let (status, score, fold_scores, message) = result.outcome.as_score();
     Ok(TrialRecord {
         id: result.id,
         config: trial.config.clone(),

@@ -77,6 +77,31 @@ impl JsonLog {
     }
 }
 
+/// The complete records of a log, read without opening it for writing (a torn final line,
+/// perhaps being written right now by the run, is left alone and not returned).
+pub fn read_records<T: DeserializeOwned>(path: &Path) -> Result<Vec<T>> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(Error::io(path, e)),
+    };
+    let complete = text.rfind('\n').map_or(0, |i| i + 1);
+    text[..complete]
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(i, line)| {
+            serde_json::from_str(line).map_err(|e| {
+                Error::invalid(
+                    path.display().to_string(),
+                    format!("line {}", i + 1),
+                    e.to_string(),
+                )
+            })
+        })
+        .collect()
+}
+
 /// An exclusive lock on a run directory, held while a command reads and extends its state, so
 /// two commands on one directory never interleave. Released on drop (and by the OS on a kill).
 pub struct DirLock {

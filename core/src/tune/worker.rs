@@ -94,6 +94,34 @@ pub enum Outcome {
     Failed { status: Status, message: String },
 }
 
+impl Outcome {
+    /// An evaluation's outcome as a trial records it: status, score, fold scores and message. A
+    /// non-finite score is a crashed evaluation.
+    pub fn as_score(&self) -> (Status, Option<f64>, Vec<f64>, String) {
+        match self {
+            Outcome::Scored { score, fold_scores } if score.is_finite() => (
+                Status::Success,
+                Some(*score),
+                fold_scores.clone(),
+                String::new(),
+            ),
+            Outcome::Scored { score, .. } => (
+                Status::Crashed,
+                None,
+                vec![],
+                format!("non-finite score {score}"),
+            ),
+            Outcome::Failed { status, message } => (*status, None, vec![], message.clone()),
+            Outcome::Fitted { .. } => (
+                Status::Crashed,
+                None,
+                vec![],
+                "a fit result for an evaluation".into(),
+            ),
+        }
+    }
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct JobResult {
     pub id: u64,

@@ -218,7 +218,9 @@ impl ModelClass for MlpClass {
     }
 
     fn version(&self) -> &str {
-        "1"
+        // 2: Adam's moments in single precision, subnormals flushed, the gemm crate's kernels
+        // (results differ from 1 in the last bits: matrices of 1 and 2 are not mixed).
+        "2"
     }
 
     fn description(&self) -> &str {

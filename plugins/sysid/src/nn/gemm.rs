@@ -1,10 +1,17 @@
-//! The one dense kernel the network needs: C = A·B (+ β·C) with strided A and B.
+//! The one dense kernel the network needs: C = A·B (+ β·C) with strided A and B, in two
+//! builds.
 //!
-//! `matrixmultiply` packs A and B into cache-friendly panels and runs AVX2/FMA or AVX-512
-//! microkernels chosen at run time, which suits the (64 × 128 × 128) products of minibatch
-//! training. It allocates its packing buffer on each call; that is its only allocation, and
-//! it is small next to the product itself. Products of a few rows (single predictions,
-//! Jacobians) skip the packing, which would cost more than the product.
+//! - [`gemm`] (inference): `matrixmultiply`, which packs A and B into cache-friendly panels and
+//!   runs AVX2/FMA or AVX-512 microkernels chosen at run time, and whose result for a row of
+//!   A does not depend on the other rows, so a prediction is the same in any batch (and MPPI's
+//!   rollouts the same for any chunking). It allocates its packing buffer on each call; that
+//!   is small next to the product itself.
+//! - [`gemm_train`] (training): the `gemm` crate, whose kernels make a 3-fold MLP cell ~12 %
+//!   faster on the (64 × 128 × 128) products of minibatch training (BENCHMARKS.md); training's
+//!   batches have fixed shapes, so it needs no row independence.
+//!
+//! Products of a few rows (single predictions, Jacobians) skip the packing, which would cost
+//! more than the product.
 
 /// A strided view of a matrix: element (i, j) is `data[i * rs + j * cs]`.
 #[derive(Clone, Copy)]
@@ -42,27 +49,10 @@ impl<'a> View<'a> {
 /// contents are never read.
 #[allow(clippy::too_many_arguments)]
 pub fn gemm(m: usize, k: usize, n: usize, a: View, b: View, beta: f64, c: &mut [f64], ldc: usize) {
-    if m == 0 || n == 0 {
+    if trivial(m, k, n, a, b, beta, c, ldc) {
         return;
     }
-    assert!(a.fits(m, k) && b.fits(k, n), "gemm operand out of bounds");
-    assert!(
-        ldc >= n && (m - 1) * ldc + n <= c.len(),
-        "gemm output out of bounds"
-    );
-    if m <= SMALL_ROWS {
-        small_gemm(m, k, n, a, b, beta, c, ldc);
-        return;
-    }
-    if k == 0 {
-        for row in c.chunks_mut(ldc).take(m) {
-            for v in &mut row[..n] {
-                *v = if beta == 0.0 { 0.0 } else { beta * *v };
-            }
-        }
-        return;
-    }
-    // SAFETY: the asserts above keep every element the product touches inside the slices,
+    // SAFETY: `trivial` checked that every element the product touches is inside the slices,
     // and C (a unique borrow) cannot alias A or B.
     unsafe {
         matrixmultiply::dgemm(
@@ -82,6 +72,85 @@ pub fn gemm(m: usize, k: usize, n: usize, a: View, b: View, beta: f64, c: &mut [
             1,
         );
     }
+}
+
+/// As [`gemm`], for training: faster, but a row's result may depend on the product's shape.
+#[allow(clippy::too_many_arguments)]
+pub fn gemm_train(
+    m: usize,
+    k: usize,
+    n: usize,
+    a: View,
+    b: View,
+    beta: f64,
+    c: &mut [f64],
+    ldc: usize,
+) {
+    if trivial(m, k, n, a, b, beta, c, ldc) {
+        return;
+    }
+    // SAFETY: `trivial` checked that every element the product touches is inside the slices,
+    // and C (a unique borrow) cannot alias A or B. `gemm` computes dst ← α·dst + β·lhs·rhs,
+    // reading dst only when asked to.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            c.as_mut_ptr(),
+            1,
+            ldc as isize,
+            beta != 0.0,
+            a.data.as_ptr(),
+            a.cs as isize,
+            a.rs as isize,
+            b.data.as_ptr(),
+            b.cs as isize,
+            b.rs as isize,
+            beta,
+            1.0,
+            false,
+            false,
+            false,
+            gemm::Parallelism::None,
+        );
+    }
+}
+
+/// Checks the operands' bounds, then does the products that need no packing (empty, k = 0,
+/// or a few rows); true when nothing is left to do.
+#[allow(clippy::too_many_arguments)]
+fn trivial(
+    m: usize,
+    k: usize,
+    n: usize,
+    a: View,
+    b: View,
+    beta: f64,
+    c: &mut [f64],
+    ldc: usize,
+) -> bool {
+    if m == 0 || n == 0 {
+        return true;
+    }
+    assert!(a.fits(m, k) && b.fits(k, n), "gemm operand out of bounds");
+    assert!(
+        ldc >= n && (m - 1) * ldc + n <= c.len(),
+        "gemm output out of bounds"
+    );
+    if m <= SMALL_ROWS {
+        small_gemm(m, k, n, a, b, beta, c, ldc);
+        return true;
+    }
+    if k == 0 {
+        for row in c.chunks_mut(ldc).take(m) {
+            for v in &mut row[..n] {
+                *v = if beta == 0.0 { 0.0 } else { beta * *v };
+            }
+        }
+        return true;
+    }
+    false
 }
 
 /// Up to this many rows, `small_gemm` instead of packing.
@@ -194,11 +263,13 @@ mod tests {
         let (ar, ac) = (View::rows(&a, k), View::transposed(&at, m));
         let (br, bc) = (View::rows(&b, n), View::transposed(&bt, k));
         for (av, bv) in [(ar, br), (ar, bc), (ac, br), (ac, bc)] {
-            let mut c = vec![1.0; m * n];
-            gemm(m, k, n, av, bv, 0.5, &mut c, n);
-            for i in 0..m {
-                for j in 0..n {
-                    assert!((c[i * n + j] - naive(i, j) - 0.5).abs() < 1e-12);
+            for product in [gemm, gemm_train] {
+                let mut c = vec![1.0; m * n];
+                product(m, k, n, av, bv, 0.5, &mut c, n);
+                for i in 0..m {
+                    for j in 0..n {
+                        assert!((c[i * n + j] - naive(i, j) - 0.5).abs() < 1e-12);
+                    }
                 }
             }
         }

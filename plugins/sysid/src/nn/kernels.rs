@@ -307,29 +307,42 @@ multiversioned! {
 /// Adam's hyperparameters (torch.optim.Adam defaults) and the step's bias corrections.
 #[derive(Clone, Copy)]
 pub(crate) struct AdamStep {
-    pub beta1: f64,
-    pub beta2: f64,
-    pub eps: f64,
+    /// 1 − β₁, β₂ and 1 − β₂, each rounded once from double (1 − β₂ taken in single
+    /// precision would lose five digits to cancellation).
+    pub one_minus_beta1: f32,
+    pub beta2: f32,
+    pub one_minus_beta2: f32,
+    pub eps: f32,
     /// lr / (1 − β₁ᵗ).
-    pub step: f64,
+    pub step: f32,
     /// 1 / √(1 − β₂ᵗ).
-    pub inv_bc2_sqrt: f64,
+    pub inv_bc2_sqrt: f32,
 }
 
 multiversioned! {
     /// m ← m + (1−β₁)(g − m) (torch's lerp); v ← β₂v + (1−β₂)g²;
     /// p ← p − step · m / (√v/√(1−β₂ᵗ) + ε).
+    ///
+    /// The moments and the step are single precision, as PyTorch keeps them for the f32
+    /// networks AutoMPC trains; the parameters stay double. Gradients below 1e-17 and moments
+    /// below 1e-30 are flushed to 0 (what flush-to-zero hardware does): a dead unit's moments
+    /// otherwise decay through the subnormal range, where every operation takes a microcode
+    /// assist of ~100 cycles; this pass was a quarter of all training time. The flushed terms
+    /// move a parameter by less than lr·1e-10.
     pub(crate) fn adam_update(
         params: &mut [f64],
         grad: &[f64],
-        m: &mut [f64],
-        v: &mut [f64],
+        m: &mut [f32],
+        v: &mut [f32],
         s: AdamStep,
     ) {
         for (((p, g), m), v) in params.iter_mut().zip(grad).zip(m.iter_mut()).zip(v.iter_mut()) {
-            *m += (g - *m) * (1.0 - s.beta1);
-            *v = *v * s.beta2 + (1.0 - s.beta2) * g * g;
-            *p -= s.step * *m / (v.sqrt() * s.inv_bc2_sqrt + s.eps);
+            let g = if g.abs() < 1e-17 { 0.0 } else { *g as f32 };
+            let m_new = *m + (g - *m) * s.one_minus_beta1;
+            let v_new = *v * s.beta2 + s.one_minus_beta2 * g * g;
+            *m = if m_new.abs() < 1e-30 { 0.0 } else { m_new };
+            *v = if v_new < 1e-30 { 0.0 } else { v_new };
+            *p -= f64::from(s.step * *m / (v.sqrt() * s.inv_bc2_sqrt + s.eps));
         }
     }
 }

@@ -179,8 +179,12 @@ fn mlp_adam_first_step_is_the_pytorch_update() {
         -2.0 + 0.01 * 4.0 / (4.0 + 1e-8),
         0.5,
     ];
+    // The step is single precision: within its rounding of the 0.01 step.
     for (a, b) in p.iter().zip(expect) {
-        assert!((a - b).abs() < 1e-15, "{a} vs {b}");
+        assert!(
+            (a - b).abs() < 0.01 * 2.0 * f64::from(f32::EPSILON),
+            "{a} vs {b}"
+        );
     }
 }
 

@@ -2,7 +2,7 @@
 //! dense, batch-normalisation and activation layers, and Adam. Every buffer is allocated once
 //! per fit, before the first epoch.
 
-use super::gemm::{gemm, View};
+use super::gemm::{gemm_train, View};
 use super::kernels::{self, AdamStep, BatchStats};
 use super::net::{Network, BN_MOMENTUM};
 use mpcfolio_core::rng::Rng;
@@ -43,18 +43,19 @@ fn huber(d: f64) -> f64 {
     }
 }
 
-/// Adam as torch.optim.Adam (no weight decay, no AMSGrad), β = (0.9, 0.999), ε = 1e-8:
+/// Adam as torch.optim.Adam (no weight decay, no AMSGrad), β = (0.9, 0.999), ε = 1e-8, its
+/// moments in single precision (see `kernels::adam_update`):
 /// m ← m + (1−β₁)(g − m); v ← β₂v + (1−β₂)g²; p ← p − (lr/(1−β₁ᵗ))·m / (√v/√(1−β₂ᵗ) + ε).
 pub(crate) struct Adam {
     lr: f64,
-    m: Vec<f64>,
-    v: Vec<f64>,
+    m: Vec<f32>,
+    v: Vec<f32>,
     t: i32,
 }
 
 const BETA1: f64 = 0.9;
 const BETA2: f64 = 0.999;
-const ADAM_EPS: f64 = 1e-8;
+const ADAM_EPS: f32 = 1e-8;
 
 impl Adam {
     pub(crate) fn new(lr: f64, size: usize) -> Self {
@@ -69,11 +70,12 @@ impl Adam {
     pub(crate) fn step(&mut self, params: &mut [f64], grad: &[f64]) {
         self.t = self.t.saturating_add(1);
         let step = AdamStep {
-            beta1: BETA1,
-            beta2: BETA2,
+            one_minus_beta1: (1.0 - BETA1) as f32,
+            beta2: BETA2 as f32,
+            one_minus_beta2: (1.0 - BETA2) as f32,
             eps: ADAM_EPS,
-            step: self.lr / (1.0 - BETA1.powi(self.t)),
-            inv_bc2_sqrt: 1.0 / (1.0 - BETA2.powi(self.t)).sqrt(),
+            step: (self.lr / (1.0 - BETA1.powi(self.t))) as f32,
+            inv_bc2_sqrt: (1.0 / (1.0 - BETA2.powi(self.t)).sqrt()) as f32,
         };
         kernels::adam_update(params, grad, &mut self.m, &mut self.v, step);
     }
@@ -232,7 +234,7 @@ impl Workspace {
             &self.acts[l - 1][..rows * k]
         };
         // dW (h × k) = dzᵀ · input; db = Σ_rows dz.
-        gemm(
+        gemm_train(
             h,
             rows,
             k,
@@ -245,7 +247,7 @@ impl Workspace {
         kernels::column_sums(dz, &mut self.grad[layer.b..layer.b + h]);
         if l > 0 {
             // ∂loss/∂input (rows × k) = dz · W.
-            gemm(
+            gemm_train(
                 rows,
                 h,
                 k,
@@ -280,7 +282,7 @@ impl Workspace {
 /// z (rows × outputs) = input (rows × inputs) · Wᵀ, with W outputs × inputs (row-major).
 fn linear(input: &[f64], w: &[f64], rows: usize, inputs: usize, z: &mut [f64]) {
     let h = w.len() / inputs;
-    gemm(
+    gemm_train(
         rows,
         inputs,
         h,
