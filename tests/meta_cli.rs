@@ -277,6 +277,38 @@ fn meta_pipeline_cells_equal_model_score_and_survive_kills() {
             .any(|m| m == &h["dataset"]));
     }
 
+    // Warm-starting from a META portfolio on one of its own datasets says that it leaks; a
+    // size beyond the portfolio uses all members and says so.
+    let run = tmp.path().join("warm");
+    let o = mpcfolio(&[
+        "tune",
+        "model",
+        "--data",
+        p(&files[0]),
+        "--models",
+        "arx,sindy,koopman,mlp",
+        "--portfolio",
+        p(&meta.join("portfolio-3.json")),
+        "--portfolio-size",
+        "9",
+        "--iters",
+        "3",
+        "--out",
+        p(&run),
+    ]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("`cartpole`, one of the datasets"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("larger than the portfolio"), "{stderr}");
+    let first = &lines(&run.join("trials.jsonl"))
+        .into_iter()
+        .find(|t| t["id"] == 0)
+        .unwrap()["config"];
+    assert_eq!(first, &portfolio["members"][0]["config"]);
+
     // A dataset whose content changed is refused on resume, with its name.
     std::fs::copy(&files[0], &files[1]).unwrap();
     user_error(&["meta", "run", p(&meta)], &["pendulum", "changed"]);
@@ -437,4 +469,51 @@ fn bad_dataset_lists_are_refused_by_name() {
     // Not a META directory.
     user_error(&["meta", "run", p(tmp.path())], &["plan.json", "meta init"]);
     user_error(&["meta", "status", p(tmp.path())], &["plan.json"]);
+}
+
+#[test]
+fn portfolio_import_keeps_the_order_and_reads_reference_configurations() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = data(tmp.path(), "cartpole", "cartpole-swingup", "6");
+    let list = tmp.path().join("list.json");
+    // A ConfigSpace-style dict (the reference's bool), then a named item.
+    std::fs::write(
+        &list,
+        r#"[{"model": "MLP", "MLP:n_hidden_layers": "1", "MLP:hidden_size_1": 16,
+             "MLP:nonlintype": "tanh", "MLP:lr": 0.001, "MLP:batchnorm": false},
+            {"name": "arx2", "config": {"model": "ARX", "ARX:history": 2}}]"#,
+    )
+    .unwrap();
+    let out = tmp.path().join("p.json");
+    ok(&["portfolio", "import", "--configs", p(&list), "-o", p(&out)]);
+    let shown = ok(&["portfolio", "show", p(&out)]);
+    assert!(
+        shown.contains("member-1") && shown.contains("arx2"),
+        "{shown}"
+    );
+    let portfolio: Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(portfolio["members"][0]["config"]["MLP:batchnorm"], "false");
+    let run = tmp.path().join("run");
+    ok(&[
+        "tune",
+        "model",
+        "--data",
+        p(&d),
+        "--portfolio",
+        p(&out),
+        "--iters",
+        "3",
+        "--out",
+        p(&run),
+    ]);
+    let mut trials = lines(&run.join("trials.jsonl"));
+    trials.sort_by_key(|t| t["id"].as_u64().unwrap());
+    assert_eq!(trials[0]["config"], portfolio["members"][0]["config"]);
+    assert_eq!(trials[1]["config"], portfolio["members"][1]["config"]);
+    // A member outside the space is refused, naming it.
+    std::fs::write(&list, r#"[{"model": "ARX", "ARX:history": 99}]"#).unwrap();
+    user_error(
+        &["portfolio", "import", "--configs", p(&list)],
+        &["list.json", "member-1", "ARX:history"],
+    );
 }

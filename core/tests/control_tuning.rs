@@ -504,6 +504,7 @@ fn spec(iterations: usize) -> ControlTuningSpec {
         seed: 3,
         transformers: Default::default(),
         warm_start: Vec::new(),
+        model_portfolio: Vec::new(),
     }
 }
 
@@ -801,6 +802,45 @@ fn a_run_writes_its_directory_and_a_controller_that_runs() {
         0.0
     };
     assert_eq!(Some(rollout.score + penalty), summary.incumbent.true_score);
+}
+
+#[test]
+fn a_model_portfolio_starts_the_surrogate_and_the_controller_design() {
+    let tmp = tempfile::tempdir().unwrap();
+    let registry = registry();
+    let data = dataset(8);
+    let data_path = write_data(tmp.path(), &data);
+    let dir = tmp.path().join("run");
+    // 12 trials: a Sobol design of 3 points (SMAC's rule: a quarter of the budget).
+    let mut spec = spec(12);
+    let scaled = serde_json::json!({"model": "Scaled", "Scaled:gain": 0.75, "Scaled:fail": "no"});
+    let lin = serde_json::json!({"model": "Lin", "Lin:ridge": 0.5});
+    // Scaled is not a surrogate class: the surrogate's design keeps only the Lin member.
+    spec.model_portfolio = vec![scaled.clone(), lin.clone()];
+    run(&dir, false, &spec, &registry, &data, &data_path).unwrap();
+    let surrogate: Vec<serde_json::Value> =
+        std::fs::read_to_string(dir.join("surrogate/trials.jsonl"))
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+    let first = surrogate.iter().find(|t| t["id"] == 0).unwrap();
+    assert_eq!(first["config"], lin);
+    // The controller's first design points take their models from the members, in order,
+    // and their costs and optimizers from the Sobol design.
+    let records = trials(&dir);
+    let by_id = |id: u64| records.iter().find(|t| t.id == id).unwrap();
+    for (id, member) in [(0, &scaled), (1, &lin)] {
+        let config = by_id(id).config.to_json();
+        for (name, value) in member.as_object().unwrap() {
+            assert_eq!(&config[name], value, "trial {id}: {name}");
+        }
+    }
+    assert_ne!(
+        by_id(0).config.to_json()["x_Q"],
+        by_id(1).config.to_json()["x_Q"],
+        "the cost weights come from the Sobol points"
+    );
 }
 
 #[test]

@@ -263,7 +263,7 @@ fn run_command(a: RunArgs) -> Result<()> {
         println!(
             "  portfolio of size {size}: {} members, objective {:.4} → {}",
             p.members.len(),
-            p.members.last().map_or(1.0, |m| m.objective),
+            p.members.last().and_then(|m| m.objective).unwrap_or(1.0),
             path.display()
         );
     }

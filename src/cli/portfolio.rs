@@ -11,6 +11,15 @@ use std::path::PathBuf;
 pub enum PortfolioCommand {
     /// Build a greedy portfolio (Auto-sklearn 2.0) from raw scores, lower is better.
     Build(BuildArgs),
+    /// Turn an ordered list of configurations into a portfolio file (no matrix): a JSON array
+    /// of AutoSelect configurations, ConfigSpace-style dictionaries or {"name", "config"} items.
+    Import {
+        #[arg(long)]
+        configs: PathBuf,
+        /// Where to write it (standard output if absent).
+        #[arg(short, long)]
+        out: Option<PathBuf>,
+    },
     /// Show a portfolio file: members in order, objectives and provenance.
     Show {
         file: PathBuf,
@@ -81,6 +90,7 @@ pub fn run(cmd: PortfolioCommand) -> Result<()> {
             );
             print_members(&portfolio);
         }
+        PortfolioCommand::Import { configs, out } => import(&configs, out.as_deref())?,
         PortfolioCommand::Show { file, json } => {
             let portfolio = Portfolio::read(&file)?;
             if json {
@@ -108,11 +118,59 @@ pub fn run(cmd: PortfolioCommand) -> Result<()> {
 fn print_members(portfolio: &Portfolio) {
     for (i, m) in portfolio.members.iter().enumerate() {
         let config = m.config.as_ref().map_or(String::new(), |c| c.to_string());
-        println!(
-            "  {:>3}. {:<20} objective {:.6}  {config}",
-            i + 1,
-            m.name,
-            m.objective
-        );
+        let objective = m
+            .objective
+            .map_or("(imported)".to_string(), |o| format!("objective {o:.6}"));
+        println!("  {:>3}. {:<20} {objective}  {config}", i + 1, m.name);
     }
+}
+
+/// `portfolio import`: an ordered list of configurations — our JSON, ConfigSpace-style
+/// dictionaries (bools for our string choices are accepted), or `{"name", "config"}` items —
+/// checked against the AutoSelect space of every registered class.
+fn import(configs: &std::path::Path, out: Option<&std::path::Path>) -> Result<()> {
+    use mpcfolio_core::tune::autoselect::autoselect_space;
+    use mpcfolio_core::tune::model_tuner::select_classes;
+    let registry = crate::wiring::registry()?;
+    let space = autoselect_space(&select_classes(&registry, &["all".to_string()])?)?;
+    let context = configs.display().to_string();
+    let text = std::fs::read_to_string(configs).map_err(|e| Error::io(configs, e))?;
+    let json: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| Error::invalid(&context, "json", e.to_string()))?;
+    let items = json.as_array().ok_or_else(|| {
+        Error::invalid(
+            &context,
+            "json",
+            "expected an array of configurations (or of {\"name\", \"config\"})",
+        )
+    })?;
+    let mut members = Vec::new();
+    for (i, item) in items.iter().enumerate() {
+        let (name, config) = match (item.get("name"), item.get("config")) {
+            (name, Some(config)) if item.get("model").is_none() => (
+                name.and_then(|n| n.as_str())
+                    .map_or(format!("member-{}", i + 1), str::to_string),
+                config,
+            ),
+            _ => (format!("member-{}", i + 1), item),
+        };
+        let config = space
+            .configuration_from_json(config)
+            .map_err(|e| Error::invalid(&context, format!("[{i}] (`{name}`)"), e.to_string()))?;
+        members.push((name, config.to_json()));
+    }
+    let portfolio = Portfolio::import(members, &context)?;
+    match out {
+        Some(path) => {
+            portfolio.write(path)?;
+            println!(
+                "wrote {}: {} members in the order given",
+                path.display(),
+                portfolio.members.len()
+            );
+            print_members(&portfolio);
+        }
+        None => print!("{}", portfolio.to_json_string()),
+    }
+    Ok(())
 }

@@ -43,9 +43,14 @@ pub struct ModelArgs {
     /// `all` (every class, with ARMLP and the exact GP), or a comma-separated list (mlp,arx,…).
     #[arg(long, default_value = "auto", value_delimiter = ',')]
     models: Vec<String>,
-    /// A portfolio whose members are evaluated first, in order (warm start), or `none`.
-    #[arg(long, default_value = "none")]
+    /// The warm start: `default` (the portfolio shipped in this binary), a portfolio file, or
+    /// `none` (the --init design). Its first --portfolio-size members are evaluated first, in
+    /// order, then BO continues (the paper's method).
+    #[arg(long, default_value = "default")]
     portfolio: String,
+    /// How many of the portfolio's members to evaluate first.
+    #[arg(long, default_value_t = 10)]
+    portfolio_size: usize,
     /// Refuse a portfolio member that does not fit the space instead of skipping it.
     #[arg(long)]
     strict: bool,
@@ -144,6 +149,14 @@ pub struct ControlArgs {
     /// their defaults.
     #[arg(long)]
     warm_start: Option<PathBuf>,
+    /// The model portfolio: `default` (shipped in this binary), a portfolio file, or `none`.
+    /// Its first --portfolio-size members start the surrogate's model tuning and give the
+    /// models of the controller's initial design (unless --warm-start gives that design).
+    #[arg(long, default_value = "default")]
+    portfolio: String,
+    /// How many of the portfolio's members to use.
+    #[arg(long, default_value_t = 10)]
+    portfolio_size: usize,
     /// Seeds the split, the surrogates, the BO and the controllers.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -226,6 +239,8 @@ fn tune_control_command(a: ControlArgs) -> Result<()> {
     let optimizers = select_optimizers(&registry, &a.optimizers)?;
     let data = read_npz(&a.data)?;
     check_system(&data, &a.data, &a.benchmark, &system)?;
+    let (portfolio, mut notes) =
+        portfolio_members(&a.portfolio, a.portfolio_size, &data.content_hash())?;
     let spec = ControlTuningSpec {
         benchmark: bench.name().to_string(),
         mode,
@@ -267,6 +282,9 @@ fn tune_control_command(a: ControlArgs) -> Result<()> {
             Some(path) => read_warm_start(path)?,
             None => Vec::new(),
         },
+        model_portfolio: portfolio
+            .map(|p| p.members.into_iter().map(|(_, c)| c).collect())
+            .unwrap_or_default(),
     };
     let mut pool = worker_pool(&a.out, a.jobs, a.timeout)?;
     let style =
@@ -287,6 +305,10 @@ fn tune_control_command(a: ControlArgs) -> Result<()> {
             Event::Stage(line) => {
                 if let Some((_, b)) = bar.take() {
                     b.finish_and_clear();
+                }
+                // The portfolio's notes, once the run has passed its checks.
+                for note in notes.drain(..) {
+                    eprintln!("{note}");
                 }
                 eprintln!("{line}");
             }
@@ -410,52 +432,36 @@ fn tune_model(a: ModelArgs) -> Result<()> {
     // Fold and history checks before any worker starts.
     mpcfolio_core::tune::evaluate::splits(&protocol, data.trajectories().len())
         .map_err(|e| e.in_file(&a.data))?;
-    let (initial_design, portfolio) = if a.portfolio == "none" {
-        let design = match a.init.as_str() {
-            "sobol" => InitialDesign::smac_sobol(&space, a.iters),
-            "default" => InitialDesign::Default,
-            other => {
-                return Err(Error::invalid(
-                    "tune model",
-                    "--init",
-                    format!("`{other}` is not sobol or default"),
-                ))
-            }
-        };
-        (design, None)
-    } else {
-        let path = PathBuf::from(&a.portfolio);
-        let p = Portfolio::read(&path)?;
-        let members: Vec<serde_json::Value> =
-            p.members.iter().filter_map(|m| m.config.clone()).collect();
-        if members.len() < p.members.len() {
-            return Err(Error::invalid(
-                &a.portfolio,
-                "members",
-                "some members have no configuration",
-            ));
-        }
-        let (fit, skipped) = fit_portfolio(&space, &members);
-        for (i, why) in &skipped {
-            if a.strict {
-                return Err(Error::invalid(
-                    &a.portfolio,
-                    format!("member {i} (`{}`)", p.members[*i].name),
-                    why.clone(),
-                ));
-            }
-            eprintln!(
-                "warning: {}: member {i} (`{}`) does not fit the space and is skipped: {why}",
-                a.portfolio, p.members[*i].name
-            );
-        }
-        (
-            InitialDesign::List {
-                configurations: fit,
-            },
-            Some(a.portfolio.clone()),
-        )
+    let cold = || match a.init.as_str() {
+        "sobol" => Ok(InitialDesign::smac_sobol(&space, a.iters)),
+        "default" => Ok(InitialDesign::Default),
+        other => Err(Error::invalid(
+            "tune model",
+            "--init",
+            format!("`{other}` is not sobol or default"),
+        )),
     };
+    let (start, notes) = warm_start(
+        &a.portfolio,
+        a.portfolio_size,
+        a.strict,
+        &space,
+        &data.content_hash(),
+    )?;
+    let (initial_design, portfolio) = match start {
+        Some((configurations, source)) => (InitialDesign::List { configurations }, Some(source)),
+        None => (cold()?, None),
+    };
+    if a.iters == 0 {
+        return Err(Error::invalid(
+            "tune model",
+            "--iters",
+            "must be at least 1, got 0",
+        ));
+    }
+    for note in &notes {
+        eprintln!("{note}");
+    }
     let spec = ModelTuningSpec {
         iterations: a.iters,
         classes: classes.iter().map(|c| c.name().to_string()).collect(),
@@ -581,4 +587,133 @@ pub(crate) fn parse_duration(text: &str) -> std::result::Result<f64, String> {
             "`{text}` is not a positive duration (e.g. 30m, 1.5h, 90s)"
         )),
     }
+}
+
+/// The shipped default portfolio, when this build has one (`portfolios/default.json`).
+pub(crate) fn default_portfolio() -> Result<Option<Portfolio>> {
+    mod embedded {
+        include!(concat!(env!("OUT_DIR"), "/default_portfolio.rs"));
+    }
+    embedded::DEFAULT_PORTFOLIO
+        .map(|text| Portfolio::from_json_str(text, "the default portfolio"))
+        .transpose()
+}
+
+/// What a warm start takes from a portfolio: its members (name, configuration) and a label
+/// for the run.
+pub(crate) struct PortfolioStart {
+    pub members: Vec<(String, serde_json::Value)>,
+    pub label: String,
+}
+
+/// The first `size` members of the portfolio that `which` names (`default`, a file, or `none`
+/// for no warm start), with notes for the user (a missing default, a short portfolio, data
+/// that the portfolio was built on), to print once the run has passed its checks.
+pub(crate) fn portfolio_members(
+    which: &str,
+    size: usize,
+    data_hash: &str,
+) -> Result<(Option<PortfolioStart>, Vec<String>)> {
+    if size == 0 {
+        return Err(Error::invalid(
+            "tune",
+            "--portfolio-size",
+            "must be at least 1 (use --portfolio none for no warm start)",
+        ));
+    }
+    let mut notes = Vec::new();
+    let (p, source) = match which {
+        "none" => return Ok((None, notes)),
+        "default" => match default_portfolio()? {
+            Some(p) => (p, "default".to_string()),
+            None => {
+                notes.push(
+                    "note: this build ships no default portfolio yet (portfolios/default.json \
+                     is built by `mpcfolio meta run portfolios/default-meta`); starting from \
+                     the --init design"
+                        .to_string(),
+                );
+                return Ok((None, notes));
+            }
+        },
+        file => (Portfolio::read(Path::new(file))?, file.to_string()),
+    };
+    if let Some(d) = leaked_dataset(&p, data_hash) {
+        notes.push(format!(
+            "note: these data are `{d}`, one of the datasets the portfolio {source} was built \
+             on: a result on them is not a fair test of the warm start"
+        ));
+    }
+    let total = p.members.len();
+    if size > total {
+        notes.push(format!(
+            "note: --portfolio-size {size} is larger than the portfolio {source} ({total} \
+             members): using all {total}"
+        ));
+    }
+    let mut members = Vec::new();
+    for (i, m) in p.members.iter().take(size).enumerate() {
+        let config = m.config.clone().ok_or_else(|| {
+            Error::invalid(
+                &source,
+                format!("member {i} (`{}`)", m.name),
+                "has no configuration",
+            )
+        })?;
+        members.push((m.name.clone(), config));
+    }
+    let label = format!("{source} (first {} of {total} members)", members.len());
+    Ok((Some(PortfolioStart { members, label }), notes))
+}
+
+/// The members a model-tuning run evaluates first: [`portfolio_members`] that fit `space`;
+/// a member that does not is skipped with a warning note, or refused with `strict`. The notes
+/// come back also when there is no warm start.
+pub(crate) fn warm_start(
+    which: &str,
+    size: usize,
+    strict: bool,
+    space: &mpcfolio_core::space::ConfigSpace,
+    data_hash: &str,
+) -> Result<(
+    Option<(Vec<mpcfolio_core::space::Configuration>, String)>,
+    Vec<String>,
+)> {
+    let (start, mut notes) = portfolio_members(which, size, data_hash)?;
+    let Some(PortfolioStart { members, label, .. }) = start else {
+        return Ok((None, notes));
+    };
+    let configs: Vec<serde_json::Value> = members.iter().map(|(_, c)| c.clone()).collect();
+    let (fit, skipped) = fit_portfolio(space, &configs);
+    for (i, why) in &skipped {
+        let name = &members[*i].0;
+        if strict {
+            return Err(Error::invalid(
+                &label,
+                format!("member {i} (`{name}`)"),
+                why.clone(),
+            ));
+        }
+        notes.push(format!(
+            "warning: portfolio {label}: member {i} (`{name}`) does not fit the space and is \
+             skipped: {why}"
+        ));
+    }
+    if fit.is_empty() {
+        return Err(Error::invalid(
+            &label,
+            "members",
+            "none of the members fits the space of the chosen --models",
+        ));
+    }
+    Ok((Some((fit, label)), notes))
+}
+
+/// The name of the dataset the portfolio was built on whose hash is `data_hash`, if any.
+fn leaked_dataset(p: &Portfolio, data_hash: &str) -> Option<String> {
+    let datasets = p.provenance.meta.as_ref()?["plan"]["datasets"].as_array()?;
+    datasets
+        .iter()
+        .find(|d| d["hash"].as_str() == Some(data_hash))
+        .and_then(|d| d["name"].as_str().map(str::to_string))
 }

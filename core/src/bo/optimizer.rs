@@ -655,7 +655,10 @@ fn check_outcome(status: Status, cost: Option<f64>, id: u64) -> Result<Option<f6
     }
 }
 
-fn initial_configurations(space: &ConfigSpace, settings: &Settings) -> Result<Vec<Configuration>> {
+pub(crate) fn initial_configurations(
+    space: &ConfigSpace,
+    settings: &Settings,
+) -> Result<Vec<Configuration>> {
     Ok(match &settings.initial_design {
         InitialDesign::Default => vec![space.default_configuration()],
         InitialDesign::Random { n } => {

@@ -13,12 +13,13 @@ pub const FORMAT: &str = "mpcfolio-portfolio";
 pub const FORMAT_VERSION: u32 = 1;
 
 /// A portfolio member: the candidate's name, its configuration when known, and the greedy
-/// objective after it was added.
+/// objective after it was added (absent for an imported portfolio, which has no matrix).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Member {
     pub name: String,
     pub config: Option<Value>,
-    pub objective: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub objective: Option<f64>,
 }
 
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -42,6 +43,10 @@ pub struct Provenance {
     /// dataset's tuning spent.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub meta: Option<Value>,
+    /// Set when the members were imported as an ordered list (`portfolio import`): there is no
+    /// matrix, and the order is the list's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub imported_from: Option<String>,
 }
 
 /// A greedy portfolio and where it came from.
@@ -89,7 +94,7 @@ impl Portfolio {
             .map(|(&c, &objective)| Member {
                 name: matrix.candidates()[c].name.clone(),
                 config: matrix.candidates()[c].config.clone(),
-                objective,
+                objective: Some(objective),
             })
             .collect();
         let raw_matrix = (0..matrix.n_datasets())
@@ -118,8 +123,61 @@ impl Portfolio {
                 raw_matrix,
                 normalised_matrix: normalised.rows(),
                 meta: None,
+                imported_from: None,
             },
         })
+    }
+
+    /// A portfolio of `members` (name, configuration) in the given order, with no matrix.
+    pub fn import(members: Vec<(String, Value)>, source: &str) -> Result<Portfolio> {
+        if members.is_empty() {
+            return Err(Error::invalid(source, "members", "the list is empty"));
+        }
+        let mut seen = HashSet::new();
+        for (name, _) in &members {
+            if !seen.insert(name.as_str()) {
+                return Err(Error::invalid(
+                    source,
+                    format!("member `{name}`"),
+                    "appears twice",
+                ));
+            }
+        }
+        let portfolio = Portfolio {
+            format: FORMAT.to_string(),
+            version: FORMAT_VERSION,
+            members: members
+                .iter()
+                .map(|(name, config)| Member {
+                    name: name.clone(),
+                    config: Some(config.clone()),
+                    objective: None,
+                })
+                .collect(),
+            provenance: Provenance {
+                mpcfolio_version: env!("CARGO_PKG_VERSION").to_string(),
+                seed: 0,
+                requested_size: members.len(),
+                tie_break: TieBreak::default(),
+                stop_at_zero: false,
+                failed_cells: FailedCells::default(),
+                datasets: Vec::new(),
+                candidates: members
+                    .into_iter()
+                    .map(|(name, config)| Candidate {
+                        name,
+                        config: Some(config),
+                    })
+                    .collect(),
+                dropped_duplicates: Vec::new(),
+                raw_matrix: Vec::new(),
+                normalised_matrix: Vec::new(),
+                meta: None,
+                imported_from: Some(source.to_string()),
+            },
+        };
+        portfolio.validate(source)?;
+        Ok(portfolio)
     }
 
     pub fn member_names(&self) -> Vec<&str> {
@@ -181,6 +239,9 @@ impl Portfolio {
     pub fn validate(&self, context: &str) -> Result<()> {
         let bad = |field: &str, message: String| Err(Error::invalid(context, field, message));
         let p = &self.provenance;
+        if p.imported_from.is_some() {
+            return self.validate_imported(context);
+        }
         let normalised = NormalisedMatrix::from_rows(
             p.datasets.clone(),
             p.candidates.iter().map(|c| c.name.clone()).collect(),
@@ -212,22 +273,57 @@ impl Portfolio {
             };
             indices.push(c);
             let recomputed = normalised.objective(&indices);
-            if !(m.objective.is_finite() && (m.objective - recomputed).abs() <= 1e-9) {
+            let Some(objective) = m.objective else {
+                return bad(&field, "has no objective".to_string());
+            };
+            if !(objective.is_finite() && (objective - recomputed).abs() <= 1e-9) {
                 return bad(
                     &field,
                     format!(
-                        "objective {} does not match the normalised matrix ({recomputed})",
-                        m.objective
+                        "objective {objective} does not match the normalised matrix ({recomputed})"
                     ),
                 );
             }
-            if m.objective > previous + 1e-12 {
+            if objective > previous + 1e-12 {
                 return bad(
                     &field,
                     "objective increases along the portfolio".to_string(),
                 );
             }
-            previous = m.objective;
+            previous = objective;
+        }
+        Ok(())
+    }
+
+    /// An imported portfolio: no matrix, and the members are the candidates in order.
+    fn validate_imported(&self, context: &str) -> Result<()> {
+        let p = &self.provenance;
+        if !(p.datasets.is_empty() && p.raw_matrix.is_empty() && p.normalised_matrix.is_empty()) {
+            return Err(Error::invalid(
+                context,
+                "provenance.imported_from",
+                "an imported portfolio has no datasets or matrices",
+            ));
+        }
+        let names: Vec<&str> = p.candidates.iter().map(|c| c.name.as_str()).collect();
+        if names != self.member_names() {
+            return Err(Error::invalid(
+                context,
+                "members",
+                "an imported portfolio's members are its candidates, in order",
+            ));
+        }
+        if let Some((i, m)) = self
+            .members
+            .iter()
+            .enumerate()
+            .find(|(_, m)| m.objective.is_some() || m.config.is_none())
+        {
+            return Err(Error::invalid(
+                context,
+                format!("members[{i}] (`{}`)", m.name),
+                "an imported member has a configuration and no objective",
+            ));
         }
         Ok(())
     }
@@ -271,6 +367,29 @@ mod tests {
     }
 
     #[test]
+    fn imported_portfolios_keep_their_order_and_round_trip() {
+        let members = vec![
+            ("b".to_string(), serde_json::json!({"model": "ARX"})),
+            ("a".to_string(), serde_json::json!({"model": "SINDy"})),
+        ];
+        let p = Portfolio::import(members.clone(), "list.json").unwrap();
+        assert_eq!(p.member_names(), ["b", "a"]);
+        let q = Portfolio::from_json_str(&p.to_json_string(), "p.json").unwrap();
+        assert_eq!(p, q);
+        let twice = vec![members[0].clone(), members[0].clone()];
+        let e = Portfolio::import(twice, "list.json")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("twice"), "{e}");
+        let mut v: Value = serde_json::from_str(&p.to_json_string()).unwrap();
+        v["members"][0]["objective"] = serde_json::json!(0.5);
+        let e = Portfolio::from_json_str(&v.to_string(), "p.json")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("no objective"), "{e}");
+    }
+
+    #[test]
     fn read_rejects_bad_files() {
         let p = Portfolio::build(&sample(), &BuildOptions::new(2, 1)).unwrap();
         let good = p.to_json_string();
@@ -289,6 +408,9 @@ mod tests {
         let mut v: Value = serde_json::from_str(&good).unwrap();
         v["members"][0]["objective"] = serde_json::json!(0.123456);
         check(&v.to_string(), "does not match");
+        let mut v: Value = serde_json::from_str(&good).unwrap();
+        v["members"][0]["objective"] = Value::Null;
+        check(&v.to_string(), "no objective");
         let mut v: Value = serde_json::from_str(&good).unwrap();
         v["members"][0]["name"] = serde_json::json!("zzz");
         check(&v.to_string(), "not among the candidates");

@@ -54,7 +54,9 @@ use super::model_tuner::{
 };
 use super::store::{DirLock, JsonLog};
 use super::worker::{DataRef, Executor, Job, JobResult, Outcome};
-use crate::bo::optimizer::{InitialDesign, Optimizer, Origin, Settings, Status};
+use crate::bo::optimizer::{
+    initial_configurations, InitialDesign, Optimizer, Origin, Settings, Status,
+};
 use crate::control::closed_loop::{
     self, Episode, ModelPlant, Rollout, SimulatorPlant, Termination,
 };
@@ -177,6 +179,12 @@ pub struct ControlTuningSpec {
     /// `init` design (see [`complete_member`]).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub warm_start: Vec<serde_json::Value>,
+    /// A model portfolio (AutoSelect configurations, in order): the surrogate's and the
+    /// two-stage model's tuning evaluate its members first, and the controller's initial
+    /// design takes its model part from them (without a `warm_start`). Members outside a
+    /// space are left out of that space's design.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub model_portfolio: Vec<serde_json::Value>,
 }
 
 /// A warm-start member completed to a configuration of `space`: its values over the default
@@ -1430,6 +1438,7 @@ fn model_spec(
     classes: &[Arc<dyn ModelClass>],
     iterations: usize,
     seed: u64,
+    portfolio: &[serde_json::Value],
 ) -> Result<ModelTuningSpec> {
     let space = autoselect::autoselect_space(classes)?;
     let names: Vec<String> = classes.iter().map(|c| c.name().to_string()).collect();
@@ -1437,9 +1446,48 @@ fn model_spec(
         folds: SURROGATE_FOLDS,
         seed,
     };
-    Ok(ModelTuningSpec::sobol(
-        &space, &names, iterations, protocol, seed,
-    ))
+    let mut spec = ModelTuningSpec::sobol(&space, &names, iterations, protocol, seed);
+    let (fit, _) = super::model_tuner::fit_portfolio(&space, portfolio);
+    if !fit.is_empty() {
+        spec.portfolio = Some(format!("{} members of the model portfolio", fit.len()));
+        spec.initial_design = InitialDesign::List {
+            configurations: fit,
+        };
+    }
+    Ok(spec)
+}
+
+/// The controller's initial design with its model part (the hyperparameters of
+/// `model_space`) from the portfolio: design point i keeps the base design's (Sobol or
+/// default) cost and optimizer and takes member i's model, so there are max(base, members)
+/// points.
+fn with_portfolio_models(
+    space: &ConfigSpace,
+    model_space: &ConfigSpace,
+    base: Vec<Configuration>,
+    members: &[Configuration],
+) -> Result<Vec<Configuration>> {
+    if members.is_empty() || base.is_empty() {
+        return Ok(base);
+    }
+    let n = base.len().max(members.len());
+    (0..n)
+        .map(|i| {
+            let own = &base[i % base.len()];
+            let Some(member) = members.get(i) else {
+                return Ok(own.clone());
+            };
+            let mut json: serde_json::Map<String, serde_json::Value> = own
+                .iter()
+                .filter(|(name, _)| model_space.get(name).is_none())
+                .map(|(name, value)| (name.to_string(), value.to_json()))
+                .collect();
+            for (name, value) in member.iter() {
+                json.insert(name.to_string(), value.to_json());
+            }
+            complete_member(space, &serde_json::Value::Object(json))
+        })
+        .collect()
 }
 
 /// The seed of the k-th bootstrap resample (k ≥ 1).
@@ -1478,7 +1526,12 @@ fn surrogate_stage(
     let tuned = tune_models(
         &sub,
         sub.join("run.json").exists(),
-        &model_spec(classes, spec.surrogate_iterations, spec.seed)?,
+        &model_spec(
+            classes,
+            spec.surrogate_iterations,
+            spec.seed,
+            &spec.model_portfolio,
+        )?,
         classes,
         half,
         &half_ref.path,
@@ -1580,7 +1633,12 @@ fn sysid_model_stage(
     tune_models(
         &sub,
         sub.join("run.json").exists(),
-        &model_spec(classes, spec.model_iterations, spec.seed)?,
+        &model_spec(
+            classes,
+            spec.model_iterations,
+            spec.seed,
+            &spec.model_portfolio,
+        )?,
         classes,
         half,
         &half_ref.path,
@@ -1890,9 +1948,27 @@ pub fn tune_control(
                     .collect::<Result<Vec<_>>>()?,
             }
         } else {
-            match spec.init {
+            let base = match spec.init {
                 Init::Sobol => InitialDesign::smac_sobol(&space, spec.iterations),
                 Init::Default => InitialDesign::Default,
+            };
+            match model_part {
+                ModelPart::Tuned(classes) if !spec.model_portfolio.is_empty() => {
+                    let model_space = autoselect::autoselect_space(classes)?;
+                    let (models, _) =
+                        super::model_tuner::fit_portfolio(&model_space, &spec.model_portfolio);
+                    let configurations =
+                        initial_configurations(&space, &Settings::new(spec.seed, base))?;
+                    InitialDesign::List {
+                        configurations: with_portfolio_models(
+                            &space,
+                            &model_space,
+                            configurations,
+                            &models,
+                        )?,
+                    }
+                }
+                _ => base,
             }
         };
         write_json(
