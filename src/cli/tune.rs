@@ -666,6 +666,9 @@ pub(crate) fn portfolio_members(
     Ok((Some(PortfolioStart { members, label }), notes))
 }
 
+/// The configurations a run starts with and the label of their portfolio.
+pub(crate) type FittedStart = (Vec<mpcfolio_core::space::Configuration>, String);
+
 /// The members a model-tuning run evaluates first: [`portfolio_members`] that fit `space`;
 /// a member that does not is skipped with a warning note, or refused with `strict`. The notes
 /// come back also when there is no warm start.
@@ -675,10 +678,7 @@ pub(crate) fn warm_start(
     strict: bool,
     space: &mpcfolio_core::space::ConfigSpace,
     data_hash: &str,
-) -> Result<(
-    Option<(Vec<mpcfolio_core::space::Configuration>, String)>,
-    Vec<String>,
-)> {
+) -> Result<(Option<FittedStart>, Vec<String>)> {
     let (start, mut notes) = portfolio_members(which, size, data_hash)?;
     let Some(PortfolioStart { members, label, .. }) = start else {
         return Ok((None, notes));
