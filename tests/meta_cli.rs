@@ -517,3 +517,46 @@ fn portfolio_import_keeps_the_order_and_reads_reference_configurations() {
         &["list.json", "member-1", "ARX:history"],
     );
 }
+
+#[test]
+fn portfolio_build_checks_configurations_and_never_picks_a_candidate_that_failed_everywhere() {
+    let tmp = tempfile::tempdir().unwrap();
+    let matrix = tmp.path().join("m.csv");
+    std::fs::write(&matrix, "dataset,c1,c2\nd1,0.3,nan\nd2,0.1,nan\n").unwrap();
+    let out = tmp.path().join("p.json");
+    ok(&[
+        "portfolio",
+        "build",
+        "--matrix",
+        p(&matrix),
+        "--size",
+        "1",
+        "--allow-failed",
+        "-o",
+        p(&out),
+    ]);
+    let portfolio: Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(portfolio["members"][0]["name"], "c1", "{portfolio}");
+    let configs = tmp.path().join("c.json");
+    std::fs::write(&configs, r#"{"c1": 5, "c2": {"model": "ARX"}}"#).unwrap();
+    let build = |configs: &Path| {
+        vec![
+            "portfolio".to_string(),
+            "build".into(),
+            "--matrix".into(),
+            p(&matrix).into(),
+            "--configs".into(),
+            p(configs).into(),
+            "--size".into(),
+            "1".into(),
+            "--allow-failed".into(),
+            "-o".into(),
+            p(&out).into(),
+        ]
+    };
+    let args = build(&configs);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    user_error(&args, &["c.json", "c1", "expected an object"]);
+    std::fs::write(&configs, r#"{"c2": {"model": "ARX"}}"#).unwrap();
+    user_error(&args, &["c.json", "c1", "no configuration"]);
+}

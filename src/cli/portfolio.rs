@@ -75,6 +75,13 @@ pub fn run(cmd: PortfolioCommand) -> Result<()> {
                 matrix
                     .attach_configs(PerformanceMatrix::read_configs(configs)?)
                     .map_err(|e| e.in_file(configs))?;
+                if let Some(c) = matrix.candidates().iter().find(|c| c.config.is_none()) {
+                    return Err(Error::invalid(
+                        configs.display().to_string(),
+                        &c.name,
+                        "this candidate of the matrix has no configuration here",
+                    ));
+                }
             }
             let mut options = BuildOptions::new(a.size, a.seed);
             options.failed_cells = FailedCells::WorstInRow;

@@ -265,6 +265,13 @@ impl PerformanceMatrix {
     pub fn attach_configs(&mut self, configs: Vec<(String, Value)>) -> Result<()> {
         let mut seen = HashSet::new();
         for (name, config) in configs {
+            if !config.is_object() {
+                return Err(Error::invalid(
+                    "candidate configurations",
+                    name,
+                    format!("expected an object of hyperparameter name to value, got {config}"),
+                ));
+            }
             if !seen.insert(name.clone()) {
                 return Err(Error::invalid(
                     "candidate configurations",
@@ -415,14 +422,21 @@ impl PerformanceMatrix {
                     hi + fraction.max(0.0) * scale
                 }
             };
-            let imputed = row.iter().map(|&v| if v.is_finite() { v } else { fill });
             let top = if row.iter().any(|v| !v.is_finite()) {
                 hi.max(fill)
             } else {
                 hi
             };
             let denom = if top > lo { top - lo } else { 1.0 };
-            values.extend(imputed.map(|v| ((v - lo) / denom).clamp(0.0, 1.0)));
+            // A failed cell is the worst, 1, whatever the row holds: with one finite value
+            // (min = max) imputation alone would give it 0, the best.
+            values.extend(row.iter().map(|&v| {
+                if v.is_finite() {
+                    ((v - lo) / denom).clamp(0.0, 1.0)
+                } else {
+                    1.0
+                }
+            }));
         }
         Ok(NormalisedMatrix {
             datasets: self.datasets.clone(),
@@ -628,6 +642,22 @@ mod tests {
         assert_eq!(n.row(1), [0.0, 0.0, 0.0]);
         assert_eq!(n.row(2), [0.0, 1.0, 0.8]);
         assert!(n.rows().iter().flatten().all(|v| v.is_finite()));
+    }
+
+    #[test]
+    fn a_failed_cell_is_the_worst_even_beside_a_single_finite_score() {
+        // d1: 0.3, failed; d2: 0.1, failed — the failed candidate must not look best.
+        let m = PerformanceMatrix::new(
+            vec!["d1".into(), "d2".into()],
+            ["c1", "c2"].into_iter().map(Candidate::named).collect(),
+            vec![vec![0.3, f64::NAN], vec![0.1, f64::NAN]],
+        )
+        .unwrap();
+        let n = m.normalise(FailedCells::WorstInRow).unwrap();
+        assert_eq!(n.row(0), [0.0, 1.0]);
+        assert_eq!(n.row(1), [0.0, 1.0]);
+        let g = n.greedy(&crate::portfolio::GreedyOptions::new(1, 0));
+        assert_eq!(g.order, [0], "c1 first");
     }
 
     #[test]
