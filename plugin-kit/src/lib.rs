@@ -11,6 +11,8 @@
 //! A plugin library holds its own copy of this crate and of `mpcfolio-core`; only the types
 //! of [`ffi`] cross between them.
 
+#![deny(clippy::undocumented_unsafe_blocks)]
+
 pub mod conformance;
 pub mod convert;
 pub mod export;
@@ -119,6 +121,8 @@ macro_rules! __export_plugins {
                     $crate::export::root_module::<__MpcfolioPlugins>,
                 )
             }
+            // SAFETY: `erased` is the root-module loader abi_stable's own export macro would
+            // generate, of the module type named here, so the header describes it truly.
             unsafe {
                 $crate::abi_stable::library::LibHeader::from_constructor::<$crate::ffi::PluginModuleRef>(
                     erased,

@@ -1,5 +1,6 @@
 //! MuJoCo 2.2 as an mpcfolio simulator, through our own small FFI (`sys`, generated once by
 //! bindgen and committed) and a C shim that owns MuJoCo's error and warning handlers.
+#![deny(clippy::undocumented_unsafe_blocks)]
 
 mod class;
 mod model;

@@ -37,6 +37,8 @@ static INIT: Once = Once::new();
 /// Installs our error and warning handlers (once) and checks that the loaded library is the
 /// version of the committed bindings: a different struct layout would corrupt memory silently.
 pub fn init() -> Result<()> {
+    // SAFETY: the shim's installer only stores function pointers in MuJoCo's globals; `Once`
+    // runs it before any other MuJoCo call of this process.
     INIT.call_once(|| unsafe { mpcf_install_handlers() });
     let loaded = library_version();
     if loaded != HEADER_VERSION {
@@ -54,10 +56,14 @@ pub fn init() -> Result<()> {
 
 /// mj_version() of the shared library actually loaded (e.g. 222 for 2.2.2).
 pub fn library_version() -> i32 {
+    // SAFETY: mj_version takes nothing and returns a constant.
     unsafe { sys::mj_version() }
 }
 
+/// `p` must be a NUL-terminated string that lives through the call (MuJoCo's and the shim's
+/// messages are static buffers or names inside a model).
 fn c_message(p: *const c_char) -> String {
+    // SAFETY: every caller passes such a string (see above).
     unsafe { CStr::from_ptr(p) }
         .to_string_lossy()
         .trim()
@@ -66,6 +72,7 @@ fn c_message(p: *const c_char) -> String {
 
 /// The last warning MuJoCo raised on this thread.
 pub fn last_warning() -> String {
+    // SAFETY: the shim returns its thread-local warning buffer, always NUL-terminated.
     c_message(unsafe { mpcf_last_warning() })
 }
 
@@ -77,8 +84,9 @@ pub struct Model {
 }
 
 // SAFETY: a compiled mjModel is plain memory that MuJoCo only reads during simulation; the only
-// mutators (`options_mut`) need `&mut self`.
+// mutators (`set_gravity`, `set_timestep`) need `&mut self`.
 unsafe impl Send for Model {}
+// SAFETY: as for Send: shared references only read.
 unsafe impl Sync for Model {}
 
 impl std::fmt::Debug for Model {
@@ -94,6 +102,8 @@ impl std::fmt::Debug for Model {
 
 impl Drop for Model {
     fn drop(&mut self) {
+        // SAFETY: the model was made by MuJoCo's loader, is owned here alone, and every Data
+        // borrowing it is gone (their lifetime is tied to `&self`).
         unsafe { sys::mj_deleteModel(self.ptr.as_ptr()) }
     }
 }
@@ -125,6 +135,7 @@ impl Model {
         let c_path = CString::new(source.as_bytes())
             .map_err(|_| Error::invalid(&source, "path", "contains a NUL byte"))?;
         let mut err = vec![0u8; ERR_LEN];
+        // SAFETY: the path is NUL-terminated and `err` holds ERR_LEN bytes, as told.
         let ptr = unsafe {
             mpcf_load_xml_file(c_path.as_ptr(), err.as_mut_ptr().cast(), ERR_LEN as c_int)
         };
@@ -143,6 +154,8 @@ impl Model {
         let len = c_int::try_from(xml.len())
             .map_err(|_| Error::invalid(name, "MJCF", "larger than 2 GiB"))?;
         let mut err = vec![0u8; ERR_LEN];
+        // SAFETY: the name is NUL-terminated, the XML is `len` bytes (the shim copies them) and
+        // `err` holds ERR_LEN bytes, as told.
         let ptr = unsafe {
             mpcf_load_xml_string(
                 c_name.as_ptr(),
@@ -160,6 +173,7 @@ impl Model {
     }
 
     pub(crate) fn raw(&self) -> &sys::mjModel {
+        // SAFETY: the pointer is MuJoCo's live model, owned by `self`.
         unsafe { self.ptr.as_ref() }
     }
 
@@ -178,6 +192,24 @@ impl Model {
     pub fn nbody(&self) -> usize {
         self.raw().nbody as usize
     }
+    pub fn nsite(&self) -> usize {
+        self.raw().nsite as usize
+    }
+    pub fn njnt(&self) -> usize {
+        self.raw().njnt as usize
+    }
+
+    /// How many objects of a kind the model has.
+    pub fn count(&self, kind: ObjectKind) -> usize {
+        let m = self.raw();
+        (match kind {
+            ObjectKind::Body => m.nbody,
+            ObjectKind::Joint => m.njnt,
+            ObjectKind::Geom => m.ngeom,
+            ObjectKind::Site => m.nsite,
+            ObjectKind::Actuator => m.nu,
+        }) as usize
+    }
     pub fn timestep(&self) -> f64 {
         self.raw().opt.timestep
     }
@@ -193,6 +225,7 @@ impl Model {
                 format!("must be finite, got {g:?}"),
             ));
         }
+        // SAFETY: `&mut self` is the only reference to the model.
         unsafe { self.ptr.as_mut() }.opt.gravity = g;
         Ok(())
     }
@@ -206,14 +239,18 @@ impl Model {
                 format!("must be a finite number > 0, got {timestep}"),
             ));
         }
+        // SAFETY: `&mut self` is the only reference to the model.
         unsafe { self.ptr.as_mut() }.opt.timestep = timestep;
         Ok(())
     }
 
+    /// One of the model's arrays; `len` must be its length as the model's counts give it.
     fn slice(&self, p: *const f64, len: usize) -> &[f64] {
         if len == 0 {
             return &[];
         }
+        // SAFETY: MuJoCo allocates each model array with the length its counts give, which
+        // is what every caller passes, and the model outlives the borrow of `self`.
         unsafe { std::slice::from_raw_parts(p, len) }
     }
 
@@ -228,6 +265,7 @@ impl Model {
         let ranges = self.slice(m.actuator_ctrlrange, 2 * self.nu());
         (0..self.nu())
             .map(|i| {
+                // SAFETY: actuator_ctrllimited has nu entries and i < nu.
                 let limited = unsafe { *m.actuator_ctrllimited.add(i) } != 0;
                 limited.then(|| (ranges[2 * i], ranges[2 * i + 1]))
             })
@@ -236,6 +274,7 @@ impl Model {
 
     pub fn id(&self, kind: ObjectKind, name: &str) -> Option<usize> {
         let c = CString::new(name).ok()?;
+        // SAFETY: the model is live and the name NUL-terminated; MuJoCo returns -1 for none.
         let id = unsafe { sys::mj_name2id(self.ptr.as_ptr(), kind as c_int, c.as_ptr()) };
         (id >= 0).then_some(id as usize)
     }
@@ -252,6 +291,12 @@ impl Model {
     }
 
     pub fn name(&self, kind: ObjectKind, id: usize) -> Option<String> {
+        let count = self.count(kind);
+        if id >= count {
+            return None;
+        }
+        // SAFETY: the model is live and id < the count of its kind, so MuJoCo returns a name
+        // stored in the model (or NULL).
         let p = unsafe { sys::mj_id2name(self.ptr.as_ptr(), kind as c_int, id as c_int) };
         (!p.is_null()).then(|| c_message(p))
     }
@@ -266,6 +311,7 @@ impl Model {
             let name = self
                 .name(ObjectKind::Joint, j)
                 .unwrap_or_else(|| format!("joint{j}"));
+            // SAFETY: the jnt_* arrays have njnt entries and j < njnt.
             let (qadr, vadr, ty) = unsafe {
                 (
                     *m.jnt_qposadr.add(j) as usize,
@@ -373,12 +419,14 @@ unsafe impl Send for Data<'_> {}
 
 impl Drop for Data<'_> {
     fn drop(&mut self) {
+        // SAFETY: the data was made by mj_makeData and is owned here alone.
         unsafe { sys::mj_deleteData(self.ptr.as_ptr()) }
     }
 }
 
 impl<'m> Data<'m> {
     pub fn new(model: &'m Model) -> Result<Data<'m>> {
+        // SAFETY: the model is live for 'm, which the data's lifetime is bound to.
         let ptr = unsafe { sys::mj_makeData(model.ptr.as_ptr()) };
         let ptr = NonNull::new(ptr).ok_or_else(|| {
             Error::invalid(
@@ -395,27 +443,45 @@ impl<'m> Data<'m> {
     }
 
     fn raw(&self) -> &sys::mjData {
+        // SAFETY: the pointer is MuJoCo's live data, owned by `self`.
         unsafe { self.ptr.as_ref() }
     }
 
-    fn slice_mut<'a>(p: *mut f64, len: usize) -> &'a mut [f64] {
+    /// One of the data's arrays, mutably for the borrow of `self`; `len` must be its length as
+    /// the model's counts give it.
+    fn slice_mut(&mut self, p: *mut f64, len: usize) -> &mut [f64] {
         if len == 0 {
             return &mut [];
         }
+        // SAFETY: mj_makeData allocates each array with the length its counts give, which is
+        // what every caller passes; `&mut self` makes this the only reference into the data.
         unsafe { std::slice::from_raw_parts_mut(p, len) }
     }
 
+    /// One of the data's arrays, read-only; `len` as for `slice_mut`.
+    fn slice(&self, p: *const f64, len: usize) -> &[f64] {
+        if len == 0 {
+            return &[];
+        }
+        // SAFETY: as for `slice_mut`, and `&self` allows no writer meanwhile.
+        unsafe { std::slice::from_raw_parts(p, len) }
+    }
+
     pub fn qpos(&mut self) -> &mut [f64] {
-        Self::slice_mut(self.raw().qpos, self.model.nq())
+        let (p, n) = (self.raw().qpos, self.model.nq());
+        self.slice_mut(p, n)
     }
     pub fn qvel(&mut self) -> &mut [f64] {
-        Self::slice_mut(self.raw().qvel, self.model.nv())
+        let (p, n) = (self.raw().qvel, self.model.nv());
+        self.slice_mut(p, n)
     }
     pub fn act(&mut self) -> &mut [f64] {
-        Self::slice_mut(self.raw().act, self.model.na())
+        let (p, n) = (self.raw().act, self.model.na());
+        self.slice_mut(p, n)
     }
     pub fn ctrl(&mut self) -> &mut [f64] {
-        Self::slice_mut(self.raw().ctrl, self.model.nu())
+        let (p, n) = (self.raw().ctrl, self.model.nu());
+        self.slice_mut(p, n)
     }
     pub fn time(&self) -> f64 {
         self.raw().time
@@ -424,12 +490,14 @@ impl<'m> Data<'m> {
     /// Back to the model's reference configuration (mj_resetData): zero velocity, time and
     /// solver warm start.
     pub fn reset(&mut self) {
+        // SAFETY: the model and data are live and belong together.
         unsafe { sys::mj_resetData(self.model.ptr.as_ptr(), self.ptr.as_ptr()) }
     }
 
     /// Forgets the solver warm start, so a step depends on the state alone.
     pub fn clear_warmstart(&mut self) {
-        Self::slice_mut(self.raw().qacc_warmstart, self.model.nv()).fill(0.0);
+        let (p, n) = (self.raw().qacc_warmstart, self.model.nv());
+        self.slice_mut(p, n).fill(0.0);
     }
 
     /// Writes x = [qpos; qvel; act].
@@ -459,6 +527,8 @@ impl<'m> Data<'m> {
     /// diverges; that (and a non-finite state) is reported here.
     pub fn step(&mut self, substeps: usize) -> Result<(), Instability> {
         let before = self.unstable_count();
+        // SAFETY: the model and data are live and belong together; the shim catches MuJoCo's
+        // errors instead of letting them exit.
         let failed = unsafe {
             mpcf_step(
                 self.model.ptr.as_ptr(),
@@ -467,6 +537,7 @@ impl<'m> Data<'m> {
             )
         };
         if failed != 0 {
+            // SAFETY: the shim's thread-local error buffer, always NUL-terminated.
             let message = c_message(unsafe { mpcf_last_error() });
             self.reset();
             return Err(Instability::Error(message));
@@ -477,7 +548,7 @@ impl<'m> Data<'m> {
         let finite = {
             let (nq, nv) = (self.model.nq(), self.model.nv());
             let r = self.raw();
-            let all = |p: *mut f64, n: usize| Self::slice_mut(p, n).iter().all(|v| v.is_finite());
+            let all = |p: *mut f64, n: usize| self.slice(p, n).iter().all(|v| v.is_finite());
             all(r.qpos, nq) && all(r.qvel, nv)
         };
         if finite {
@@ -489,11 +560,13 @@ impl<'m> Data<'m> {
 
     /// Poses of bodies and sites of the current qpos (mj_kinematics + mj_comPos).
     pub fn kinematics(&mut self) -> Result<()> {
+        // SAFETY: the model and data are live and belong together; errors are caught.
         let failed = unsafe { mpcf_kinematics(self.model.ptr.as_ptr(), self.ptr.as_ptr()) };
         self.check_guarded(failed)
     }
 
     pub fn forward(&mut self) -> Result<()> {
+        // SAFETY: the model and data are live and belong together; errors are caught.
         let failed = unsafe { mpcf_forward(self.model.ptr.as_ptr(), self.ptr.as_ptr()) };
         self.check_guarded(failed)
     }
@@ -502,28 +575,36 @@ impl<'m> Data<'m> {
         if failed == 0 {
             return Ok(());
         }
+        // SAFETY: the shim's thread-local error buffer, always NUL-terminated.
         let message = c_message(unsafe { mpcf_last_error() });
         self.reset();
         Err(Error::invalid(self.model.source(), "MuJoCo", message))
     }
 
-    fn vec3(p: *mut f64, id: usize) -> [f64; 3] {
-        let s = unsafe { std::slice::from_raw_parts(p.add(3 * id), 3) };
+    /// Entry `id` of an array of `count` 3-vectors; an id out of range panics with the id and
+    /// the count (it is a bug of the caller, who got the id from this model).
+    fn vec3(&self, p: *const f64, id: usize, count: usize, what: &str) -> [f64; 3] {
+        assert!(
+            id < count,
+            "{what} id {id} is out of range: {} has {count}",
+            self.model.source()
+        );
+        let s = &self.slice(p, 3 * count)[3 * id..3 * id + 3];
         [s[0], s[1], s[2]]
     }
 
     /// World position of a body's frame (after `kinematics`).
     pub fn body_position(&self, body: usize) -> [f64; 3] {
-        Self::vec3(self.raw().xpos, body)
+        self.vec3(self.raw().xpos, body, self.model.nbody(), "body")
     }
 
     /// World position of a body's centre of mass (after `kinematics`).
     pub fn body_com(&self, body: usize) -> [f64; 3] {
-        Self::vec3(self.raw().xipos, body)
+        self.vec3(self.raw().xipos, body, self.model.nbody(), "body")
     }
 
     pub fn site_position(&self, site: usize) -> [f64; 3] {
-        Self::vec3(self.raw().site_xpos, site)
+        self.vec3(self.raw().site_xpos, site, self.model.nsite(), "site")
     }
 
     /// Mass-weighted centre of mass of bodies 1.. (the whole robot), after `kinematics`.

@@ -4,7 +4,9 @@
     non_camel_case_types,
     non_snake_case,
     dead_code,
-    clippy::all
+    clippy::all,
+    // Generated code: its unsafe blocks are bindgen's layout tests and defaults.
+    clippy::undocumented_unsafe_blocks
 )]
 
 #[cfg(feature = "bindgen")]

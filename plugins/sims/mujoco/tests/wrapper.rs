@@ -228,3 +228,65 @@ fn a_mujoco_error_mid_step_returns_instead_of_exiting() {
         .expect("after the reset the boxes are apart again");
     assert!(!std::path::Path::new("MUJOCO_LOG.TXT").exists());
 }
+
+/// A panic's message, for asserting what an out-of-range id reports.
+fn panic_message(f: impl FnOnce() + std::panic::UnwindSafe) -> String {
+    let err = std::panic::catch_unwind(f).expect_err("an out-of-range id must be caught");
+    err.downcast_ref::<String>()
+        .cloned()
+        .or_else(|| err.downcast_ref::<&str>().map(|s| s.to_string()))
+        .unwrap_or_default()
+}
+
+#[test]
+fn out_of_range_ids_are_caught_with_the_id_and_the_count() {
+    let with_site = PENDULUM.replace(
+        r#"<geom name="rod""#,
+        r#"<site name="tip" pos="0 0 -0.5"/><geom name="rod""#,
+    );
+    let m = Model::from_xml("pendulum.xml", &with_site).unwrap();
+    assert_eq!((m.nbody(), m.nsite(), m.njnt()), (2, 1, 1));
+    let mut d = Data::new(&m).unwrap();
+    d.kinematics().unwrap();
+    // In range: the world body, the pole and its tip.
+    assert_eq!(d.body_position(0), [0.0, 0.0, 0.0]);
+    assert_eq!(d.body_position(1), [0.0, 0.0, 1.0]);
+    assert!((d.site_position(0)[2] - 0.5).abs() < 1e-12);
+    assert!(d.body_com(1)[2] < 1.0);
+    let d = &d;
+    for (what, message) in [
+        (
+            "body",
+            panic_message(|| {
+                let _ = d.body_position(2);
+            }),
+        ),
+        (
+            "body",
+            panic_message(|| {
+                let _ = d.body_com(7);
+            }),
+        ),
+        (
+            "site",
+            panic_message(|| {
+                let _ = d.site_position(1);
+            }),
+        ),
+    ] {
+        assert!(
+            message.contains(&format!("{what} id")) && message.contains("pendulum.xml has"),
+            "{message}"
+        );
+    }
+    assert!(panic_message(|| {
+        let _ = d.body_position(usize::MAX);
+    })
+    .contains("has 2"));
+    // Names: an id past the count is None, not a read past the table.
+    assert_eq!(m.name(ObjectKind::Body, 1).as_deref(), Some("pole"));
+    assert_eq!(m.name(ObjectKind::Body, 2), None);
+    assert_eq!(m.name(ObjectKind::Site, 5), None);
+    assert_eq!(m.name(ObjectKind::Actuator, usize::MAX), None);
+    assert_eq!(m.count(ObjectKind::Geom), 1);
+}
