@@ -429,3 +429,50 @@ fn bad_generate_arguments_are_one_clear_error() {
     assert_user_error(&o, &["no/such"]);
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
 }
+
+/// NumPy refuses a damaged archive (Bad CRC-32); so must we, for `savez` and
+/// `savez_compressed` files alike, naming the file and the array.
+#[test]
+fn damaged_archives_are_refused_as_numpy_refuses_them() {
+    assert!(
+        numpy_available(),
+        "numpy is needed for this check (scripts/setup.sh installs it)"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let ours = generate(dir.path(), "cartpole-swingup", &[]);
+    for (name, save) in [("plain", "savez"), ("compressed", "savez_compressed")] {
+        let f = dir.path().join(format!("{name}.npz"));
+        let damage = format!(
+            r#"
+import numpy as np, zipfile, sys
+src = np.load({ours:?})
+np.{save}({f:?}, **{{k: src[k] for k in src.files}})
+z = zipfile.ZipFile({f:?})
+info = z.getinfo("states.npy")
+data = bytearray(open({f:?}, "rb").read())
+start = info.header_offset + 30 + len(info.filename) + len(info.extra)
+at = start + info.compress_size // 2
+data[at] ^= 0x10
+data[at + 1] ^= 0x01
+open({f:?}, "wb").write(data)
+try:
+    np.load({f:?})["states"]
+    sys.exit("numpy read the damaged file")
+except Exception as e:
+    print(type(e).__name__, e)
+"#,
+            ours = path(&ours),
+            f = path(&f)
+        );
+        let out = Command::new("python3").args(["-c", &damage]).output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert_user_error(
+            &mpcfolio(&["data", "info", path(&f)]),
+            &[&format!("{name}.npz"), "states"],
+        );
+    }
+}

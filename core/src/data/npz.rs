@@ -108,6 +108,7 @@ pub fn read_npz(path: &Path) -> Result<Dataset> {
             bad("archive", format!("not a readable .npz file ({e})"))
         }
     })?;
+    verify_checksums(&mut npz, &file)?;
     let meta: String = open(&mut npz, "meta", &file)?
         .into_vec::<String>()
         .map_err(|e| bad("meta", format!("not a unicode string array ({e})")))?
@@ -177,6 +178,30 @@ pub fn read_npz(path: &Path) -> Result<Dataset> {
     Dataset::new(system, trajectories, meta.provenance).map_err(|e| e.in_file(path))
 }
 
+/// Reads every member to its end, which is where the zip reader compares the CRC-32 (an array
+/// parser reads only the bytes its header promises, so a damaged member would pass unseen).
+fn verify_checksums<R: std::io::Read + std::io::Seek>(
+    npz: &mut NpzArchive<R>,
+    file: &str,
+) -> Result<()> {
+    let zip = npz.zip_archive();
+    for i in 0..zip.len() {
+        let mut member = zip
+            .by_index(i)
+            .map_err(|e| Error::invalid(file, format!("member {i}"), format!("unreadable ({e})")))?;
+        let name = member.name().trim_end_matches(".npy").to_string();
+        if let Err(e) = std::io::copy(&mut member, &mut std::io::sink()) {
+            let why = if e.to_string().contains("checksum") {
+                "damaged: its CRC-32 does not match the archive's (the file is corrupt)".to_string()
+            } else {
+                format!("unreadable ({e})")
+            };
+            return Err(Error::invalid(file, name, why));
+        }
+    }
+    Ok(())
+}
+
 fn open<'a, R: std::io::Read + std::io::Seek>(
     npz: &'a mut NpzArchive<R>,
     name: &str,
@@ -225,6 +250,26 @@ mod tests {
         };
         prov.extra.insert("note".into(), "ünïcode ✓".into());
         Dataset::new(s, vec![t1, t2], prov).unwrap()
+    }
+
+    #[test]
+    fn a_damaged_member_is_refused_naming_the_file_and_the_array() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("d.npz");
+        write_npz(&sample(), &p).unwrap();
+        let mut bytes = std::fs::read(&p).unwrap();
+        // The states array's data: after its .npy header (the first magic in the archive).
+        let magic = bytes.windows(6).position(|w| w == b"\x93NUMPY").unwrap();
+        let header = u16::from_le_bytes([bytes[magic + 8], bytes[magic + 9]]) as usize;
+        let data = magic + 10 + header;
+        bytes[data + 3] ^= 0x40;
+        bytes[data + 11] ^= 0x01;
+        std::fs::write(&p, &bytes).unwrap();
+        let e = read_npz(&p).unwrap_err().to_string();
+        assert!(
+            e.contains("d.npz") && e.contains("states") && e.contains("CRC-32"),
+            "{e}"
+        );
     }
 
     #[test]
