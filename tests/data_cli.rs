@@ -464,7 +464,10 @@ except Exception as e:
             ours = path(&ours),
             f = path(&f)
         );
-        let out = Command::new("python3").args(["-c", &damage]).output().unwrap();
+        let out = Command::new("python3")
+            .args(["-c", &damage])
+            .output()
+            .unwrap();
         assert!(
             out.status.success(),
             "{}",

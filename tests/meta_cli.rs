@@ -560,3 +560,53 @@ fn portfolio_build_checks_configurations_and_never_picks_a_candidate_that_failed
     std::fs::write(&configs, r#"{"c2": {"model": "ARX"}}"#).unwrap();
     user_error(&args, &["c.json", "c1", "no configuration"]);
 }
+
+#[test]
+fn time_limits_must_be_finite_and_at_most_a_week() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = data(tmp.path(), "d", "pendulum-swingup", "1");
+    let run = tmp.path().join("run");
+    for t in ["1e19", "1e300", "inf", "0", "-3", "604801"] {
+        let timeout = format!("--timeout={t}");
+        user_error(
+            &[
+                "tune",
+                "model",
+                "--data",
+                p(&d),
+                "--iters",
+                "1",
+                &timeout,
+                "--out",
+                p(&run),
+            ],
+            &["--timeout", "a week"],
+        );
+        user_error(
+            &[
+                "model",
+                "score",
+                "--data",
+                p(&d),
+                "--config",
+                r#"{"model": "ARX"}"#,
+                &timeout,
+            ],
+            &["--timeout", "a week"],
+        );
+        let meta = tmp.path().join("M");
+        user_error(
+            &[
+                "meta",
+                "init",
+                "--datasets",
+                p(&d),
+                "--out",
+                p(&meta),
+                &timeout,
+            ],
+            &["--timeout", "a week"],
+        );
+    }
+    assert!(!run.exists(), "a refused run leaves nothing behind");
+}

@@ -108,12 +108,7 @@ fn init(a: InitArgs) -> Result<()> {
     if a.horizon == 0 {
         return bad("--horizon", "must be at least 1, got 0".into());
     }
-    if !(a.timeout.is_finite() && a.timeout > 0.0) {
-        return bad(
-            "--timeout",
-            format!("must be > 0 seconds, got {}", a.timeout),
-        );
-    }
+    mpcfolio_core::tune::worker::time_limit(a.timeout, "--timeout")?;
     if let Some(&bad_size) = a.sizes.iter().find(|&&k| k == 0) {
         return bad(
             "--sizes",

@@ -19,7 +19,6 @@ use mpcfolio_core::tune::model_tuner::{
 use mpcfolio_core::tune::worker::WorkerPool;
 use mpcfolio_core::{Error, Result};
 use std::path::{Path, PathBuf};
-use std::time::Duration;
 
 #[derive(Subcommand, Debug)]
 pub enum TuneCommand {
@@ -194,7 +193,7 @@ pub(crate) fn worker_pool(out: &std::path::Path, jobs: usize, timeout: f64) -> R
     let threads = (cores / jobs.max(1)).max(1);
     WorkerPool::new(
         jobs,
-        Duration::from_secs_f64(timeout),
+        mpcfolio_core::tune::worker::time_limit(timeout, "--timeout")?,
         Box::new(move || {
             let mut c = std::process::Command::new(&exe);
             c.arg("worker")
@@ -218,13 +217,7 @@ fn tune_control_command(a: ControlArgs) -> Result<()> {
     let registry = crate::wiring::registry()?;
     let mode: Mode = a.mode.parse()?;
     let init: Init = a.init.parse()?;
-    if !(a.timeout.is_finite() && a.timeout > 0.0) {
-        return Err(Error::invalid(
-            "tune control",
-            "--timeout",
-            format!("must be > 0 seconds, got {}", a.timeout),
-        ));
-    }
+    mpcfolio_core::tune::worker::time_limit(a.timeout, "--timeout")?;
     if a.jobs == 0 {
         return Err(Error::invalid(
             "tune control",
@@ -412,13 +405,7 @@ fn tune_model(a: ModelArgs) -> Result<()> {
     let classes = select_classes(&registry, &a.models)?;
     let space = autoselect_space(&classes)?;
     let data = read_npz(&a.data)?;
-    if !(a.timeout.is_finite() && a.timeout > 0.0) {
-        return Err(Error::invalid(
-            "tune model",
-            "--timeout",
-            format!("must be > 0 seconds, got {}", a.timeout),
-        ));
-    }
+    mpcfolio_core::tune::worker::time_limit(a.timeout, "--timeout")?;
     let protocol = match a.holdout {
         Some(fraction) => Protocol::Holdout {
             fraction,

@@ -186,9 +186,9 @@ fn verify_checksums<R: std::io::Read + std::io::Seek>(
 ) -> Result<()> {
     let zip = npz.zip_archive();
     for i in 0..zip.len() {
-        let mut member = zip
-            .by_index(i)
-            .map_err(|e| Error::invalid(file, format!("member {i}"), format!("unreadable ({e})")))?;
+        let mut member = zip.by_index(i).map_err(|e| {
+            Error::invalid(file, format!("member {i}"), format!("unreadable ({e})"))
+        })?;
         let name = member.name().trim_end_matches(".npy").to_string();
         if let Err(e) = std::io::copy(&mut member, &mut std::io::sink()) {
             let why = if e.to_string().contains("checksum") {

@@ -321,6 +321,24 @@ pub fn serve(registry: &Registry, input: impl BufRead, mut output: impl Write) -
     Ok(())
 }
 
+/// The longest time limit a unit may have: a week (past it, deadlines overflow the clock).
+pub const MAX_TIME_LIMIT_S: f64 = 7.0 * 24.0 * 3600.0;
+
+/// A unit's time limit from seconds: finite, above 0 and at most [`MAX_TIME_LIMIT_S`]; the
+/// error names `field`.
+pub fn time_limit(seconds: f64, field: &str) -> Result<Duration> {
+    if !(seconds.is_finite() && seconds > 0.0 && seconds <= MAX_TIME_LIMIT_S) {
+        return Err(Error::invalid(
+            "time limit",
+            field,
+            format!(
+                "must be a number of seconds in (0, {MAX_TIME_LIMIT_S}] (a week), got {seconds}"
+            ),
+        ));
+    }
+    Ok(Duration::from_secs_f64(seconds))
+}
+
 /// Where jobs run: worker processes, or this process (tests, debugging).
 pub trait Executor {
     /// How many jobs may run at once.
