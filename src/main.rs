@@ -10,8 +10,23 @@ fn main() -> ExitCode {
     // Rust ignores SIGPIPE, which turns `mpcfolio benchmarks list | head` into a panic on the
     // next print; a command-line tool should end quietly like any other when its reader leaves.
     #[cfg(unix)]
+    // SAFETY: called first, before any thread starts; it only resets a signal's disposition.
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+    // Run files are JSON, which holds only UTF-8: a path that is not would fail half-way
+    // through a run, so every argument is checked before anything is written.
+    if let Some((i, arg)) = std::env::args_os()
+        .enumerate()
+        .skip(1)
+        .find(|(_, a)| a.to_str().is_none())
+    {
+        eprintln!(
+            "error: argument {i} (`{}`): is not valid UTF-8; mpcfolio's run and result files \
+             are JSON, so paths must be UTF-8",
+            arg.to_string_lossy()
+        );
+        return ExitCode::from(2);
     }
     let args = cli::Cli::parse();
     match cli::run(args) {

@@ -52,6 +52,9 @@ fn as_trajectory(r: &Rollout, system: &data::System) -> Result<Trajectory> {
     Trajectory::new(system, r.states.clone(), controls)
 }
 
+/// The most episodes one `control eval` runs (documented in the README).
+const MAX_EPISODES: u128 = 100_000;
+
 pub fn run(cmd: ControlCommand) -> Result<()> {
     match cmd {
         ControlCommand::Eval {
@@ -70,7 +73,19 @@ pub fn run(cmd: ControlCommand) -> Result<()> {
                     "must be at least 1",
                 ));
             }
+            mpcfolio_core::fsutil::check_cap(
+                episodes as u128,
+                MAX_EPISODES,
+                "control eval",
+                "--episodes",
+            )?;
             let path = controller_path(&controller);
+            let out_path = out
+                .clone()
+                .unwrap_or_else(|| path.with_extension("eval.npz"));
+            let mut inputs = vec![path.as_path()];
+            inputs.extend(model.as_deref());
+            mpcfolio_core::fsutil::refuse_overwriting_inputs(&out_path, &inputs, "control eval")?;
             let mut file = ControllerFile::read(&path)?;
             if let Some(m) = model {
                 let absolute = std::env::current_dir().map(|d| d.join(&m)).unwrap_or(m);
@@ -102,7 +117,7 @@ pub fn run(cmd: ControlCommand) -> Result<()> {
                 let r = closed_loop::run(&mut plant, built.controller.as_mut(), episode)?;
                 rollouts.push(r);
             }
-            let out = out.unwrap_or_else(|| path.with_extension("eval.npz"));
+            let out = out_path;
             let trajectories = rollouts
                 .iter()
                 .map(|r| as_trajectory(r, &system))

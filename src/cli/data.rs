@@ -5,7 +5,7 @@ use mpcfolio_benchmarks::inputs::InputKind;
 use mpcfolio_benchmarks::urdf_robots;
 use mpcfolio_core::data::{self, CsvImport, Dataset};
 use mpcfolio_core::{Error, Result};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 #[derive(Subcommand, Debug)]
 pub enum DataCommand {
@@ -203,6 +203,16 @@ pub fn run(cmd: DataCommand) -> Result<()> {
                 on_unstable: a.on_unstable,
             };
             spec.validate()?;
+            // The trajectories, held twice at most (generated, then the dataset), in f64.
+            let system = benchmark.simulator()?.system().clone();
+            let bytes =
+                a.trajs as u128 * (a.steps as u128 + 1) * (system.n() + system.m()) as u128 * 8 * 2;
+            let field = if a.steps > a.trajs {
+                "--steps"
+            } else {
+                "--trajs"
+            };
+            mpcfolio_core::fsutil::check_memory(bytes, "data generate", field)?;
             benchmark.simulator()?;
             let bar = ProgressBar::new(a.trajs as u64).with_style(
                 ProgressStyle::with_template(
@@ -259,6 +269,8 @@ pub fn run(cmd: DataCommand) -> Result<()> {
             }
         }
         DataCommand::ImportCsv(a) => {
+            let inputs: Vec<&Path> = a.files.iter().map(PathBuf::as_path).collect();
+            mpcfolio_core::fsutil::refuse_overwriting_inputs(&a.out, &inputs, "data import-csv")?;
             if let Some(dt) = a.dt {
                 if !(dt.is_finite() && dt > 0.0) {
                     return Err(Error::invalid(

@@ -203,6 +203,8 @@ pub fn run(cmd: OptCommand) -> Result<()> {
                     "must be at least 1, got 0",
                 ));
             }
+            // Documented in the README: one call proposes at most this many.
+            mpcfolio_core::fsutil::check_cap(n as u128, 100_000, "opt ask", "--n")?;
             let mut run = Run::open(&dir)?;
             for _ in 0..n {
                 let trial = run.optimizer.ask()?;

@@ -65,6 +65,9 @@ pub fn run(cmd: PortfolioCommand) -> Result<()> {
                     "must be at least 1, got 0",
                 ));
             }
+            let mut inputs = vec![a.matrix.as_path()];
+            inputs.extend(a.configs.as_deref());
+            mpcfolio_core::fsutil::refuse_overwriting_inputs(&a.out, &inputs, "portfolio build")?;
             let mut matrix = PerformanceMatrix::read_csv(
                 &a.matrix,
                 CsvOptions {
@@ -136,6 +139,9 @@ fn print_members(portfolio: &Portfolio) {
 /// dictionaries (bools for our string choices are accepted), or `{"name", "config"}` items —
 /// checked against the AutoSelect space of every registered class.
 fn import(configs: &std::path::Path, out: Option<&std::path::Path>) -> Result<()> {
+    if let Some(out) = out {
+        mpcfolio_core::fsutil::refuse_overwriting_inputs(out, &[configs], "portfolio import")?;
+    }
     use mpcfolio_core::tune::autoselect::autoselect_space;
     use mpcfolio_core::tune::model_tuner::select_classes;
     let registry = crate::wiring::registry()?;

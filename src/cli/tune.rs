@@ -225,6 +225,8 @@ fn tune_control_command(a: ControlArgs) -> Result<()> {
             "must be at least 1",
         ));
     }
+    // Each bootstrap surrogate is a model fit (documented in the README).
+    mpcfolio_core::fsutil::check_cap(a.bootstraps as u128, 1000, "tune control", "--bootstraps")?;
     let bench = registry.benchmark(&a.benchmark)?;
     let system = bench.simulator()?.system().clone();
     let classes = select_classes(&registry, &a.models)?;

@@ -86,6 +86,9 @@ pub fn run(cmd: VariantsCommand) -> Result<()> {
             scale,
             out,
         } => {
+            if let Some(input) = &urdf {
+                mpcfolio_core::fsutil::refuse_overwriting_inputs(&out, &[input], "variants write")?;
+            }
             let urdf_robot = robot.as_deref().and_then(urdf_robots::robot);
             if urdf.is_some() || urdf_robot.is_some() {
                 return write_urdf_variant(urdf, urdf_robot, gravity, part, scale, &out);

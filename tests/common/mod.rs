@@ -1,4 +1,6 @@
 //! Helpers the end-to-end tests share: run the binary, expect success or a user error.
+// Each test binary compiles this module and uses a subset of it.
+#![allow(dead_code)]
 
 use std::path::Path;
 use std::process::{Command, Output};
