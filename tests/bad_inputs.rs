@@ -214,3 +214,57 @@ fn arguments_that_are_not_utf8_are_refused_before_anything_is_written() {
         assert_eq!(listing(tmp.path()), before, "nothing is written");
     }
 }
+
+#[test]
+fn failed_and_infeasible_episodes_are_scored_by_the_one_definition_and_reported() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut controller: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string("examples/controllers/cartpole-paper-ilqr.json").unwrap(),
+    )
+    .unwrap();
+    let run = |controller: &serde_json::Value, name: &str| -> serde_json::Value {
+        let file = tmp.path().join(format!("{name}.json"));
+        std::fs::write(&file, controller.to_string()).unwrap();
+        serde_json::from_str(&ok(&[
+            "control",
+            "eval",
+            "--controller",
+            p(&file),
+            "--json",
+        ]))
+        .unwrap()
+    };
+    // Weights of 1e308: the controller fails at its first step. The episode is reported with
+    // its reason and score; there is no trajectory to write.
+    controller["cost"]["q"]["theta"] = serde_json::json!(1e308);
+    let failed = run(&controller, "huge");
+    let e = &failed["episodes"][0];
+    assert_eq!(e["infeasible"], true, "{failed}");
+    assert!(e["score"].as_f64().unwrap() >= 100.0, "{failed}");
+    assert!(e["reason"].as_str().unwrap().contains("step 0"), "{failed}");
+    assert!(failed["trajectories"].is_null(), "{failed}");
+    // State bounds left at step 1: +100, so it never beats a working swing-up (≈ 2.45).
+    controller["cost"]["q"]["theta"] = serde_json::json!(47.4);
+    controller["state_bounds"] = serde_json::json!([{"state": "x", "lower": -1e-9, "upper": 1e-9}]);
+    let infeasible = run(&controller, "bounded");
+    let e = &infeasible["episodes"][0];
+    assert_eq!(e["infeasible"], true, "{infeasible}");
+    assert!(e["score"].as_f64().unwrap() > 100.0, "{infeasible}");
+    assert!(
+        e["reason"]
+            .as_str()
+            .unwrap()
+            .contains("left the state bounds"),
+        "{infeasible}"
+    );
+    let text = ok(&[
+        "control",
+        "eval",
+        "--controller",
+        p(&tmp.path().join("bounded.json")),
+    ]);
+    assert!(
+        text.contains("left the state bounds") && !text.contains("InfeasibleState"),
+        "{text}"
+    );
+}

@@ -135,7 +135,7 @@ fn a_small_run_writes_a_controller_that_control_eval_runs() {
     assert_eq!(incumbent["score"].as_f64().unwrap(), best);
 
     // The run directory is a controller: control eval runs it on the true dynamics and gets
-    // the score its trial logged (+100 when infeasible, as the tuner counts).
+    // the score its trial logged, by the one definition (+100 when infeasible) both use.
     let eval: Value =
         serde_json::from_str(&ok(&["control", "eval", "--controller", p(&run), "--json"])).unwrap();
     let episode = &eval["episodes"][0];
@@ -145,10 +145,15 @@ fn a_small_run_writes_a_controller_that_control_eval_runs() {
         100.0
     };
     assert_eq!(
-        episode["score"].as_f64().unwrap() + penalty,
+        episode["score"].as_f64().unwrap(),
         incumbent["true_score"].as_f64().unwrap(),
         "{eval}"
     );
+    assert_eq!(
+        episode["task_score"].as_f64().unwrap() + penalty,
+        episode["score"].as_f64().unwrap()
+    );
+    assert_eq!(episode["infeasible"], penalty > 0.0);
     assert_eq!(
         json(&run.join("controller.json"))["optimizer"]["name"],
         incumbent["optimizer"]

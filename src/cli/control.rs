@@ -1,7 +1,9 @@
 //! `mpcfolio control eval`: run a controller in closed loop on a benchmark's true dynamics.
 
 use clap::Subcommand;
-use mpcfolio_core::control::closed_loop::{self, Episode, Rollout, SimulatorPlant};
+use mpcfolio_core::control::closed_loop::{
+    self, Episode, Rollout, SimulatorPlant, INFEASIBLE_PENALTY,
+};
 use mpcfolio_core::control::controller_file::ControllerFile;
 use mpcfolio_core::control::Task;
 use mpcfolio_core::data::{self, Dataset, Provenance, Trajectory};
@@ -118,28 +120,45 @@ pub fn run(cmd: ControlCommand) -> Result<()> {
                 rollouts.push(r);
             }
             let out = out_path;
-            let trajectories = rollouts
+            // An episode that failed at its first step has one state: no trajectory to keep,
+            // but its score and reason are reported like any other's.
+            let kept: Vec<&Rollout> = rollouts
                 .iter()
-                .map(|r| as_trajectory(r, &system))
-                .collect::<Result<Vec<_>>>()?;
-            let mut provenance = Provenance {
-                benchmark: Some(name.clone()),
-                generator: Some(format!("control eval of {}", path.display())),
-                seed: Some(seed),
-                ..Provenance::default()
+                .filter(|r| r.states.len() >= 2 * system.n())
+                .collect();
+            let written = if kept.is_empty() {
+                None
+            } else {
+                let trajectories = kept
+                    .iter()
+                    .map(|r| as_trajectory(r, &system))
+                    .collect::<Result<Vec<_>>>()?;
+                let mut provenance = Provenance {
+                    benchmark: Some(name.clone()),
+                    generator: Some(format!("control eval of {}", path.display())),
+                    seed: Some(seed),
+                    ..Provenance::default()
+                };
+                provenance.extra.insert(
+                    "scores".into(),
+                    kept.iter()
+                        .map(|r| r.penalised_score())
+                        .collect::<Vec<_>>()
+                        .into(),
+                );
+                let dataset = Dataset::new(system.clone(), trajectories, provenance)?;
+                data::write_npz(&dataset, &out)?;
+                Some(out)
             };
-            provenance.extra.insert(
-                "scores".into(),
-                rollouts.iter().map(|r| r.score).collect::<Vec<_>>().into(),
-            );
-            let dataset = Dataset::new(system.clone(), trajectories, provenance)?;
-            data::write_npz(&dataset, &out)?;
+            let scores: Vec<f64> = rollouts.iter().map(Rollout::penalised_score).collect();
             if json {
                 let episodes: Vec<_> = rollouts
                     .iter()
                     .map(|r| {
                         serde_json::json!({
-                            "score": r.score, "termination": r.termination,
+                            "score": r.penalised_score(), "task_score": r.score,
+                            "infeasible": r.termination.infeasible(),
+                            "termination": r.termination, "reason": r.termination.to_string(),
                             "steps": r.steps(), "mean_solve_seconds": r.mean_solve_seconds(),
                             "max_solve_seconds": r.solve_seconds.iter().cloned().fold(0.0, f64::max),
                             "fallbacks": r.fallbacks.len(),
@@ -148,36 +167,43 @@ pub fn run(cmd: ControlCommand) -> Result<()> {
                     .collect();
                 println!(
                     "{}",
-                    serde_json::json!({"benchmark": name, "controller": path, "episodes": episodes, "trajectories": out})
+                    serde_json::json!({"benchmark": name, "controller": path, "episodes": episodes, "trajectories": written})
                 );
             } else {
                 println!(
-                    "{}: {} on {name} ({})",
+                    "{}: {} on {name} ({}; an episode that ends early scores +{INFEASIBLE_PENALTY})",
                     path.display(),
                     file.optimizer.name,
                     bench.task().score.describe(&system.state_names)
                 );
                 for (i, r) in rollouts.iter().enumerate() {
-                    let termination = match &r.termination {
-                        closed_loop::Termination::Steps => "all steps".to_string(),
-                        other => format!("{other:?}"),
+                    let task = if r.termination.infeasible() {
+                        format!(" (task {:.4})", r.score)
+                    } else {
+                        String::new()
                     };
                     println!(
-                        "  episode {i}: score {:.4}, {termination}, {} steps, solve {:.3} ms/step \
+                        "  episode {i}: score {:.4}{task}, {}, {} steps, solve {:.3} ms/step \
                          (max {:.3}), {} fallbacks",
-                        r.score,
+                        r.penalised_score(),
+                        r.termination,
                         r.steps(),
                         1e3 * r.mean_solve_seconds(),
                         1e3 * r.solve_seconds.iter().cloned().fold(0.0, f64::max),
                         r.fallbacks.len()
                     );
                 }
-                if rollouts.len() > 1 {
-                    let mut s: Vec<f64> = rollouts.iter().map(|r| r.score).collect();
+                if scores.len() > 1 {
+                    let mut s = scores.clone();
                     s.sort_by(f64::total_cmp);
                     println!("  median score {:.4}", s[s.len() / 2]);
                 }
-                println!("  trajectories: {}", out.display());
+                match &written {
+                    Some(out) => println!("  trajectories: {}", out.display()),
+                    None => {
+                        println!("  no trajectory to write: every episode failed at its first step")
+                    }
+                }
             }
         }
     }

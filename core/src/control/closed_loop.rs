@@ -109,11 +109,35 @@ pub enum Termination {
 }
 
 impl Termination {
-    /// Did the episode end infeasibly (the tuner adds its penalty)?
+    /// Did the episode end early (infeasible: the score gets [`INFEASIBLE_PENALTY`])?
     pub fn infeasible(&self) -> bool {
         !matches!(self, Termination::Steps)
     }
 }
+
+impl std::fmt::Display for Termination {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Termination::Steps => write!(f, "ran all its steps"),
+            Termination::InfeasibleState { step } => {
+                write!(
+                    f,
+                    "left the state bounds (or became non-finite) at step {step}"
+                )
+            }
+            Termination::Unstable { step, reason } => {
+                write!(f, "the plant became unstable at step {step}: {reason}")
+            }
+            Termination::ControllerFailed { step, reason } => {
+                write!(f, "the controller failed at step {step}: {reason}")
+            }
+        }
+    }
+}
+
+/// Added to the task score of an episode that ends early (reference §4: "+100 if the run ends
+/// infeasible"), so that no failed episode scores better than one that ran.
+pub const INFEASIBLE_PENALTY: f64 = 100.0;
 
 /// A finished episode.
 #[derive(Clone, Debug, serde::Serialize)]
@@ -133,6 +157,17 @@ pub struct Rollout {
 }
 
 impl Rollout {
+    /// The episode's score as every table shows it: the task's score, plus
+    /// [`INFEASIBLE_PENALTY`] when the episode ended early.
+    pub fn penalised_score(&self) -> f64 {
+        self.score
+            + if self.termination.infeasible() {
+                INFEASIBLE_PENALTY
+            } else {
+                0.0
+            }
+    }
+
     pub fn steps(&self) -> usize {
         self.solve_seconds.len()
     }

@@ -82,7 +82,7 @@ use std::time::{Instant, SystemTime};
 pub const RUN_FORMAT: &str = "mpcfolio-control-tuning";
 
 /// Added to an episode's task score when it ends before the task's last step.
-pub const INFEASIBLE_PENALTY: f64 = 100.0;
+pub use crate::control::closed_loop::INFEASIBLE_PENALTY;
 
 /// Cross-validation folds of the surrogate's (and, two-stage, the model's) tuning.
 pub const SURROGATE_FOLDS: usize = 3;
@@ -904,7 +904,7 @@ fn finite(x: f64) -> Option<f64> {
 
 fn summarise(plant: String, r: &Rollout) -> EpisodeSummary {
     let infeasible = r.termination.infeasible();
-    let score = r.score + if infeasible { INFEASIBLE_PENALTY } else { 0.0 };
+    let score = r.penalised_score();
     EpisodeSummary {
         plant,
         score: finite(score),
