@@ -3,7 +3,7 @@
 mod cli;
 mod wiring;
 
-use clap::Parser;
+use clap::Parser as _;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
@@ -28,7 +28,26 @@ fn main() -> ExitCode {
         );
         return ExitCode::from(2);
     }
-    let args = cli::Cli::parse();
+    // clap's own errors run to several lines (usage, a hint); ours are one line naming the
+    // argument, with --help a command away.
+    let args = match cli::Cli::try_parse() {
+        Ok(args) => args,
+        Err(e) if !e.use_stderr() => e.exit(),
+        Err(e) => {
+            // The message and the lines that continue it (e.g. the missing arguments), up to
+            // the usage block.
+            let text = e.to_string();
+            let message: Vec<&str> = text
+                .lines()
+                .map(str::trim)
+                .take_while(|l| !l.is_empty() && !l.starts_with("Usage:"))
+                .collect();
+            let first = message.join(" ");
+            let first = first.trim_start_matches("error: ");
+            eprintln!("error: {first} (see --help)");
+            return ExitCode::from(2);
+        }
+    };
     match cli::run(args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -179,6 +179,11 @@ pub fn run(cmd: TuneCommand) -> Result<()> {
 /// surrogates, MPPI's rollouts), so `--jobs` workers do not oversubscribe the cores; an
 /// explicit `RAYON_NUM_THREADS` is passed on unchanged.
 pub(crate) fn worker_pool(out: &std::path::Path, jobs: usize, timeout: f64) -> Result<WorkerPool> {
+    if jobs == 0 {
+        return Err(Error::invalid("workers", "--jobs", "must be at least 1"));
+    }
+    let limit = mpcfolio_core::tune::worker::time_limit(timeout, "--timeout")?;
+    // Only now, with the arguments checked, is anything created.
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let log_path = out.join("workers.log");
     // /proc/self/exe names the running binary even after it was replaced on disk (a rebuild
@@ -193,7 +198,7 @@ pub(crate) fn worker_pool(out: &std::path::Path, jobs: usize, timeout: f64) -> R
     let threads = (cores / jobs.max(1)).max(1);
     WorkerPool::new(
         jobs,
-        mpcfolio_core::tune::worker::time_limit(timeout, "--timeout")?,
+        limit,
         Box::new(move || {
             let mut c = std::process::Command::new(&exe);
             c.arg("worker")
@@ -448,9 +453,6 @@ fn tune_model(a: ModelArgs) -> Result<()> {
             "must be at least 1, got 0",
         ));
     }
-    for note in &notes {
-        eprintln!("{note}");
-    }
     let spec = ModelTuningSpec {
         iterations: a.iters,
         classes: classes.iter().map(|c| c.name().to_string()).collect(),
@@ -463,6 +465,9 @@ fn tune_model(a: ModelArgs) -> Result<()> {
         retrain: true,
     };
     let mut pool = worker_pool(&a.out, a.jobs, a.timeout)?;
+    for note in &notes {
+        eprintln!("{note}");
+    }
     let bar = ProgressBar::new(a.iters as u64).with_style(
         ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} trials, {msg} ({elapsed})")
             .expect("template"),
