@@ -81,6 +81,8 @@ const CASES: &[(&str, i32, &str)] = &[
     ("data import-csv {dir}/missing.csv --controls u --dt 0.1 -o {dir}/x.npz", 2, "missing.csv"),
     // Model tuning.
     ("tune model --data {dir}/d.npz --iters 0 --out {dir}/run", 2, "--iters"),
+    ("tune model --data {dir}/d.npz --horizon 21 --out {dir}/run", 2, "--horizon"),
+    ("tune model --data {dir}/d.npz --horizon 0 --out {dir}/run", 2, "--horizon"),
     ("tune model --data {dir}/d.npz --models nope --out {dir}/run", 2, "nope"),
     ("tune model --data {dir}/d.npz --folds 9 --out {dir}/run", 2, "folds"),
     ("tune model --data {dir}/d.npz --portfolio {dir}/missing.json --out {dir}/run", 2, "missing.json"),
@@ -95,6 +97,7 @@ const CASES: &[(&str, i32, &str)] = &[
     ("control eval --controller {dir}/missing.json", 2, "missing.json"),
     ("control eval --controller {dir}/m.csv", 2, "m.csv"),
     ("control eval --controller {dir}/c.json --episodes 0", 2, "--episodes"),
+    ("control eval --controller {dir}/typo.json", 2, "state_bound"),
     ("control eval --controller {dir}/c.json --benchmark pendulum-swingup", 2, "not a dimension"),
     ("tune control --benchmark nope --data {dir}/d.npz --out {dir}/run", 2, "nope"),
     ("tune control --benchmark pendulum-swingup --data {dir}/d.npz --out {dir}/run", 2, "pendulum"),
@@ -145,6 +148,12 @@ fn fixtures(dir: &Path) {
     )
     .unwrap();
     std::fs::write(dir.join("r.csv"), "x,u\n0,1\n1,0\n2,1\n").unwrap();
+    let controller = std::fs::read_to_string(dir.join("c.json")).unwrap();
+    std::fs::write(
+        dir.join("typo.json"),
+        controller.replacen("\"seed\"", "\"state_bound\": [], \"seed\"", 1),
+    )
+    .unwrap();
     std::fs::write(dir.join("m.csv"), "dataset,c1,c2\nd1,0.3,0.2\nd2,0.1,0.5\n").unwrap();
     std::fs::write(dir.join("nonobject.json"), r#"{"c1": 5, "c2": {}}"#).unwrap();
     std::fs::write(dir.join("partial.json"), r#"{"c2": {"model": "ARX"}}"#).unwrap();
@@ -334,4 +343,80 @@ fn failed_and_infeasible_episodes_are_scored_by_the_one_definition_and_reported(
         text.contains("left the state bounds") && !text.contains("InfeasibleState"),
         "{text}"
     );
+}
+
+#[test]
+fn model_eval_leaves_out_the_default_horizons_short_data_cannot_give() {
+    let tmp = tempfile::tempdir().unwrap();
+    fixtures(tmp.path());
+    let run = tmp.path().join("run");
+    ok(&[
+        "tune",
+        "model",
+        "--data",
+        p(&tmp.path().join("d.npz")),
+        "--models",
+        "arx",
+        "--iters",
+        "2",
+        "--portfolio",
+        "none",
+        "--out",
+        p(&run),
+    ]);
+    let short = tmp.path().join("short.npz");
+    ok(&[
+        "data",
+        "generate",
+        "--benchmark",
+        "cartpole-swingup",
+        "--trajs",
+        "3",
+        "--steps",
+        "8",
+        "--seed",
+        "2",
+        "-o",
+        p(&short),
+    ]);
+    let out = Command::new(env!("CARGO_BIN_EXE_mpcfolio"))
+        .args([
+            "model",
+            "eval",
+            "--model",
+            p(&run),
+            "--data",
+            p(&short),
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("horizon 20 is left out"), "{stderr}");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let horizons: Vec<u64> = v["results"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["horizon"].as_u64().unwrap())
+        .collect();
+    assert_eq!(horizons[0], 1);
+    assert!(!horizons.contains(&20), "{horizons:?}");
+    // Asked for explicitly, a horizon the data cannot give is an error.
+    let out = Command::new(env!("CARGO_BIN_EXE_mpcfolio"))
+        .args([
+            "model",
+            "eval",
+            "--model",
+            p(&run),
+            "--data",
+            p(&short),
+            "--horizons",
+            "1,20",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("horizon 20"));
 }

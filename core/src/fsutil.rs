@@ -13,8 +13,9 @@ where
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
     };
+    remove_stale_temporaries(dir);
     let tmp = tempfile::Builder::new()
-        .prefix(".mpcfolio-")
+        .prefix(&format!("{TMP_PREFIX}{}-", std::process::id()))
         .suffix(".tmp")
         .tempfile_in(dir)
         .map_err(|e| Error::io(dir, e))?;
@@ -34,6 +35,42 @@ where
     tmp.as_file().sync_all().map_err(|e| Error::io(path, e))?;
     tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
     Ok(())
+}
+
+/// Temporaries are `.mpcfolio-<pid>-<random>.tmp`, beside their target.
+const TMP_PREFIX: &str = ".mpcfolio-";
+
+/// Removes the temporaries in `dir` that a process which no longer runs left behind (killed, or
+/// stopped by a write fault, mid-write). Best effort: a file that cannot be removed stays.
+fn remove_stale_temporaries(dir: &Path) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let Some(name) = name.to_str() else { continue };
+        let Some(rest) = name
+            .strip_prefix(TMP_PREFIX)
+            .and_then(|r| r.strip_suffix(".tmp"))
+        else {
+            continue;
+        };
+        let Some(pid) = rest.split('-').next().and_then(|p| p.parse::<u32>().ok()) else {
+            continue;
+        };
+        if !process_alive(pid) {
+            let _ = std::fs::remove_file(entry.path());
+        }
+    }
+}
+
+fn process_alive(pid: u32) -> bool {
+    if cfg!(target_os = "linux") {
+        Path::new("/proc").join(pid.to_string()).exists()
+    } else {
+        // Without /proc, keep every temporary rather than risk removing a live one.
+        true
+    }
 }
 
 pub fn write_atomic_bytes(path: &Path, bytes: &[u8]) -> Result<()> {
@@ -150,6 +187,24 @@ mod tests {
             .to_string();
         assert!(e.contains("destroy the input"), "{e}");
         refuse_overwriting_inputs(&dir.path().join("out.npz"), &[&input], "x").unwrap();
+    }
+
+    #[test]
+    fn a_dead_process_temporaries_are_removed_by_the_next_write_there() {
+        let dir = tempfile::tempdir().unwrap();
+        // pid_max is at most 2²²: this pid runs nowhere.
+        let stale = dir.path().join(".mpcfolio-4999999-a1b2.tmp");
+        let live = dir
+            .path()
+            .join(format!(".mpcfolio-{}-c3d4.tmp", std::process::id()));
+        let other = dir.path().join("keep.tmp");
+        for f in [&stale, &live, &other] {
+            std::fs::write(f, "partial").unwrap();
+        }
+        write_atomic_bytes(&dir.path().join("out.json"), b"{}").unwrap();
+        assert!(!stale.exists(), "a dead process's temporary is removed");
+        assert!(live.exists() && other.exists(), "nothing else is touched");
+        assert_eq!(std::fs::read(dir.path().join("out.json")).unwrap(), b"{}");
         let e = check_cap(11, 10, "opt ask", "--n").unwrap_err().to_string();
         assert!(e.contains("11") && e.contains("cap of 10"), "{e}");
     }

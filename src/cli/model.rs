@@ -17,9 +17,10 @@ pub enum ModelCommand {
         /// Test data (.npz) of the same system.
         #[arg(long)]
         data: PathBuf,
-        /// Prediction horizons, comma-separated.
-        #[arg(long, value_delimiter = ',', default_value = "1,5,20")]
-        horizons: Vec<usize>,
+        /// Prediction horizons, comma-separated (default 1,5,20, less those the data are too
+        /// short for).
+        #[arg(long, value_delimiter = ',')]
+        horizons: Option<Vec<usize>>,
         #[arg(long)]
         json: bool,
     },
@@ -165,15 +166,22 @@ pub fn run(cmd: ModelCommand) -> Result<()> {
             let test = read_npz(&data)?;
             let (file, model_box) = load_model(&registry, &model, &test)?;
             let mut rows = Vec::new();
-            for &h in &horizons {
-                let r = rmse(model_box.as_ref(), &test, h).map_err(|e| {
-                    Error::invalid(
-                        data.display().to_string(),
-                        format!("horizon {h}"),
-                        e.to_string(),
-                    )
-                })?;
-                rows.push((h, r));
+            let asked = horizons.is_some();
+            for &h in horizons.as_deref().unwrap_or(&[1, 5, 20]) {
+                match rmse(model_box.as_ref(), &test, h) {
+                    Ok(r) => rows.push((h, r)),
+                    // A default horizon the data are too short for is left out, and said so.
+                    Err(e) if !asked && h > 1 => {
+                        eprintln!("note: horizon {h} is left out: {e}");
+                    }
+                    Err(e) => {
+                        return Err(Error::invalid(
+                            data.display().to_string(),
+                            format!("horizon {h}"),
+                            e.to_string(),
+                        ))
+                    }
+                }
             }
             if json {
                 let v: Vec<_> = rows

@@ -423,9 +423,25 @@ fn tune_model(a: ModelArgs) -> Result<()> {
             seed: a.seed,
         },
     };
-    // Fold and history checks before any worker starts.
+    // Fold and horizon checks before any worker starts.
     mpcfolio_core::tune::evaluate::splits(&protocol, data.trajectories().len())
         .map_err(|e| e.in_file(&a.data))?;
+    let longest = data
+        .trajectories()
+        .iter()
+        .map(|t| t.len())
+        .max()
+        .unwrap_or(0);
+    if a.horizon == 0 || a.horizon >= longest {
+        return Err(Error::invalid(
+            a.data.display().to_string(),
+            "--horizon",
+            format!(
+                "{} is not in 1..{longest}: the longest trajectory has {longest} states",
+                a.horizon
+            ),
+        ));
+    }
     let cold = || match a.init.as_str() {
         "sobol" => Ok(InitialDesign::smac_sobol(&space, a.iters)),
         "default" => Ok(InitialDesign::Default),

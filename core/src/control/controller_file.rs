@@ -36,6 +36,7 @@ pub enum Weights {
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct QuadraticSpec {
     pub q: Weights,
     pub r: Weights,
@@ -49,6 +50,7 @@ pub struct QuadraticSpec {
 
 /// w·(x−μ)ᵀΣ⁻¹(x−μ), as fitted on the controller's SysID data.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct GaussRegSpec {
     /// w·Σ⁻¹: n rows of n numbers.
     pub precision: Vec<Vec<f64>>,
@@ -58,6 +60,7 @@ pub struct GaussRegSpec {
 
 /// A box bound on one state: an episode that leaves it ends infeasible.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct StateBound {
     pub state: String,
     pub lower: f64,
@@ -65,6 +68,7 @@ pub struct StateBound {
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct OptimizerSpec {
     pub name: String,
     /// Hyperparameters by name; the ones left out take the optimizer's defaults.
@@ -73,6 +77,7 @@ pub struct OptimizerSpec {
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ControllerFile {
     pub format: String,
     pub benchmark: String,

@@ -206,7 +206,7 @@ pub struct NamedPath {
 /// manifest (its finished entries of `list`, or all with `list` = `all`), or `.npz` files.
 /// A missing file, a file named twice or two datasets of one name are errors naming them.
 pub fn collect_datasets(args: &[PathBuf], list: &str) -> Result<Vec<NamedPath>> {
-    const CONTEXT: &str = "--datasets";
+    const CONTEXT: &str = "dataset list";
     let mut out = Vec::new();
     match args {
         [] => return Err(Error::invalid("meta init", CONTEXT, "no datasets given")),
