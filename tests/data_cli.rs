@@ -112,12 +112,11 @@ fn generate_and_info_for_every_benchmark_and_input() {
 
 #[test]
 fn numpy_reads_our_files() {
-    if !numpy_available() {
-        eprintln!(
-            "numpy is not importable: the NumPy view is not checked (scripts/setup.sh installs it)"
-        );
-        return;
-    }
+    // Fails loudly: a silent skip would hide that the NumPy view went unchecked.
+    assert!(
+        numpy_available(),
+        "numpy is not importable: scripts/setup.sh installs it"
+    );
     let dir = tempfile::tempdir().unwrap();
     let f = generate(dir.path(), "cartpole-swingup", &[]);
     let script = r#"
