@@ -68,6 +68,8 @@ const CASES: &[(&str, i32, &str)] = &[
     ("portfolio build --matrix {dir}/m.csv -o {dir}/p.json", 2, "--size"),
     // Data generation.
     ("data generate --benchmark no-such-robot --trajs 2 --steps 5 --seed 1 -o {dir}/x.npz", 2, "no-such-robot"),
+    ("data generate --benchmark HopperBigThig --trajs 2 --steps 5 --seed 1 -o {dir}/x.npz", 2, "closest: HopperBigThigh"),
+    ("control eval --controller {dir}/wrongbench.json", 2, "wrongbench.json (benchmark)"),
     ("data generate --benchmark cartpole-swingup --trajs 0 --steps 5 --seed 1 -o {dir}/x.npz", 2, "--trajs"),
     ("data generate --benchmark cartpole-swingup --trajs 2 --steps 0 --seed 1 -o {dir}/x.npz", 2, "step"),
     ("data generate --benchmark cartpole-swingup --trajs 2 --steps 5 --seed 1 -o {dir}/nodir/x.npz", 2, "nodir"),
@@ -149,6 +151,11 @@ fn fixtures(dir: &Path) {
     .unwrap();
     std::fs::write(dir.join("r.csv"), "x,u\n0,1\n1,0\n2,1\n").unwrap();
     let controller = std::fs::read_to_string(dir.join("c.json")).unwrap();
+    std::fs::write(
+        dir.join("wrongbench.json"),
+        controller.replacen("cartpole-swingup", "cartpole-swingdown", 1),
+    )
+    .unwrap();
     std::fs::write(
         dir.join("typo.json"),
         controller.replacen("\"seed\"", "\"state_bound\": [], \"seed\"", 1),

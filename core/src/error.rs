@@ -43,6 +43,23 @@ impl Error {
         }
     }
 
+    /// The error with its context renamed from `from` to `to` (the host naming the flag a
+    /// value came from: `benchmark` → `--benchmark`); other errors pass unchanged.
+    pub fn context_as(self, from: &str, to: &str) -> Self {
+        match self {
+            Error::Invalid {
+                context,
+                field,
+                message,
+            } if context == from => Error::Invalid {
+                context: to.to_string(),
+                field,
+                message,
+            },
+            other => other,
+        }
+    }
+
     /// The same error seen from a named file (e.g. a dataset check reported for `d.npz`).
     pub fn in_file(self, path: impl AsRef<Path>) -> Self {
         match self {

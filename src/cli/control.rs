@@ -95,8 +95,17 @@ pub fn run(cmd: ControlCommand) -> Result<()> {
                     mpcfolio_core::control::controller_file::ModelSource::File { path: absolute };
             }
             let registry = crate::wiring::registry()?;
-            let name = benchmark.unwrap_or_else(|| file.benchmark.clone());
-            let bench = registry.benchmark(&name)?;
+            // The benchmark comes from --benchmark, or else from the controller file: the
+            // error names where.
+            let bench = match &benchmark {
+                Some(name) => registry
+                    .benchmark(name)
+                    .map_err(|e| e.context_as("benchmark", "--benchmark"))?,
+                None => registry.benchmark(&file.benchmark).map_err(|e| {
+                    e.context_as("benchmark", &format!("{} (benchmark)", path.display()))
+                })?,
+            };
+            let name = bench.name().to_string();
             let sim = bench.simulator()?;
             let system = sim.system().clone();
             let mut built = file.build(&registry, bench.clone(), &path)?;

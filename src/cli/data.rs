@@ -186,7 +186,9 @@ pub fn run(cmd: DataCommand) -> Result<()> {
                     }
                     (Some(name), None) => {
                         let registry = crate::wiring::registry()?;
-                        let b = registry.benchmark(name)?;
+                        let b = registry
+                            .benchmark(name)
+                            .map_err(|e| e.context_as("benchmark", "--benchmark"))?;
                         match a.substeps {
                             Some(k) => b.with_substeps(k)?,
                             None => b,

@@ -232,7 +232,9 @@ fn tune_control_command(a: ControlArgs) -> Result<()> {
     }
     // Each bootstrap surrogate is a model fit (documented in the README).
     mpcfolio_core::fsutil::check_cap(a.bootstraps as u128, 1000, "tune control", "--bootstraps")?;
-    let bench = registry.benchmark(&a.benchmark)?;
+    let bench = registry
+        .benchmark(&a.benchmark)
+        .map_err(|e| e.context_as("benchmark", "--benchmark"))?;
     let system = bench.simulator()?.system().clone();
     let classes = select_classes(&registry, &a.models)?;
     let surrogate_classes = select_classes(&registry, &a.surrogate_models)?;

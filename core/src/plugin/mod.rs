@@ -171,11 +171,7 @@ impl Registry {
             .map(|(c, _)| c.clone())
             .ok_or_else(|| {
                 let known: Vec<&str> = self.model_classes.iter().map(|(c, _)| c.name()).collect();
-                Error::invalid(
-                    "--models",
-                    name,
-                    format!("unknown model class; known: {}", known.join(", ")),
-                )
+                unknown("model class", name, &known, "mpcfolio plugins list")
             })
     }
 
@@ -211,11 +207,7 @@ impl Registry {
             .map(|(o, _)| o.clone())
             .ok_or_else(|| {
                 let known: Vec<&str> = self.optimizers.iter().map(|(o, _)| o.name()).collect();
-                Error::invalid(
-                    "optimizer",
-                    name,
-                    format!("unknown optimizer; known: {}", known.join(", ")),
-                )
+                unknown("optimizer", name, &known, "mpcfolio plugins list")
             })
     }
 
@@ -230,11 +222,7 @@ impl Registry {
             .map(|(b, _)| b.clone())
             .ok_or_else(|| {
                 let known: Vec<&str> = self.benchmarks.iter().map(|(b, _)| b.name()).collect();
-                Error::invalid(
-                    "--benchmark",
-                    name,
-                    format!("unknown benchmark; known: {}", known.join(", ")),
-                )
+                unknown("benchmark", name, &known, "mpcfolio benchmarks list")
             })
     }
 
@@ -270,11 +258,31 @@ impl Registry {
             .map(|(s, _)| s.clone())
             .ok_or_else(|| {
                 let known: Vec<&str> = self.simulators.iter().map(|(s, _)| s.name()).collect();
-                Error::invalid(
-                    "--simulator",
-                    name,
-                    format!("unknown simulator; known: {}", known.join(", ")),
-                )
+                unknown("simulator", name, &known, "mpcfolio plugins list")
             })
     }
+}
+
+/// The error for an unknown plugin name: the context is the kind (`benchmark`, …, which the
+/// host may rename to the flag the name came from), the field the name. A short list is shown
+/// whole; a long one (the 101 benchmarks) by its closest names and the command that lists all.
+fn unknown(kind: &str, name: &str, known: &[&str], list: &str) -> Error {
+    const WHOLE: usize = 12;
+    let message = if known.len() <= WHOLE {
+        format!("unknown {kind}; known: {}", known.join(", "))
+    } else {
+        let lower = name.to_lowercase();
+        let mut ranked: Vec<(f64, &str)> = known
+            .iter()
+            .map(|k| (strsim::jaro_winkler(&lower, &k.to_lowercase()), *k))
+            .collect();
+        ranked.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let closest: Vec<&str> = ranked.iter().take(5).map(|(_, k)| *k).collect();
+        format!(
+            "unknown {kind}; closest: {} (`{list}` shows all {})",
+            closest.join(", "),
+            known.len()
+        )
+    };
+    Error::invalid(kind, name, message)
 }
