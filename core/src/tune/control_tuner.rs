@@ -917,8 +917,6 @@ fn summarise(plant: String, r: &Rollout) -> EpisodeSummary {
     }
 }
 
-/// Scores one controller configuration (see the module docs). Never an error: failures are
-/// `Outcome::Failed` with the reason, and whatever was measured before.
 /// The GaussRegTransformer's cost of a choice (its quadratic plus the term fitted on the
 /// states of `sysid`), or the plain quadratic when the transformer is off.
 fn gauss_reg_cost(
@@ -949,6 +947,8 @@ fn controller_cost(
     })
 }
 
+/// Scores one controller configuration (see the module docs). Never an error: failures are
+/// `Outcome::Failed` with the reason, and whatever was measured before.
 pub fn evaluate_control(
     registry: &Registry,
     job: &ControlJob,

@@ -564,7 +564,6 @@ fn report(manifest: &RunManifest, trials: &[TrialRecord], incumbent: &Incumbent)
     out
 }
 
-/// Loads a model from a model file or a run directory (its `model.json`).
 /// A finished trial as a tuner logs it.
 pub(crate) trait LoggedTrial {
     fn id(&self) -> u64;
@@ -620,6 +619,7 @@ pub(crate) fn restore_run<R: LoggedTrial>(
     Ok((records, requeue))
 }
 
+/// The model file of a model file or a run directory (its `model.json`).
 pub fn model_path(path: &Path) -> PathBuf {
     if path.is_dir() {
         path.join("model.json")
