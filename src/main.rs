@@ -32,7 +32,13 @@ fn main() -> ExitCode {
     // argument, with --help a command away.
     let args = match cli::Cli::try_parse() {
         Ok(args) => args,
-        Err(e) if !e.use_stderr() => e.exit(),
+        // Help and version, and the help clap shows for a missing subcommand.
+        Err(e)
+            if !e.use_stderr()
+                || e.kind() == clap::error::ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand =>
+        {
+            e.exit()
+        }
         Err(e) => {
             // The message and the lines that continue it (e.g. the missing arguments), up to
             // the usage block.

@@ -610,3 +610,79 @@ fn time_limits_must_be_finite_and_at_most_a_week() {
     }
     assert!(!run.exists(), "a refused run leaves nothing behind");
 }
+
+#[test]
+fn a_dataset_on_which_every_trial_fails_is_a_failed_candidate_and_the_pipeline_goes_on() {
+    let tmp = tempfile::tempdir().unwrap();
+    let a = data(tmp.path(), "cartpole", "cartpole-swingup", "1");
+    let b = data(tmp.path(), "pendulum", "pendulum-swingup", "2");
+    let c = data(tmp.path(), "integrator", "double-integrator", "3");
+    // States of 1e200: every model's errors overflow, so every trial fails.
+    let csv = tmp.path().join("huge.csv");
+    let mut text = String::from("run,x,u\n");
+    for run in 0..6 {
+        for t in 0..20 {
+            text.push_str(&format!("{run},{}e200,{}\n", (t * 7 + run) % 11, t % 3));
+        }
+    }
+    std::fs::write(&csv, text).unwrap();
+    let huge = tmp.path().join("huge.npz");
+    ok(&[
+        "data",
+        "import-csv",
+        p(&csv),
+        "--controls",
+        "u",
+        "--states",
+        "x",
+        "--trajectory-column",
+        "run",
+        "--dt",
+        "0.1",
+        "-o",
+        p(&huge),
+    ]);
+    let meta = tmp.path().join("META");
+    let list = [&a, &b, &c, &huge].map(|f| p(f).to_string()).join(",");
+    ok(&[
+        "meta",
+        "init",
+        "--datasets",
+        &list,
+        "--out",
+        p(&meta),
+        "--iters",
+        "4",
+        "--models",
+        "arx,sindy",
+        "--sizes",
+        "2",
+    ]);
+    let out = mpcfolio(&["meta", "run", p(&meta)]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("no trial succeeded on huge"), "{stderr}");
+    assert!(
+        stderr.contains("every candidate failed on huge"),
+        "{stderr}"
+    );
+    let set: Value =
+        serde_json::from_str(&std::fs::read_to_string(meta.join("candidates.json")).unwrap())
+            .unwrap();
+    assert_eq!(set["failed"], serde_json::json!(["huge"]));
+    assert!(meta.join("portfolio-2.json").exists());
+    // A rerun finishes at once, without redoing anything.
+    let before = std::fs::read_to_string(meta.join("matrix.jsonl")).unwrap();
+    ok(&["meta", "run", p(&meta)]);
+    assert_eq!(
+        std::fs::read_to_string(meta.join("matrix.jsonl")).unwrap(),
+        before
+    );
+    // Leave-one-out needs, per held-out dataset, a candidate not its own.
+    let evaluate = ["meta", "evaluate", p(&meta), "--max-size", "2"];
+    if set["candidates"].as_array().unwrap().len() > 1 {
+        ok(&evaluate);
+    } else {
+        user_error(&evaluate, &["too few"]);
+    }
+}

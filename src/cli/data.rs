@@ -215,7 +215,6 @@ pub fn run(cmd: DataCommand) -> Result<()> {
                 "--trajs"
             };
             mpcfolio_core::fsutil::check_memory(bytes, "data generate", field)?;
-            benchmark.simulator()?;
             let bar = ProgressBar::new(a.trajs as u64).with_style(
                 ProgressStyle::with_template(
                     "{msg} [{bar:30}] {pos}/{len} trajectories ({elapsed})",

@@ -4,7 +4,9 @@ use crate::cli::tune::{parse_duration, worker_pool};
 use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use mpcfolio_core::bo::optimizer::Status;
-use mpcfolio_core::meta::pipeline::{distinct, performance_matrix, read_cells, CANDIDATES_LOG};
+use mpcfolio_core::meta::pipeline::{
+    distinct, performance_matrix, read_cells, usable_rows, CANDIDATES_LOG,
+};
 use mpcfolio_core::meta::plan::{MetaPlan, DEFAULT_SIZES, PLAN_FORMAT, PLAN_VERSION};
 use mpcfolio_core::meta::status::status;
 use mpcfolio_core::meta::{
@@ -370,7 +372,14 @@ fn evaluate(meta: &Path, max_size: usize, json: bool) -> Result<()> {
     records.sort_by_key(|r| plan.datasets.iter().position(|d| d.name == r.name));
     let set = distinct(&records);
     let cells = read_cells(meta, &plan, &set)?;
-    let matrix = performance_matrix(&plan, &set, &cells).map_err(|e| e.in_file(meta))?;
+    let full = performance_matrix(&plan, &set, &cells).map_err(|e| e.in_file(meta))?;
+    let (matrix, unusable) = usable_rows(&full)?;
+    if !unusable.is_empty() {
+        eprintln!(
+            "note: every candidate failed on {}: left out",
+            unusable.join(", ")
+        );
+    }
     let loo = leave_one_out(&matrix, &set, max_size, plan.seed)?;
     let text = serde_json::to_string_pretty(&loo).expect("serialises");
     mpcfolio_core::fsutil::write_atomic_bytes(&meta.join("loo.json"), text.as_bytes())?;

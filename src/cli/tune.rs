@@ -601,7 +601,7 @@ pub(crate) fn parse_duration(text: &str) -> std::result::Result<f64, String> {
     }
 }
 
-/// The shipped default portfolio, when this build has one (`portfolios/default.json`).
+/// The shipped default portfolio, when this build has one (`portfolios/default/portfolio.json`).
 pub(crate) fn default_portfolio() -> Result<Option<Portfolio>> {
     mod embedded {
         include!(concat!(env!("OUT_DIR"), "/default_portfolio.rs"));
@@ -640,7 +640,7 @@ pub(crate) fn portfolio_members(
             Some(p) => (p, "default".to_string()),
             None => {
                 notes.push(
-                    "note: this build ships no default portfolio yet (portfolios/default.json \
+                    "note: this build ships no default portfolio yet (portfolios/default/portfolio.json \
                      is built by `mpcfolio meta run portfolios/default-meta`); starting from \
                      the --init design"
                         .to_string(),

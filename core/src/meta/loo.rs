@@ -80,11 +80,23 @@ pub fn leave_one_out(
             members: order.iter().map(|&c| candidates[c].clone()).collect(),
         });
     }
+    if held_out.len() < 2 {
+        return Err(crate::Error::invalid(
+            "leave-one-out",
+            "datasets",
+            format!(
+                "{} of the {} datasets could be held out (each needs another dataset and a \
+                 candidate not its own): too few to report",
+                held_out.len(),
+                datasets.len()
+            ),
+        ));
+    }
     let per_size = |k: usize| -> Vec<f64> { held_out.iter().map(|h| h.loss[k]).collect() };
     let mean = (0..max_size)
         .map(|k| {
             let v = per_size(k);
-            v.iter().sum::<f64>() / v.len().max(1) as f64
+            v.iter().sum::<f64>() / v.len() as f64
         })
         .collect();
     let median = (0..max_size).map(|k| median(per_size(k))).collect();
@@ -122,11 +134,12 @@ mod tests {
             name: name.into(),
             class: "ARX".into(),
             config: Configuration::new().with("model", "ARX").with("ARX:x", x),
-            score: 0.0,
+            score: Some(0.0),
             trials: 1,
             failed_trials: 0,
             spent_s: 0.0,
             stopped_by: "iterations".into(),
+            failure: None,
         }
     }
 

@@ -13,7 +13,7 @@
 //! at most the units that were running.
 
 use super::plan::{MetaDataset, MetaPlan};
-use crate::bo::optimizer::{InitialDesign, Status};
+use crate::bo::optimizer::Status;
 use crate::data::{read_npz, Dataset};
 use crate::fsutil::write_atomic_bytes;
 use crate::plugin::{ModelClass, Registry};
@@ -41,14 +41,17 @@ pub struct CandidateRecord {
     pub name: String,
     pub class: String,
     pub config: Configuration,
-    /// The incumbent's CV score on its own dataset.
-    pub score: f64,
+    /// The incumbent's CV score on its own dataset (none when no trial succeeded).
+    pub score: Option<f64>,
     pub trials: usize,
     pub failed_trials: usize,
     /// Seconds of trial time spent (Σ wall times).
     pub spent_s: f64,
     /// `iterations`, `time` or `space` (every configuration of a small space was tried).
     pub stopped_by: String,
+    /// Why this dataset gave no candidate (no trial succeeded); its row stays in the matrix.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub failure: Option<String>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -61,6 +64,9 @@ pub struct Duplicate {
 pub struct CandidateSet {
     pub candidates: Vec<CandidateRecord>,
     pub dropped_duplicates: Vec<Duplicate>,
+    /// Datasets whose tuning found no working configuration (no candidate of theirs).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub failed: Vec<String>,
 }
 
 /// One scored cell of the matrix.
@@ -127,8 +133,8 @@ fn check_datasets(meta: &Path, plan: &MetaPlan) -> Result<Checked> {
                 format!(
                     "its content changed since `meta init` (hash {} now, {} in the plan); \
                      restore the file or start a new META directory",
-                    &hash[..16],
-                    &d.hash[..16.min(d.hash.len())]
+                    hash.get(..16).unwrap_or(&hash),
+                    d.hash.get(..16).unwrap_or(&d.hash)
                 ),
             ));
         }
@@ -154,8 +160,13 @@ pub fn distinct(records: &[CandidateRecord]) -> CandidateSet {
     let mut set = CandidateSet {
         candidates: Vec::new(),
         dropped_duplicates: Vec::new(),
+        failed: Vec::new(),
     };
     for r in records {
+        if r.failure.is_some() {
+            set.failed.push(r.name.clone());
+            continue;
+        }
         let key = r.config.to_json().to_string();
         match seen.get(&key) {
             Some(first) => set.dropped_duplicates.push(Duplicate {
@@ -224,13 +235,13 @@ fn candidate_spec(plan: &MetaPlan, classes: &[Arc<dyn ModelClass>]) -> Result<Mo
         plan.seed,
     );
     spec.horizon = plan.horizon;
-    spec.initial_design = InitialDesign::smac_sobol(&space, plan.budget.iterations);
     spec.time_budget_s = plan.budget.time_per_dataset_s;
     spec.retrain = false;
     Ok(spec)
 }
 
-fn candidate_of(name: &str, plan: &MetaPlan, trials: &[TrialRecord]) -> Result<CandidateRecord> {
+/// A dataset's candidate: its best trial, or a failed record when none succeeded.
+fn candidate_of(name: &str, plan: &MetaPlan, trials: &[TrialRecord]) -> CandidateRecord {
     let best = trials
         .iter()
         .filter(|t| t.status == Status::Success)
@@ -239,14 +250,7 @@ fn candidate_of(name: &str, plan: &MetaPlan, trials: &[TrialRecord]) -> Result<C
                 .unwrap_or(f64::INFINITY)
                 .total_cmp(&b.score.unwrap_or(f64::INFINITY))
                 .then(a.id.cmp(&b.id))
-        })
-        .ok_or_else(|| {
-            Error::invalid(
-                format!("candidates/{name}"),
-                "trials",
-                "no trial succeeded on this dataset",
-            )
-        })?;
+        });
     let spent = time_spent(trials);
     let stopped_by = if trials.len() >= plan.budget.iterations {
         "iterations"
@@ -255,16 +259,22 @@ fn candidate_of(name: &str, plan: &MetaPlan, trials: &[TrialRecord]) -> Result<C
     } else {
         "space"
     };
-    Ok(CandidateRecord {
+    CandidateRecord {
         name: name.to_string(),
-        class: best.class.clone(),
-        config: best.config.clone(),
-        score: best.score.expect("a success has a score"),
+        class: best.map_or(String::new(), |b| b.class.clone()),
+        config: best.map_or_else(Configuration::new, |b| b.config.clone()),
+        score: best.and_then(|b| b.score),
         trials: trials.len(),
         failed_trials: trials.iter().filter(|t| t.score.is_none()).count(),
         spent_s: spent,
         stopped_by: stopped_by.to_string(),
-    })
+        failure: best.is_none().then(|| {
+            format!(
+                "none of its {} trials succeeded (see candidates/{name}/trials.jsonl)",
+                trials.len()
+            )
+        }),
+    }
 }
 
 /// Runs whatever is left of the plan in `meta`.
@@ -334,6 +344,12 @@ pub fn run(
         &meta.join(CANDIDATES_FILE),
         &serde_json::to_vec_pretty(&set).expect("serialises"),
     )?;
+    if !set.failed.is_empty() {
+        progress(Event::Stage(format!(
+            "candidates: no trial succeeded on {}: no candidate of theirs (their rows stay)",
+            set.failed.join(", ")
+        )));
+    }
     if !set.dropped_duplicates.is_empty() {
         progress(Event::Stage(format!(
             "candidates: {} distinct; dropped as duplicates: {}",
@@ -407,8 +423,15 @@ pub fn run(
     drop(log);
 
     // Stage 3: portfolios.
-    let matrix = performance_matrix(&plan, &set, &cells)?;
-    write_atomic_bytes(&meta.join(MATRIX_CSV), matrix_csv(&matrix).as_bytes())?;
+    let full = performance_matrix(&plan, &set, &cells)?;
+    write_atomic_bytes(&meta.join(MATRIX_CSV), &matrix_csv(&full)?)?;
+    let (matrix, unusable) = usable_rows(&full)?;
+    if !unusable.is_empty() {
+        progress(Event::Stage(format!(
+            "portfolios: every candidate failed on {}; those rows are left out",
+            unusable.join(", ")
+        )));
+    }
     let mut portfolios = Vec::new();
     for &size in &plan.sizes {
         let mut portfolio = Portfolio::build(&matrix, &BuildOptions::new(size, plan.seed))?;
@@ -446,7 +469,7 @@ fn tune_candidate(
 ) -> Result<CandidateRecord> {
     let dir = meta.join("candidates").join(&d.name);
     let data: Dataset = read_npz(&data_ref.path)?;
-    let summary = tune_models(
+    match tune_models(
         &dir,
         dir.join("run.json").exists(),
         spec,
@@ -455,8 +478,16 @@ fn tune_candidate(
         &data_ref.path,
         executor,
         progress,
-    )?;
-    candidate_of(&d.name, plan, &summary.trials)
+    ) {
+        Ok(summary) => Ok(candidate_of(&d.name, plan, &summary.trials)),
+        // No trial succeeded (the tuner's one error about its trials): a failed candidate, so
+        // the pipeline goes on without it instead of failing on every resume.
+        Err(Error::Invalid { field, .. }) if field == "trials" => {
+            let trials: Vec<TrialRecord> = read_records(&dir.join("trials.jsonl"))?;
+            Ok(candidate_of(&d.name, plan, &trials))
+        }
+        Err(e) => Err(e),
+    }
 }
 
 /// The job that scores one candidate on one dataset: `model score`'s evaluator.
@@ -514,27 +545,43 @@ pub fn performance_matrix(
     )
 }
 
-fn matrix_csv(m: &PerformanceMatrix) -> String {
-    let mut out = String::from("dataset");
-    for c in m.candidates() {
-        out.push(',');
-        out.push_str(&c.name);
-    }
-    out.push('\n');
+/// The matrix without the rows where every candidate failed (no finite score to normalise
+/// by), and their names.
+pub fn usable_rows(m: &PerformanceMatrix) -> Result<(PerformanceMatrix, Vec<String>)> {
+    let keep: Vec<usize> = (0..m.n_datasets())
+        .filter(|&d| m.row(d).iter().any(|v| v.is_finite()))
+        .collect();
+    let dropped = (0..m.n_datasets())
+        .filter(|d| !keep.contains(d))
+        .map(|d| m.datasets()[d].clone())
+        .collect();
+    let usable = PerformanceMatrix::new(
+        keep.iter().map(|&d| m.datasets()[d].clone()).collect(),
+        m.candidates().to_vec(),
+        keep.iter().map(|&d| m.row(d).to_vec()).collect(),
+    )?;
+    Ok((usable, dropped))
+}
+
+fn matrix_csv(m: &PerformanceMatrix) -> Result<Vec<u8>> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let bad = |e: csv::Error| Error::invalid(MATRIX_CSV, "csv", e.to_string());
+    let header = std::iter::once("dataset").chain(m.candidates().iter().map(|c| c.name.as_str()));
+    w.write_record(header).map_err(bad)?;
     for (d, name) in m.datasets().iter().enumerate() {
-        out.push_str(name);
-        for &v in m.row(d) {
-            out.push(',');
+        // Shortest round-trip form: the CSV reads back to the same f64.
+        let cells = m.row(d).iter().map(|&v| {
             if v.is_finite() {
-                // Shortest round-trip form: the CSV reads back to the same f64.
-                out.push_str(&format!("{v:?}"));
+                format!("{v:?}")
             } else {
-                out.push_str("failed");
+                "failed".to_string()
             }
-        }
-        out.push('\n');
+        });
+        w.write_record(std::iter::once(name.clone()).chain(cells))
+            .map_err(bad)?;
     }
-    out
+    w.into_inner()
+        .map_err(|e| Error::invalid(MATRIX_CSV, "csv", e.to_string()))
 }
 
 /// What a portfolio built here records of its META directory: the budget asked for and the

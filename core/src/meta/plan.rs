@@ -245,6 +245,7 @@ pub fn collect_datasets(args: &[PathBuf], list: &str) -> Result<Vec<NamedPath>> 
                     continue;
                 }
                 let name = e["name"].as_str().unwrap_or_default();
+                check_name(&context, &format!("datasets[{i}].name"), name)?;
                 if e["status"] != "done" {
                     return Err(Error::invalid(
                         &context,
@@ -281,6 +282,9 @@ pub fn collect_datasets(args: &[PathBuf], list: &str) -> Result<Vec<NamedPath>> 
             }
         }
     }
+    for d in &out {
+        check_name(CONTEXT, &d.path.display().to_string(), &d.name)?;
+    }
     let mut by_file: HashMap<PathBuf, String> = HashMap::new();
     let mut names: HashMap<String, PathBuf> = HashMap::new();
     for d in &out {
@@ -305,6 +309,19 @@ pub fn collect_datasets(args: &[PathBuf], list: &str) -> Result<Vec<NamedPath>> 
         }
     }
     Ok(out)
+}
+
+/// A dataset name names a directory of the META directory and a row of its matrix: it must
+/// be non-empty and a plain file name.
+fn check_name(context: &str, field: &str, name: &str) -> Result<()> {
+    if name.is_empty() || name == "." || name == ".." || name.contains(['/', '\\']) {
+        return Err(Error::invalid(
+            context,
+            field,
+            format!("`{name}` is not a usable dataset name (empty, or a path)"),
+        ));
+    }
+    Ok(())
 }
 
 fn stem(path: &Path) -> String {

@@ -1471,23 +1471,34 @@ fn with_portfolio_models(
         return Ok(base);
     }
     let n = base.len().max(members.len());
-    (0..n)
-        .map(|i| {
-            let own = &base[i % base.len()];
-            let Some(member) = members.get(i) else {
-                return Ok(own.clone());
-            };
-            let mut json: serde_json::Map<String, serde_json::Value> = own
-                .iter()
-                .filter(|(name, _)| model_space.get(name).is_none())
-                .map(|(name, value)| (name.to_string(), value.to_json()))
-                .collect();
-            for (name, value) in member.iter() {
-                json.insert(name.to_string(), value.to_json());
-            }
-            complete_member(space, &serde_json::Value::Object(json))
-        })
-        .collect()
+    let joined = |own: &Configuration, member: &Configuration| {
+        let mut json: serde_json::Map<String, serde_json::Value> = own
+            .iter()
+            .filter(|(name, _)| model_space.get(name).is_none())
+            .map(|(name, value)| (name.to_string(), value.to_json()))
+            .collect();
+        for (name, value) in member.iter() {
+            json.insert(name.to_string(), value.to_json());
+        }
+        complete_member(space, &serde_json::Value::Object(json))
+    };
+    let mut design = Vec::with_capacity(n);
+    for i in 0..n {
+        let own = &base[i % base.len()];
+        let Some(member) = members.get(i) else {
+            design.push(own.clone());
+            continue;
+        };
+        // A forbidden pair (LQR with a nonlinear model, say): the next base points' cost and
+        // optimizer, then the member's model with the defaults; else the base point alone.
+        let point = (0..base.len())
+            .map(|k| &base[(i + k) % base.len()])
+            .find_map(|b| joined(b, member).ok())
+            .or_else(|| joined(&space.default_configuration(), member).ok())
+            .unwrap_or_else(|| own.clone());
+        design.push(point);
+    }
+    Ok(design)
 }
 
 /// The seed of the k-th bootstrap resample (k ≥ 1).

@@ -5,8 +5,9 @@
 //! Why not an ML framework crate: none is lean, float64 end to end, fast on one thread for
 //! tiny batches and light on dependencies at once (burn and candle bring large dependency
 //! trees and f32-first kernels, tch needs libtorch). These networks are a few dense layers
-//! of at most 256 units; their cost is a handful of small GEMMs per step (the `gemm`
-//! crate), so a direct implementation with preallocated buffers beats a framework's per-operation overhead by a wide margin.
+//! of at most 256 units; their cost is a handful of small GEMMs per step (`gemm`: the `gemm`
+//! crate for training, matrixmultiply for inference), so a direct implementation with
+//! preallocated buffers beats a framework's per-operation overhead by a wide margin.
 //!
 //! Semantics follow PyTorch so that results compare with AutoMPC's: see `net` for the
 //! layers and initialisation, `train` for the loss, Adam and batching.
