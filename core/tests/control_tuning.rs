@@ -844,6 +844,38 @@ fn a_model_portfolio_starts_the_surrogate_and_the_controller_design() {
 }
 
 #[test]
+fn a_portfolio_model_forbidden_with_every_optimizer_leaves_its_design_point_as_it_was() {
+    let tmp = tempfile::tempdir().unwrap();
+    let registry = registry();
+    let data = dataset(8);
+    let data_path = write_data(tmp.path(), &data);
+    let dir = tmp.path().join("run");
+    let mut spec = spec(12);
+    // Scaled is forbidden with LinGain, the only optimizer here.
+    spec.optimizers = vec!["LinGain".into()];
+    let scaled = serde_json::json!({"model": "Scaled", "Scaled:gain": 0.75, "Scaled:fail": "no"});
+    let lin = serde_json::json!({"model": "Lin", "Lin:ridge": 0.5});
+    spec.model_portfolio = vec![scaled, lin.clone()];
+    run(&dir, false, &spec, &registry, &data, &data_path).unwrap();
+    let records = trials(&dir);
+    let by_id = |id: u64| {
+        records
+            .iter()
+            .find(|t| t.id == id)
+            .unwrap()
+            .config
+            .to_json()
+    };
+    assert_ne!(
+        by_id(0)["model"],
+        "Scaled",
+        "the forbidden member is not forced in"
+    );
+    assert_eq!(by_id(1)["model"], "Lin");
+    assert_eq!(by_id(1)["Lin:ridge"], lin["Lin:ridge"]);
+}
+
+#[test]
 fn resume_after_a_kill_continues_like_an_uninterrupted_run() {
     let tmp = tempfile::tempdir().unwrap();
     let registry = registry();
