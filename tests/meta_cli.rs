@@ -43,6 +43,36 @@ fn lines(path: &Path) -> Vec<Value> {
     }
 }
 
+/// A dataset of `runs` trajectories whose states are around 1e200: every model's squared
+/// errors overflow, so every evaluation on it fails.
+fn huge_dataset(dir: &Path, runs: usize) -> PathBuf {
+    let csv = dir.join("huge.csv");
+    let mut text = String::from("run,x,u\n");
+    for run in 0..runs {
+        for t in 0..20 {
+            text.push_str(&format!("{run},{}e200,{}\n", (t * 7 + run) % 11, t % 3));
+        }
+    }
+    std::fs::write(&csv, text).unwrap();
+    let out = dir.join("huge.npz");
+    ok(&[
+        "data",
+        "import-csv",
+        p(&csv),
+        "--controls",
+        "u",
+        "--states",
+        "x",
+        "--trajectory-column",
+        "run",
+        "--dt",
+        "0.1",
+        "-o",
+        p(&out),
+    ]);
+    out
+}
+
 /// Four small datasets of four systems.
 fn datasets(dir: &Path) -> Vec<PathBuf> {
     vec![
@@ -405,31 +435,7 @@ fn model_score_is_repeatable_and_checks_its_configuration() {
 #[test]
 fn a_diverging_model_is_a_failed_score_not_a_crash() {
     let tmp = tempfile::tempdir().unwrap();
-    // States of 1e200: every model's squared errors overflow to infinity.
-    let csv = tmp.path().join("huge.csv");
-    let mut text = String::from("run,x,u\n");
-    for run in 0..4 {
-        for t in 0..20 {
-            text.push_str(&format!("{run},{}e200,{}\n", (t * 7 + run) % 11, t % 3));
-        }
-    }
-    std::fs::write(&csv, text).unwrap();
-    let d = tmp.path().join("huge.npz");
-    ok(&[
-        "data",
-        "import-csv",
-        p(&csv),
-        "--controls",
-        "u",
-        "--states",
-        "x",
-        "--trajectory-column",
-        "run",
-        "--dt",
-        "0.1",
-        "-o",
-        p(&d),
-    ]);
+    let d = huge_dataset(tmp.path(), 4);
     let out = mpcfolio(&[
         "model",
         "score",
@@ -617,31 +623,7 @@ fn a_dataset_on_which_every_trial_fails_is_a_failed_candidate_and_the_pipeline_g
     let a = data(tmp.path(), "cartpole", "cartpole-swingup", "1");
     let b = data(tmp.path(), "pendulum", "pendulum-swingup", "2");
     let c = data(tmp.path(), "integrator", "double-integrator", "3");
-    // States of 1e200: every model's errors overflow, so every trial fails.
-    let csv = tmp.path().join("huge.csv");
-    let mut text = String::from("run,x,u\n");
-    for run in 0..6 {
-        for t in 0..20 {
-            text.push_str(&format!("{run},{}e200,{}\n", (t * 7 + run) % 11, t % 3));
-        }
-    }
-    std::fs::write(&csv, text).unwrap();
-    let huge = tmp.path().join("huge.npz");
-    ok(&[
-        "data",
-        "import-csv",
-        p(&csv),
-        "--controls",
-        "u",
-        "--states",
-        "x",
-        "--trajectory-column",
-        "run",
-        "--dt",
-        "0.1",
-        "-o",
-        p(&huge),
-    ]);
+    let huge = huge_dataset(tmp.path(), 6);
     let meta = tmp.path().join("META");
     let list = [&a, &b, &c, &huge].map(|f| p(f).to_string()).join(",");
     ok(&[
