@@ -107,8 +107,12 @@ fn score(a: ScoreArgs) -> Result<()> {
         hash: data.content_hash(),
     };
     let (class, own) = split(&config)?;
-    let scratch = std::env::temp_dir().join(format!("mpcfolio-score-{}", std::process::id()));
-    let mut pool = crate::cli::tune::worker_pool(&scratch, 1, a.timeout)?;
+    // The worker's log goes to a scratch directory, removed however this ends.
+    let scratch = tempfile::Builder::new()
+        .prefix("mpcfolio-score-")
+        .tempdir()
+        .map_err(|e| Error::io(std::env::temp_dir(), e))?;
+    let mut pool = crate::cli::tune::worker_pool(scratch.path(), 1, a.timeout)?;
     pool.submit(Job::Evaluate {
         id: 0,
         class: class.to_string(),
@@ -120,7 +124,7 @@ fn score(a: ScoreArgs) -> Result<()> {
     })?;
     let result = pool.wait();
     drop(pool);
-    let _ = std::fs::remove_dir_all(&scratch);
+    drop(scratch);
     let result = result?;
     let (status, score, fold_scores, message) = result.outcome.as_score();
     if a.json {
