@@ -10,9 +10,13 @@ fn main() -> ExitCode {
     // Rust ignores SIGPIPE, which turns `mpcfolio benchmarks list | head` into a panic on the
     // next print; a command-line tool should end quietly like any other when its reader leaves.
     #[cfg(unix)]
-    // SAFETY: called first, before any thread starts; it only resets a signal's disposition.
+    // SAFETY: called first, before any thread starts; it only sets signal dispositions.
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+        // Past a file-size limit (ulimit -f) a write then fails with EFBIG, which is reported
+        // and cleaned up like any write error, instead of the signal killing the process
+        // with a half-written temporary.
+        libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
     }
     // Run files are JSON, which holds only UTF-8: a path that is not would fail half-way
     // through a run, so every argument is checked before anything is written.
