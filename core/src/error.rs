@@ -43,6 +43,50 @@ impl Error {
         }
     }
 
+    /// The error with its field named as the host's user knows it: a field equal to a key of
+    /// `names` (or starting with it and a space, as `tunable_goal theta`) gets its value, e.g.
+    /// `iterations` → `--iters`. Core names its own fields; the host translates. An error
+    /// about a file (its context a path) keeps the file's own field names.
+    pub fn with_names(self, names: &[(&str, &str)]) -> Self {
+        match &self {
+            Error::Invalid { context, .. }
+                if context.contains('/') || Path::new(context).extension().is_some() =>
+            {
+                self
+            }
+            _ => self.with_names_in_files(names),
+        }
+    }
+
+    /// As [`Error::with_names`], also for errors about a file (for fields that are not the
+    /// file's own, such as `resume`).
+    pub fn with_names_in_files(self, names: &[(&str, &str)]) -> Self {
+        match self {
+            Error::Invalid {
+                context,
+                field,
+                message,
+            } => {
+                let renamed = names.iter().find_map(|(from, to)| {
+                    if field == *from {
+                        Some(to.to_string())
+                    } else {
+                        field
+                            .strip_prefix(from)
+                            .filter(|rest| rest.starts_with(' '))
+                            .map(|rest| format!("{to}{rest}"))
+                    }
+                });
+                Error::Invalid {
+                    context,
+                    field: renamed.unwrap_or(field),
+                    message,
+                }
+            }
+            other => other,
+        }
+    }
+
     /// The error with its context renamed from `from` to `to` (the host naming the flag a
     /// value came from: `benchmark` → `--benchmark`); other errors pass unchanged.
     pub fn context_as(self, from: &str, to: &str) -> Self {

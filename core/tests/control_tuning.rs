@@ -898,7 +898,8 @@ fn resume_after_a_kill_continues_like_an_uninterrupted_run() {
         .err()
         .unwrap()
         .to_string();
-    assert!(err.contains("--resume"), "{err}");
+    // Core names its field; the host shows it as --resume.
+    assert!(err.contains("resume"), "{err}");
     let mut other = spec(7);
     other.bootstraps = 1;
     let err = run(&cut, true, &other, &registry, &data, &data_path)
@@ -1099,10 +1100,11 @@ fn bad_inputs_are_refused_before_any_trial() {
         "{e}"
     );
     let e = err(&spec(0), &data, "iters");
-    assert!(e.contains("--iters"), "{e}");
+    // Core names the spec's fields (the host maps them to --iters, --surrogate-iters).
+    assert!(e.contains("iterations"), "{e}");
     let mut s = spec(2);
     s.surrogate_iterations = 0;
-    assert!(err(&s, &data, "siters").contains("--surrogate-iters"));
+    assert!(err(&s, &data, "siters").contains("surrogate_iterations"));
     let mut s = spec(2);
     s.benchmark = "nope".into();
     assert!(err(&s, &data, "bench").contains("unknown benchmark"));
@@ -1185,7 +1187,7 @@ fn transformers_extend_the_space_and_reach_the_controller_file() {
     .unwrap_err()
     .to_string();
     assert!(
-        err.contains("--tunable-goal y") && err.contains("x, v"),
+        err.contains("tunable_goal y") && err.contains("x, v"),
         "{err}"
     );
 

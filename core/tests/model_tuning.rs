@@ -199,7 +199,8 @@ fn tuning_runs_records_and_resumes() {
     .err()
     .unwrap()
     .to_string();
-    assert!(err.contains("--resume"), "{err}");
+    // Core names its field; the host shows it as --resume.
+    assert!(err.contains("resume"), "{err}");
     let more = tune_models(
         &run,
         true,

@@ -161,7 +161,14 @@ pub struct ImportArgs {
     out: PathBuf,
 }
 
+/// Core's field names → this command's flags (see `Error::with_names`).
+const DATA_FLAGS: &[(&str, &str)] = &[("substeps", "--substeps"), ("dt", "--dt")];
+
 pub fn run(cmd: DataCommand) -> Result<()> {
+    run_data(cmd).map_err(|e| e.with_names(DATA_FLAGS))
+}
+
+fn run_data(cmd: DataCommand) -> Result<()> {
     match cmd {
         DataCommand::Generate(a) => {
             let benchmark: std::sync::Arc<dyn mpcfolio_core::plugin::Benchmark> =

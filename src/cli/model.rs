@@ -159,7 +159,13 @@ fn score(a: ScoreArgs) -> Result<()> {
 
 pub fn run(cmd: ModelCommand) -> Result<()> {
     match cmd {
-        ModelCommand::Score(a) => score(a),
+        ModelCommand::Score(a) => score(a).map_err(|e| {
+            e.with_names(&[
+                ("horizon", "--horizon"),
+                ("folds", "--folds"),
+                ("jobs", "--jobs"),
+            ])
+        }),
         ModelCommand::Eval {
             model,
             data,

@@ -167,10 +167,42 @@ pub struct ControlArgs {
     resume: bool,
 }
 
+/// Core's field names → this command's flags (core names its own fields; see
+/// `Error::with_names`).
+const MODEL_FLAGS: &[(&str, &str)] = &[
+    ("iterations", "--iters"),
+    ("classes", "--models"),
+    ("horizon", "--horizon"),
+    ("folds", "--folds"),
+    ("jobs", "--jobs"),
+];
+
+const CONTROL_FLAGS: &[(&str, &str)] = &[
+    ("iterations", "--iters"),
+    ("surrogate_iterations", "--surrogate-iters"),
+    ("model_iterations", "--model-iters"),
+    ("classes", "--models"),
+    ("optimizers", "--optimizers"),
+    ("mode", "--mode"),
+    ("init", "--init"),
+    ("tunable_goal", "--tunable-goal"),
+    ("state_bounds", "--state-bounds"),
+    ("data", "--data"),
+    ("horizon", "--horizon"),
+    ("folds", "--folds"),
+    ("jobs", "--jobs"),
+];
+
 pub fn run(cmd: TuneCommand) -> Result<()> {
     match cmd {
-        TuneCommand::Model(a) => tune_model(a),
-        TuneCommand::Control(a) => tune_control_command(a),
+        TuneCommand::Model(a) => tune_model(a).map_err(|e| {
+            e.with_names(MODEL_FLAGS)
+                .with_names_in_files(&[("resume", "--resume")])
+        }),
+        TuneCommand::Control(a) => tune_control_command(a).map_err(|e| {
+            e.with_names(CONTROL_FLAGS)
+                .with_names_in_files(&[("resume", "--resume")])
+        }),
     }
 }
 

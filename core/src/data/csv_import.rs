@@ -196,7 +196,7 @@ pub fn import_csv(spec: &CsvImport) -> Result<Dataset> {
             return Err(Error::invalid(
                 "csv import",
                 "dt",
-                "give --dt, or a time column with at least two rows",
+                "give the time step (dt), or a time column with at least two rows",
             ))
         }
     };

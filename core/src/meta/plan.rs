@@ -125,7 +125,7 @@ impl MetaPlan {
                     field,
                     format!(
                         "this META directory holds another plan ({a}; asked for {b}): choose \
-                         another --out"
+                         another META directory"
                     ),
                 ));
             }

@@ -84,7 +84,7 @@ pub trait Benchmark: Send + Sync {
     fn with_substeps(&self, substeps: usize) -> Result<Arc<dyn Benchmark>> {
         Err(Error::invalid(
             self.name(),
-            "--substeps",
+            "substeps",
             format!("this benchmark has a fixed integration, cannot use {substeps} substeps"),
         ))
     }

@@ -12,7 +12,7 @@ pub fn autoselect_space(classes: &[Arc<dyn ModelClass>]) -> Result<ConfigSpace> 
     if classes.is_empty() {
         return Err(Error::invalid(
             "AutoSelect space",
-            "--models",
+            "classes",
             "no model class chosen",
         ));
     }

@@ -113,7 +113,7 @@ impl std::str::FromStr for Mode {
             "two-stage" => Ok(Mode::TwoStage),
             other => Err(Error::invalid(
                 CONTEXT,
-                "--mode",
+                "mode",
                 format!("`{other}` is not end-to-end or two-stage"),
             )),
         }
@@ -147,7 +147,7 @@ impl std::str::FromStr for Init {
             "default" => Ok(Init::Default),
             other => Err(Error::invalid(
                 CONTEXT,
-                "--init",
+                "init",
                 format!("`{other}` is not sobol or default"),
             )),
         }
@@ -570,7 +570,7 @@ pub fn control_space_with(
     if optimizers.is_empty() {
         return Err(Error::invalid(
             "controller space",
-            "--optimizers",
+            "optimizers",
             "no optimizer is registered or chosen",
         ));
     }
@@ -582,7 +582,7 @@ pub fn control_space_with(
             .collect();
         return Err(Error::invalid(
             "controller space",
-            "--optimizers",
+            "optimizers",
             format!("no optimizer can be used: {}", why.join("; ")),
         ));
     }
@@ -591,7 +591,7 @@ pub fn control_space_with(
             if classes.is_empty() {
                 return Err(Error::invalid(
                     "controller space",
-                    "--models",
+                    "classes",
                     "no model class chosen",
                 ));
             }
@@ -654,11 +654,11 @@ pub fn control_space_with(
         builder.add(weight(r));
     }
     for g in &transformers.tunable_goal {
-        let i = state_index(system, "--tunable-goal", &g.state)?;
+        let i = state_index(system, "tunable_goal", &g.state)?;
         if !(g.lower.is_finite() && g.upper.is_finite() && g.lower < g.upper) {
             return Err(Error::invalid(
                 CONTEXT,
-                format!("--tunable-goal {}", g.state),
+                format!("tunable_goal {}", g.state),
                 format!("needs finite lower < upper, got [{}, {}]", g.lower, g.upper),
             ));
         }
@@ -677,7 +677,7 @@ pub fn control_space_with(
     }
     if !transformers.state_bounds.is_empty() {
         for b in &transformers.state_bounds {
-            state_index(system, "--state-bounds", &b.state)?;
+            state_index(system, "state_bounds", &b.state)?;
         }
         builder.add(
             Hyperparameter::categorical(STATE_BOUNDS, vec!["delete", "keep"]).default("delete"),
@@ -1192,7 +1192,7 @@ pub fn select_optimizers(
     if chosen.is_empty() {
         return Err(Error::invalid(
             CONTEXT,
-            "--optimizers",
+            "optimizers",
             "no optimizer is registered",
         ));
     }
@@ -1240,10 +1240,10 @@ fn check_spec(spec: &ControlTuningSpec) -> Result<()> {
             Ok(())
         }
     };
-    positive("--iters", spec.iterations)?;
-    positive("--surrogate-iters", spec.surrogate_iterations)?;
+    positive("iterations", spec.iterations)?;
+    positive("surrogate_iterations", spec.surrogate_iterations)?;
     if spec.mode == Mode::TwoStage {
-        positive("--model-iters", spec.model_iterations)?;
+        positive("model_iterations", spec.model_iterations)?;
     }
     Ok(())
 }
@@ -1254,7 +1254,7 @@ pub fn split_data(data: &Dataset, mode: Mode, seed: u64) -> Result<(Vec<usize>, 
     let need = |half: &str, have: usize, what: &str| {
         Err(Error::invalid(
             CONTEXT,
-            "--data",
+            "data",
             format!(
                 "the {half} half has {have} trajector{} of the data's {count}; {what} needs at \
                  least {SURROGATE_FOLDS}: give at least {} trajectories",
@@ -1378,9 +1378,9 @@ fn open_run(dir: &Path, resume: bool, manifest: &RunManifest) -> Result<DirLock>
         if !resume {
             return Err(Error::invalid(
                 &context,
-                "run",
-                "this directory holds a run already: pass --resume to continue it, or choose \
-                 another --out",
+                "resume",
+                "this directory holds a run already: resume it to continue, or choose another \
+                 run directory",
             ));
         }
         let old: RunManifest = read_json(&run_path)?;
@@ -1821,7 +1821,7 @@ pub fn tune_control(
     let classes = resolve(&spec.classes)?;
     let surrogate_classes = resolve(&spec.surrogate_classes)?;
     if classes.is_empty() || surrogate_classes.is_empty() {
-        return Err(Error::invalid(CONTEXT, "--models", "no model class chosen"));
+        return Err(Error::invalid(CONTEXT, "classes", "no model class chosen"));
     }
     let optimizers = select_optimizers(registry, &spec.optimizers)?;
     if spec.mode == Mode::EndToEnd {

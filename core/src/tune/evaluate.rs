@@ -31,7 +31,7 @@ pub fn rmse(model: &dyn Model, test: &Dataset, horizon: usize) -> Result<Rmse> {
     if horizon == 0 {
         return Err(Error::invalid(
             "evaluation",
-            "--horizon",
+            "horizon",
             "must be at least 1",
         ));
     }
@@ -105,7 +105,7 @@ pub fn splits(protocol: &Protocol, count: usize) -> Result<Vec<data::Fold>> {
             if count < folds {
                 return Err(Error::invalid(
                     "cross-validation",
-                    "--folds",
+                    "folds",
                     format!(
                         "{folds} folds need at least {folds} trajectories, the data have {count}"
                     ),

@@ -212,7 +212,7 @@ pub fn tune_models(
     if spec.iterations == 0 {
         return Err(Error::invalid(
             "tune model",
-            "--iters",
+            "iterations",
             "must be at least 1, got 0",
         ));
     }
@@ -414,8 +414,8 @@ fn open_run(dir: &Path, resume: bool, manifest: &RunManifest) -> Result<RunFiles
         if !resume {
             return Err(Error::invalid(
                 &context,
-                "run",
-                "this directory holds a run already: pass --resume to continue it, or choose another --out",
+                "resume",
+                "this directory holds a run already: resume it to continue, or choose another run directory",
             ));
         }
         let text = std::fs::read_to_string(&run_path).map_err(|e| Error::io(&run_path, e))?;

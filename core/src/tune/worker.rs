@@ -421,11 +421,7 @@ impl WorkerPool {
         spawn: Box<dyn Fn() -> Command + Send>,
     ) -> Result<Self> {
         if jobs == 0 {
-            return Err(Error::invalid(
-                "worker pool",
-                "--jobs",
-                "must be at least 1",
-            ));
+            return Err(Error::invalid("worker pool", "jobs", "must be at least 1"));
         }
         let (sender, lines) = channel();
         Ok(WorkerPool {
