@@ -528,33 +528,20 @@ impl ConfigSpace {
         json: &serde_json::Value,
         strict: bool,
     ) -> Result<Configuration> {
-        let object = json.as_object().ok_or_else(|| {
-            Error::invalid(
+        let given = values_from_json(json)?;
+        if let Some(name) = given.names().find(|n| self.get(n).is_none()) {
+            return Err(Error::invalid(
                 CONFIG_CONTEXT,
-                "",
-                format!("expected an object of hyperparameter name to value, got {json}"),
-            )
-        })?;
+                name,
+                format!(
+                    "not a hyperparameter of the space{}",
+                    self.name().map_or(String::new(), |n| format!(" `{n}`"))
+                ),
+            ));
+        }
         let mut config = self.default_configuration();
-        for (name, json_value) in object {
-            if self.get(name).is_none() {
-                return Err(Error::invalid(
-                    CONFIG_CONTEXT,
-                    name,
-                    format!(
-                        "not a hyperparameter of the space{}",
-                        self.name().map_or(String::new(), |n| format!(" `{n}`"))
-                    ),
-                ));
-            }
-            let value = Value::from_json(json_value).ok_or_else(|| {
-                Error::invalid(
-                    CONFIG_CONTEXT,
-                    name,
-                    format!("value {json_value} is not a string, number or bool"),
-                )
-            })?;
-            config.insert(name.as_str(), value);
+        for (name, value) in given.iter() {
+            config.insert(name, value.clone());
         }
         // Hyperparameters come in condition order: one pass settles parents before children.
         let mut complete = Configuration::new();
@@ -568,7 +555,7 @@ impl ConfigSpace {
             }
         }
         if strict {
-            if let Some(name) = object.keys().find(|n| complete.get(n).is_none()) {
+            if let Some(name) = given.names().find(|n| complete.get(n).is_none()) {
                 return Err(Error::invalid(
                     CONFIG_CONTEXT,
                     name,
@@ -582,24 +569,29 @@ impl ConfigSpace {
     /// A configuration from a flat JSON object, coerced as [`ConfigSpace::canonical`] and
     /// validated.
     pub fn configuration_from_json(&self, json: &serde_json::Value) -> Result<Configuration> {
-        let object = json.as_object().ok_or_else(|| {
+        self.canonical(&values_from_json(json)?)
+    }
+}
+
+/// A flat JSON object's values as a configuration, unchecked against any space.
+fn values_from_json(json: &serde_json::Value) -> Result<Configuration> {
+    let object = json.as_object().ok_or_else(|| {
+        Error::invalid(
+            CONFIG_CONTEXT,
+            "",
+            format!("expected an object of hyperparameter name to value, got {json}"),
+        )
+    })?;
+    let mut config = Configuration::with_capacity(object.len());
+    for (name, json_value) in object {
+        let value = Value::from_json(json_value).ok_or_else(|| {
             Error::invalid(
                 CONFIG_CONTEXT,
-                "",
-                format!("expected an object of hyperparameter name to value, got {json}"),
+                name,
+                format!("value {json_value} is not a string, number or bool"),
             )
         })?;
-        let mut config = Configuration::with_capacity(object.len());
-        for (name, json_value) in object {
-            let value = Value::from_json(json_value).ok_or_else(|| {
-                Error::invalid(
-                    CONFIG_CONTEXT,
-                    name,
-                    format!("value {json_value} is not a string, number or bool"),
-                )
-            })?;
-            config.insert(name.as_str(), value);
-        }
-        self.canonical(&config)
+        config.insert(name.as_str(), value);
     }
+    Ok(config)
 }
