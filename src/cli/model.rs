@@ -38,15 +38,8 @@ pub struct ScoreArgs {
     /// JSON file; a file holding `{"config": …}` (a run's incumbent.json, a trial line) works too.
     #[arg(long)]
     config: String,
-    /// k-fold cross-validation by trajectory.
-    #[arg(long, default_value_t = 3, conflicts_with = "holdout")]
-    folds: usize,
-    /// Hold out this fraction of the trajectories instead of cross-validating.
-    #[arg(long)]
-    holdout: Option<f64>,
-    /// Prediction horizon of the RMSE (1 = one-step).
-    #[arg(long, default_value_t = 1)]
-    horizon: usize,
+    #[command(flatten)]
+    eval: crate::cli::tune::EvaluatorArgs,
     /// Seeds the folds and the fit, as `tune model --seed` does.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -79,7 +72,7 @@ pub fn read_config_arg(text: &str) -> Result<(String, serde_json::Value)> {
 
 fn score(a: ScoreArgs) -> Result<()> {
     use mpcfolio_core::tune::autoselect::{autoselect_space, split};
-    use mpcfolio_core::tune::evaluate::{splits, Protocol};
+    use mpcfolio_core::tune::evaluate::splits;
     use mpcfolio_core::tune::model_tuner::select_classes;
     use mpcfolio_core::tune::worker::{DataRef, Executor, Job};
     let registry = crate::wiring::registry()?;
@@ -91,16 +84,7 @@ fn score(a: ScoreArgs) -> Result<()> {
         .complete_from_json(&json, true)
         .map_err(|e| e.in_file(&context))?;
     let data = read_npz(&a.data)?;
-    let protocol = match a.holdout {
-        Some(fraction) => Protocol::Holdout {
-            fraction,
-            seed: a.seed,
-        },
-        None => Protocol::KFold {
-            folds: a.folds,
-            seed: a.seed,
-        },
-    };
+    let protocol = a.eval.protocol(a.seed);
     splits(&protocol, data.trajectories().len()).map_err(|e| e.in_file(&a.data))?;
     let data_ref = DataRef {
         path: std::fs::canonicalize(&a.data).map_err(|e| Error::io(&a.data, e))?,
@@ -119,7 +103,7 @@ fn score(a: ScoreArgs) -> Result<()> {
         config: own,
         data: data_ref.clone(),
         protocol,
-        horizon: a.horizon,
+        horizon: a.eval.horizon,
         seed: a.seed,
     })?;
     let result = pool.wait();
@@ -132,7 +116,7 @@ fn score(a: ScoreArgs) -> Result<()> {
             "{}",
             serde_json::json!({
                 "data": data_ref, "config": config, "class": class, "protocol": protocol,
-                "horizon": a.horizon, "seed": a.seed, "status": status, "score": score,
+                "horizon": a.eval.horizon, "seed": a.seed, "status": status, "score": score,
                 "fold_scores": fold_scores, "message": message, "wall_s": result.wall_s,
             })
         );

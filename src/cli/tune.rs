@@ -30,6 +30,32 @@ pub enum TuneCommand {
     Control(ControlArgs),
 }
 
+/// How a model configuration is scored: `tune model`'s and `model score`'s evaluator.
+#[derive(Args, Debug)]
+pub(crate) struct EvaluatorArgs {
+    /// k-fold cross-validation by trajectory.
+    #[arg(long, default_value_t = 3, conflicts_with = "holdout")]
+    pub folds: usize,
+    /// Hold out this fraction of the trajectories instead of cross-validating.
+    #[arg(long)]
+    pub holdout: Option<f64>,
+    /// Prediction horizon of the RMSE (1 = one-step).
+    #[arg(long, default_value_t = 1)]
+    pub horizon: usize,
+}
+
+impl EvaluatorArgs {
+    pub(crate) fn protocol(&self, seed: u64) -> Protocol {
+        match self.holdout {
+            Some(fraction) => Protocol::Holdout { fraction, seed },
+            None => Protocol::KFold {
+                folds: self.folds,
+                seed,
+            },
+        }
+    }
+}
+
 #[derive(Args, Debug)]
 pub struct ModelArgs {
     /// The dataset (.npz).
@@ -56,15 +82,8 @@ pub struct ModelArgs {
     /// Initial design when there is no portfolio: sobol (SMAC's size rule) or default.
     #[arg(long, default_value = "sobol")]
     init: String,
-    /// k-fold cross-validation by trajectory.
-    #[arg(long, default_value_t = 3, conflicts_with = "holdout")]
-    folds: usize,
-    /// Hold out this fraction of the trajectories instead of cross-validating.
-    #[arg(long)]
-    holdout: Option<f64>,
-    /// Prediction horizon of the RMSE (1 = one-step).
-    #[arg(long, default_value_t = 1)]
-    horizon: usize,
+    #[command(flatten)]
+    eval: EvaluatorArgs,
     /// Parallel evaluations (worker processes).
     #[arg(long, default_value_t = 2)]
     jobs: usize,
@@ -447,16 +466,7 @@ fn tune_model(a: ModelArgs) -> Result<()> {
     let space = autoselect_space(&classes)?;
     let data = read_npz(&a.data)?;
     mpcfolio_core::tune::worker::time_limit(a.timeout, "--timeout")?;
-    let protocol = match a.holdout {
-        Some(fraction) => Protocol::Holdout {
-            fraction,
-            seed: a.seed,
-        },
-        None => Protocol::KFold {
-            folds: a.folds,
-            seed: a.seed,
-        },
-    };
+    let protocol = a.eval.protocol(a.seed);
     // Fold and horizon checks before any worker starts.
     mpcfolio_core::tune::evaluate::splits(&protocol, data.trajectories().len())
         .map_err(|e| e.in_file(&a.data))?;
@@ -466,13 +476,13 @@ fn tune_model(a: ModelArgs) -> Result<()> {
         .map(|t| t.len())
         .max()
         .unwrap_or(0);
-    if a.horizon == 0 || a.horizon >= longest {
+    if a.eval.horizon == 0 || a.eval.horizon >= longest {
         return Err(Error::invalid(
             a.data.display().to_string(),
             "--horizon",
             format!(
                 "{} is not in 1..{longest}: the longest trajectory has {longest} states",
-                a.horizon
+                a.eval.horizon
             ),
         ));
     }
@@ -507,7 +517,7 @@ fn tune_model(a: ModelArgs) -> Result<()> {
         iterations: a.iters,
         classes: classes.iter().map(|c| c.name().to_string()).collect(),
         protocol,
-        horizon: a.horizon,
+        horizon: a.eval.horizon,
         seed: a.seed,
         initial_design,
         portfolio,
