@@ -4,7 +4,7 @@ CARGO ?= cargo
 DEMO_DIR ?= demo-out
 BIN := target/release/mpcfolio
 
-.PHONY: setup assets build demo test lint
+.PHONY: setup assets build demo test lint fuzz
 
 setup:
 	@bash scripts/setup.sh
@@ -42,3 +42,7 @@ lint:
 # Simulation and training code is only meaningful optimised, so tests run in release.
 test: setup lint
 	$(CARGO) test --workspace --release --locked
+
+# Long: every parser harness for FUZZ_SECONDS (default 600) each; not part of `make test`.
+fuzz:
+	@bash scripts/fuzz.sh

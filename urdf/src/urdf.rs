@@ -574,6 +574,34 @@ fn check(source_name: &str, robot: &Robot, has_inertial: impl Fn(&Link) -> bool)
         if values.iter().any(|v| v.is_nan()) {
             return bad(format!("{field} limit"), "a limit is NaN".into());
         }
+        // urdf-rs writes a non-finite limit as absent, which only URDF 1.2 reads back as
+        // unbounded.
+        if !is_version_1_2(robot) {
+            let named = [
+                ("lower", limit.lower),
+                ("upper", limit.upper),
+                ("effort", limit.effort),
+                ("velocity", limit.velocity),
+            ];
+            if let Some((name, value)) = named.iter().find(|(_, v)| !v.is_finite()) {
+                return bad(
+                    format!("{field} limit {name}"),
+                    format!(
+                        "{name} {value} is not finite; before URDF 1.2 every limit is a number \
+                         (URDF 1.2 leaves an unbounded one out)"
+                    ),
+                );
+            }
+        }
+        // URDF's effort and velocity are magnitudes: the bound is ±effort.
+        for (name, value) in [("effort", limit.effort), ("velocity", limit.velocity)] {
+            if value < 0.0 {
+                return bad(
+                    format!("{field} limit {name}"),
+                    format!("{name} {value} is negative; URDF gives the magnitude of the bound"),
+                );
+            }
+        }
         if matches!(joint.joint_type, JointType::Revolute | JointType::Prismatic) {
             if *limit == JointLimit::default() {
                 return bad(
@@ -1084,14 +1112,7 @@ impl Outline {
                         ));
                     }
                     seen_root = true;
-                    version_1_2 = attrs.get("version").is_some_and(|v| {
-                        v.trim().split_once('.').is_some_and(|(major, minor)| {
-                            matches!(
-                                (major.parse::<u32>(), minor.parse::<u32>()),
-                                (Ok(major), Ok(minor)) if (major, minor) >= (1, 2)
-                            )
-                        })
-                    });
+                    version_1_2 = at_least_1_2(attrs.get("version").map(String::as_str));
                     true
                 }
                 1 => {
@@ -1211,6 +1232,8 @@ fn check_attrs(
         let words: Vec<&str> = value.split_ascii_whitespace().collect();
         let problem = if let Some(word) = words.iter().find(|w| w.parse::<f64>().is_err()) {
             Some(format!("{word:?} is not a number"))
+        } else if let Some(word) = words.iter().find(|w| overflows(w)) {
+            Some(format!("{word:?} is out of range"))
         } else if words.len() != count {
             Some(format!("{} numbers where {count} belong", words.len()))
         } else {
@@ -1225,6 +1248,29 @@ fn check_attrs(
         }
     }
     Ok(())
+}
+
+/// True for a URDF `version` of 1.2 or later.
+fn at_least_1_2(version: Option<&str>) -> bool {
+    version.is_some_and(|v| {
+        v.trim().split_once('.').is_some_and(|(major, minor)| {
+            matches!(
+                (major.parse::<u32>(), minor.parse::<u32>()),
+                (Ok(major), Ok(minor)) if (major, minor) >= (1, 2)
+            )
+        })
+    })
+}
+
+fn is_version_1_2(robot: &Robot) -> bool {
+    at_least_1_2(robot.version.as_deref())
+}
+
+/// A number such as `1e309` that reads as infinite without saying so (`inf` is left to the
+/// checks of the quantity it gives).
+fn overflows(word: &str) -> bool {
+    let spelled = word.trim_start_matches(['+', '-']).to_ascii_lowercase();
+    word.parse::<f64>().is_ok_and(f64::is_infinite) && !spelled.starts_with("inf")
 }
 
 fn check_children(
@@ -1923,6 +1969,20 @@ mod tests {
             r#"<limit lower="1" upper="-1" effort="1" velocity="1"/>"#,
         ));
         assert_eq!(e, "t.urdf: joint \"j\" limit: lower 1 is above upper -1");
+        let e = error(&revolute(
+            r#"<limit lower="-1" upper="1" effort="1" velocity="inf"/>"#,
+        ));
+        assert!(
+            e.starts_with("t.urdf: joint \"j\" limit velocity: velocity inf is not finite"),
+            "{e}"
+        );
+        let e = error(&revolute(
+            r#"<limit lower="-1" upper="1" effort="-10" velocity="1"/>"#,
+        ));
+        assert_eq!(
+            e,
+            "t.urdf: joint \"j\" limit effort: effort -10 is negative; URDF gives the magnitude of the bound"
+        );
         parse(&revolute(
             r#"<limit lower="-1" upper="1" effort="1" velocity="1"/>"#,
         ));
@@ -2010,6 +2070,10 @@ mod tests {
             (
                 r#"<robot name="r"><link name="a"><visual><origin xyz="1 x 2 3"/><geometry><sphere radius="1"/></geometry></visual></link></robot>"#,
                 "t.urdf: link \"a\" visual/origin xyz: line 1, column 40 (byte 39): xyz \"1 x 2 3\": \"x\" is not a number",
+            ),
+            (
+                r#"<robot name="r"><link name="a"><visual><origin xyz="1 1e309 2"/><geometry><sphere radius="1"/></geometry></visual></link></robot>"#,
+                "xyz \"1 1e309 2\": \"1e309\" is out of range",
             ),
             (
                 r#"<robot name="r"><link name="a"><visual><origin xyz="1 2"/><geometry><sphere radius="1"/></geometry></visual></link></robot>"#,
