@@ -81,6 +81,13 @@ const CASES: &[(&str, i32, &str)] = &[
     ("data import-csv {dir}/r.csv --controls u --dt=-1 -o {dir}/x.npz", 2, "--dt"),
     ("data import-csv {dir}/r.csv --controls u --time-column t -o {dir}/x.npz", 2, "t"),
     ("data import-csv {dir}/missing.csv --controls u --dt 0.1 -o {dir}/x.npz", 2, "missing.csv"),
+    ("data import-csv {dir}/blocks.csv --controls u --trajectory-column id --dt 0.1 -o {dir}/x.npz", 2, "must be contiguous"),
+    ("data import-csv {dir}/r.csv --controls u --dt 1e300 -o {dir}/x.npz", 2, "got 1e300"),
+    ("data generate --benchmark cartpole-swingup --controls u --trajs 2 --steps 5 --seed 1 -o {dir}/x.npz", 2, "for --urdf robots"),
+    ("data generate --urdf {dir}/r.urdf --controls j --dt 1e300 --trajs 2 --steps 5 --seed 1 -o {dir}/x.npz", 2, "got 1e300"),
+    ("variants write --urdf {dir}/r.urdf --part link --scale 1e300 -o {dir}/x.urdf", 2, "got 1e300"),
+    ("variants write --urdf {dir}/r.urdf --part link --scale 0.0001 -o {dir}/x.urdf", 2, "must lie in"),
+    ("variants write --urdf {dir}/negeffort.urdf --part link --scale 2 -o {dir}/x.urdf", 2, "effort -10 is negative"),
     // Model tuning.
     ("tune model --data {dir}/d.npz --iters 0 --out {dir}/run", 2, "--iters"),
     ("tune model --data {dir}/d.npz --horizon 21 --out {dir}/run", 2, "--horizon"),
@@ -150,6 +157,11 @@ fn fixtures(dir: &Path) {
     )
     .unwrap();
     std::fs::write(dir.join("r.csv"), "x,u\n0,1\n1,0\n2,1\n").unwrap();
+    std::fs::write(
+        dir.join("blocks.csv"),
+        "id,x,u\n1,0,0\n1,1,1\n2,0,0\n2,1,1\n1,2,2\n1,3,3\n",
+    )
+    .unwrap();
     let controller = std::fs::read_to_string(dir.join("c.json")).unwrap();
     std::fs::write(
         dir.join("wrongbench.json"),
@@ -171,6 +183,12 @@ fn fixtures(dir: &Path) {
              <inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial>
            </link><joint name="j" type="revolute"><parent link="base"/><child link="link"/>
              <axis xyz="0 0 1"/><limit effort="1" lower="-1" upper="1" velocity="1"/></joint></robot>"#,
+    )
+    .unwrap();
+    let urdf = std::fs::read_to_string(dir.join("r.urdf")).unwrap();
+    std::fs::write(
+        dir.join("negeffort.urdf"),
+        urdf.replace("effort=\"1\"", "effort=\"-10\""),
     )
     .unwrap();
     let mut bytes = std::fs::read(dir.join("d.npz")).unwrap();

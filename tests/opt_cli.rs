@@ -279,6 +279,11 @@ fn bad_spaces_and_directories() {
             "gaussian_mixture",
         ),
         (
+            "quantised.json",
+            r#"{"hyperparameters": [{"name": "x", "type": "uniform_float", "lower": 0, "upper": 1, "q": 0.1}]}"#,
+            "quantised hyperparameters",
+        ),
+        (
             "bounds.json",
             r#"{"hyperparameters": [{"name": "x", "type": "uniform_float", "lower": 2, "upper": 1}]}"#,
             "x",
@@ -465,5 +470,35 @@ fn portfolio_build_show_and_warm_start() {
             p(&out),
         ],
         &["bad.csv", "NaN"],
+    );
+}
+
+/// `opt show` reads without the run's lock, so it answers while another command holds it; and
+/// extreme costs print in a short form.
+#[test]
+fn show_reads_without_the_lock_and_prints_short_numbers() {
+    let tmp = tempfile::tempdir().unwrap();
+    let space = tmp.path().join("space.json");
+    std::fs::write(&space, SPACE).unwrap();
+    let dir = tmp.path().join("run");
+    ok(&["opt", "init", "--space", p(&space), "--dir", p(&dir)]);
+    let (id, _) = ask(&dir, 1).remove(0);
+    tell(&dir, id, -1e308);
+    let held = tmp.path().join("held");
+    let mut holder = std::process::Command::new("flock")
+        .arg(dir.join(".lock"))
+        .args(["-c", &format!("touch {} && sleep 600", held.display())])
+        .spawn()
+        .expect("flock(1) from util-linux");
+    while !held.exists() {
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    let shown = ok(&["opt", "show", "--dir", p(&dir)]);
+    holder.kill().unwrap();
+    holder.wait().unwrap();
+    assert!(shown.contains("-1.000000e308"), "{shown}");
+    assert!(
+        shown.contains(&format!("incumbent: trial {id} cost -1e308")),
+        "{shown}"
     );
 }

@@ -7,6 +7,7 @@ pub mod data;
 pub mod error;
 pub mod fsutil;
 pub mod meta;
+pub mod number;
 pub mod plugin;
 pub mod rng;
 

@@ -174,13 +174,7 @@ fn run_data(cmd: DataCommand) -> Result<()> {
             let benchmark: std::sync::Arc<dyn mpcfolio_core::plugin::Benchmark> =
                 match (&a.benchmark, &a.urdf) {
                     (_, Some(path)) => {
-                        if !(a.dt.is_finite() && a.dt > 0.0) {
-                            return Err(Error::invalid(
-                                "data generate",
-                                "--dt",
-                                format!("must be a finite number > 0, got {}", a.dt),
-                            ));
-                        }
+                        data::check_dt("data generate", "--dt", a.dt)?;
                         std::sync::Arc::new(urdf_robots::user_benchmark(&urdf_robots::UserUrdf {
                             path,
                             controls: a.controls.as_deref().unwrap_or_default(),
@@ -192,6 +186,19 @@ fn run_data(cmd: DataCommand) -> Result<()> {
                         })?)
                     }
                     (Some(name), None) => {
+                        // clap leaves `requires` unenforced between two arguments that require
+                        // each other, so check it here.
+                        if let Some(controls) = &a.controls {
+                            return Err(Error::invalid(
+                                "data generate",
+                                "--controls",
+                                format!(
+                                    "`{}` is for --urdf robots; a benchmark's controls are fixed \
+                                     (see `mpcfolio benchmarks list`)",
+                                    controls.join(",")
+                                ),
+                            ));
+                        }
                         let registry = crate::wiring::registry()?;
                         let b = registry
                             .benchmark(name)
@@ -280,13 +287,7 @@ fn run_data(cmd: DataCommand) -> Result<()> {
             let inputs: Vec<&Path> = a.files.iter().map(PathBuf::as_path).collect();
             mpcfolio_core::fsutil::refuse_overwriting_inputs(&a.out, &inputs, "data import-csv")?;
             if let Some(dt) = a.dt {
-                if !(dt.is_finite() && dt > 0.0) {
-                    return Err(Error::invalid(
-                        "data import-csv",
-                        "--dt",
-                        format!("must be > 0, got {dt}"),
-                    ));
-                }
+                data::check_dt("data import-csv", "--dt", dt)?;
             }
             let d = data::import_csv(&CsvImport {
                 files: a.files,

@@ -4,7 +4,7 @@ use clap::Subcommand;
 use mpcfolio_core::data::read_npz;
 use mpcfolio_core::tune::evaluate::rmse;
 use mpcfolio_core::tune::model_tuner::{load_model, model_path};
-use mpcfolio_core::{Error, Result};
+use mpcfolio_core::{number, Error, Result};
 use std::path::PathBuf;
 
 #[derive(Subcommand, Debug)]
@@ -126,7 +126,7 @@ fn score(a: ScoreArgs) -> Result<()> {
             a.data.display(),
             fold_scores
                 .iter()
-                .map(|v| format!("{v:.6}"))
+                .map(|&v| number::fixed6(v))
                 .collect::<Vec<_>>()
                 .join(", "),
             result.wall_s

@@ -7,8 +7,8 @@ use mpcfolio_core::bo::optimizer::{InitialDesign, Optimizer, Origin, Settings, S
 use mpcfolio_core::fsutil::write_atomic_bytes;
 use mpcfolio_core::portfolio::Portfolio;
 use mpcfolio_core::space::{ConfigSpace, Configuration};
-use mpcfolio_core::tune::store::{DirLock, JsonLog};
-use mpcfolio_core::{Error, Result};
+use mpcfolio_core::tune::store::{read_records, DirLock, JsonLog};
+use mpcfolio_core::{number, Error, Result};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -138,58 +138,69 @@ struct Run {
 
 impl Run {
     fn open(dir: &Path) -> Result<Run> {
-        let run_path = dir.join("run.json");
-        if !run_path.exists() {
-            return Err(Error::invalid(
-                dir.display().to_string(),
-                "run.json",
-                "missing: not a run directory (create one with `mpcfolio opt init`)",
-            ));
-        }
+        check_run_dir(dir)?;
         let lock = DirLock::acquire(dir)?;
-        let run: RunFile = serde_json::from_value(read_json(&run_path)?)
-            .map_err(|e| Error::invalid(run_path.display().to_string(), "run", e.to_string()))?;
-        if run.format != RUN_FORMAT {
-            return Err(Error::invalid(
-                run_path.display().to_string(),
-                "format",
-                format!("`{}` is not {RUN_FORMAT}", run.format),
-            ));
-        }
-        let space = read_space(&dir.join("space.json"))?;
-        let mut optimizer = Optimizer::new(space, run.settings)?;
-        let log_path = dir.join("trials.jsonl");
-        let (log, events) = JsonLog::open::<Event>(&log_path)?;
-        let at = |i: usize, e: Error| {
-            Error::invalid(
-                log_path.display().to_string(),
-                format!("line {}", i + 1),
-                e.to_string(),
-            )
-        };
-        for (i, event) in events.into_iter().enumerate() {
-            match event {
-                Event::Ask {
-                    id, config, origin, ..
-                } => optimizer.restore_proposal(id, &config, origin),
-                Event::Tell {
-                    id, status, cost, ..
-                } => optimizer.tell(id, status, cost),
-                Event::Known {
-                    config,
-                    status,
-                    cost,
-                    ..
-                } => optimizer.tell_known(&config, status, cost).map(|_| ()),
-            }
-            .map_err(|e| at(i, e))?;
-        }
+        let (log, events) = JsonLog::open::<Event>(&dir.join("trials.jsonl"))?;
         Ok(Run {
+            optimizer: replay(dir, events)?,
             _lock: lock,
             log,
-            optimizer,
         })
     }
+}
+
+fn check_run_dir(dir: &Path) -> Result<()> {
+    if dir.join("run.json").exists() {
+        Ok(())
+    } else {
+        Err(Error::invalid(
+            dir.display().to_string(),
+            "run.json",
+            "missing: not a run directory (create one with `mpcfolio opt init`)",
+        ))
+    }
+}
+
+/// The optimiser of a run directory, rebuilt from its settings and the events of its log.
+fn replay(dir: &Path, events: Vec<Event>) -> Result<Optimizer> {
+    let run_path = dir.join("run.json");
+    let run: RunFile = serde_json::from_value(read_json(&run_path)?)
+        .map_err(|e| Error::invalid(run_path.display().to_string(), "run", e.to_string()))?;
+    if run.format != RUN_FORMAT {
+        return Err(Error::invalid(
+            run_path.display().to_string(),
+            "format",
+            format!("`{}` is not {RUN_FORMAT}", run.format),
+        ));
+    }
+    let space = read_space(&dir.join("space.json"))?;
+    let mut optimizer = Optimizer::new(space, run.settings)?;
+    let log_path = dir.join("trials.jsonl");
+    let at = |i: usize, e: Error| {
+        Error::invalid(
+            log_path.display().to_string(),
+            format!("line {}", i + 1),
+            e.to_string(),
+        )
+    };
+    for (i, event) in events.into_iter().enumerate() {
+        match event {
+            Event::Ask {
+                id, config, origin, ..
+            } => optimizer.restore_proposal(id, &config, origin),
+            Event::Tell {
+                id, status, cost, ..
+            } => optimizer.tell(id, status, cost),
+            Event::Known {
+                config,
+                status,
+                cost,
+                ..
+            } => optimizer.tell_known(&config, status, cost).map(|_| ()),
+        }
+        .map_err(|e| at(i, e))?;
+    }
+    Ok(optimizer)
 }
 
 pub fn run(cmd: OptCommand) -> Result<()> {
@@ -339,9 +350,12 @@ fn init(a: InitArgs) -> Result<()> {
     Ok(())
 }
 
+/// Reads without the lock (a reader never waits for, or needs write access next to, a running
+/// ask or tell): records are whole lines written at once, and a torn last one is skipped.
 fn show(dir: &Path, json: bool) -> Result<()> {
-    let run = Run::open(dir)?;
-    let opt = &run.optimizer;
+    check_run_dir(dir)?;
+    let events = read_records::<Event>(&dir.join("trials.jsonl"))?;
+    let opt = &replay(dir, events)?;
     let trials = opt.trials();
     let count = |s: Option<Status>| trials.iter().filter(|t| t.status == s).count();
     if json {
@@ -365,7 +379,7 @@ fn show(dir: &Path, json: bool) -> Result<()> {
     for t in trials {
         let outcome = match (t.status, t.cost) {
             (None, _) => "pending".to_string(),
-            (Some(Status::Success), Some(c)) => format!("{c:.6}"),
+            (Some(Status::Success), Some(c)) => number::fixed6(c),
             (Some(s), _) => format!("{s:?}").to_lowercase(),
         };
         println!(
@@ -380,7 +394,7 @@ fn show(dir: &Path, json: bool) -> Result<()> {
         Some(t) => println!(
             "incumbent: trial {} cost {} {}",
             t.id,
-            t.cost.unwrap_or(f64::NAN),
+            number::short(t.cost.unwrap_or(f64::NAN)),
             t.config
         ),
         None => println!("incumbent: none yet"),

@@ -4,7 +4,7 @@ use clap::{Args, Subcommand};
 use mpcfolio_core::portfolio::{
     BuildOptions, CsvOptions, FailedCells, PerformanceMatrix, Portfolio,
 };
-use mpcfolio_core::{Error, Result};
+use mpcfolio_core::{number, Error, Result};
 use std::path::PathBuf;
 
 #[derive(Subcommand, Debug)]
@@ -128,9 +128,9 @@ pub fn run(cmd: PortfolioCommand) -> Result<()> {
 fn print_members(portfolio: &Portfolio) {
     for (i, m) in portfolio.members.iter().enumerate() {
         let config = m.config.as_ref().map_or(String::new(), |c| c.to_string());
-        let objective = m
-            .objective
-            .map_or("(imported)".to_string(), |o| format!("objective {o:.6}"));
+        let objective = m.objective.map_or("(imported)".to_string(), |o| {
+            format!("objective {}", number::fixed6(o))
+        });
         println!("  {:>3}. {:<20} {objective}  {config}", i + 1, m.name);
     }
 }

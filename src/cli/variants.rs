@@ -3,7 +3,7 @@ use mpcfolio_benchmarks::gym_assets;
 use mpcfolio_benchmarks::mujoco::{self, Variant, STANDARD_GRAVITY};
 use mpcfolio_benchmarks::urdf_robots;
 use mpcfolio_core::fsutil::write_atomic_bytes;
-use mpcfolio_core::{Error, Result};
+use mpcfolio_core::{number, Error, Result};
 use mpcfolio_urdf::mjcf::{rewrite_mjcf, MjcfEdits};
 use std::path::PathBuf;
 
@@ -141,14 +141,23 @@ pub fn run(cmd: VariantsCommand) -> Result<()> {
     Ok(())
 }
 
+/// A part scaled beyond 1000× either way is no longer the robot (and its inertia, × s⁵,
+/// would leave f64's comfortable range).
+const SCALE_RANGE: std::ops::RangeInclusive<f64> = 1e-3..=1e3;
+
 fn check_scale(scale: f64) -> Result<()> {
-    if scale.is_finite() && scale > 0.0 {
+    if SCALE_RANGE.contains(&scale) {
         Ok(())
     } else {
         Err(Error::invalid(
             "variants write",
             "--scale",
-            format!("must be a finite number > 0, got {scale}"),
+            format!(
+                "must lie in [{}, {}], got {}",
+                SCALE_RANGE.start(),
+                SCALE_RANGE.end(),
+                number::short(scale)
+            ),
         ))
     }
 }

@@ -306,7 +306,10 @@ pub fn scale_links(
         return Err(Error::invalid(
             source_name,
             field,
-            format!("scaling by {factor} makes a value overflow or underflow to 0"),
+            format!(
+                "scaling by {} makes a value overflow or underflow to 0",
+                mpcfolio_core::number::short(factor)
+            ),
         ));
     }
     *robot = scaled;

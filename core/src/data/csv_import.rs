@@ -1,5 +1,5 @@
 //! Import of recorded trajectories from CSV: either one file per trajectory, or a long format
-//! with a trajectory column (rows of one trajectory keep their file order). Names come from the
+//! with a trajectory column (the rows of one trajectory are one contiguous block, in file order). Names come from the
 //! header.
 
 use super::{Dataset, Provenance, System, Trajectory};
@@ -129,7 +129,9 @@ pub fn import_csv(spec: &CsvImport) -> Result<Dataset> {
             .map(|c| column(&table, c, &file))
             .transpose()?;
 
-        // Group rows by trajectory id, in order of first appearance.
+        // Group rows by trajectory id, in order of first appearance. The rows of one
+        // trajectory must be one block: an id that comes back after another is more likely two
+        // recordings given one id than one trajectory, so it is refused, not merged.
         let mut groups: Vec<Vec<usize>> = Vec::new();
         match traj_col {
             None => groups.push((0..table.rows.len()).collect()),
@@ -137,10 +139,25 @@ pub fn import_csv(spec: &CsvImport) -> Result<Dataset> {
                 let mut index: HashMap<String, usize> = HashMap::new();
                 for (r, rec) in table.rows.iter().enumerate() {
                     let id = rec.get(c).unwrap_or("").to_string();
-                    let g = *index.entry(id).or_insert_with(|| {
+                    let next = groups.len();
+                    let g = *index.entry(id.clone()).or_insert(next);
+                    if g == next {
                         groups.push(Vec::new());
-                        groups.len() - 1
-                    });
+                    } else if g + 1 != groups.len() {
+                        let first = groups[g][0];
+                        let last = *groups[g].last().expect("a group has rows");
+                        return Err(Error::invalid(
+                            &file,
+                            format!("line {}, column `{}`", r + 2, table.header[c]),
+                            format!(
+                                "trajectory `{id}` comes back after other trajectories (it \
+                                 also has lines {}–{}); the rows of a trajectory must be \
+                                 contiguous",
+                                first + 2,
+                                last + 2
+                            ),
+                        ));
+                    }
                     groups[g].push(r);
                 }
             }
@@ -267,6 +284,33 @@ mod tests {
             vec![5.0, 6.0, 7.0, 8.0, 9.0, 10.0]
         );
         assert_eq!(d.trajectories()[0].controls, vec![0.5, 0.25]);
+    }
+
+    #[test]
+    fn a_trajectory_id_in_two_blocks_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = write(
+            dir.path(),
+            "a.csv",
+            "id,x,u\n1,0,0\n1,1,1\n2,0,0\n2,1,1\n1,2,2\n1,3,3\n",
+        );
+        let e = import_csv(&CsvImport {
+            files: vec![p.clone()],
+            controls: vec!["u".into()],
+            trajectory_column: Some("id".into()),
+            dt: Some(0.1),
+            ..Default::default()
+        })
+        .unwrap_err()
+        .to_string();
+        assert_eq!(
+            e,
+            format!(
+                "{}: line 6, column `id`: trajectory `1` comes back after other trajectories \
+                 (it also has lines 2–3); the rows of a trajectory must be contiguous",
+                p.display()
+            )
+        );
     }
 
     #[test]

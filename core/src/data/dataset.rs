@@ -30,13 +30,7 @@ impl System {
     }
 
     pub fn validate(&self) -> Result<()> {
-        if !(self.dt.is_finite() && self.dt > 0.0) {
-            return Err(Error::invalid(
-                "system",
-                "dt",
-                format!("must be a finite number > 0, got {}", self.dt),
-            ));
-        }
+        check_dt("system", "dt", self.dt)?;
         if self.state_names.is_empty() {
             return Err(Error::invalid(
                 "system",
@@ -63,6 +57,26 @@ impl System {
 
 /// One trajectory: `states` is T×n and `controls` T×m, both row-major; `controls[t]` is applied
 /// at `states[t]`, and the last control row is unused.
+/// The longest time step a dataset or simulation may have: an hour. Control of a robot at
+/// coarser steps is not what this is for, and a bound keeps step × count arithmetic finite.
+pub const MAX_DT: f64 = 3600.0;
+
+/// Checks a time step: finite, > 0 and at most [`MAX_DT`]; `context` and `field` name it.
+pub fn check_dt(context: &str, field: &str, dt: f64) -> Result<()> {
+    if dt.is_finite() && dt > 0.0 && dt <= MAX_DT {
+        Ok(())
+    } else {
+        Err(Error::invalid(
+            context,
+            field,
+            format!(
+                "must be a number of seconds > 0 and ≤ {MAX_DT}, got {}",
+                crate::number::short(dt)
+            ),
+        ))
+    }
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct Trajectory {
     pub states: Vec<f64>,

@@ -95,6 +95,17 @@ fn hyperparameter_from(json: &Json) -> Result<Hyperparameter> {
         .ok_or_else(|| invalid("hyperparameters", format!("{json} is not an object")))?;
     let name = string(object, "name", "hyperparameters")?;
     let kind = string(object, "type", &name)?;
+    // ConfigSpace 0.x's quantisation (dropped in 1.0): sampling and BO would ignore it, and
+    // the tuned value would not be one the user's space allows.
+    if let Some(q) = object.get("q").filter(|q| !q.is_null()) {
+        return Err(invalid(
+            &name,
+            format!(
+                "field \"q\": {q}: quantised hyperparameters (ConfigSpace 0.x) are not \
+                 supported; drop `q`, or use an integer or ordinal hyperparameter"
+            ),
+        ));
+    }
     let domain = match kind.as_str() {
         "uniform_float" => Domain::Float {
             lower: number(object, "lower", &name)?,

@@ -1041,11 +1041,11 @@ fn builder_extends_an_existing_space() {
 
 #[test]
 fn configspace_legacy_keys_load() {
-    // ConfigSpace 0.4-era keys: `default`, `q`, `probabilities`, `json_format_version`.
+    // ConfigSpace 0.4-era keys: `default`, `q` (null), `probabilities`, `json_format_version`.
     let json = serde_json::json!({
         "hyperparameters": [
             {"name": "x", "type": "uniform_float", "log": false, "lower": 0.0, "upper": 10.0,
-             "default": 2.5, "q": 0.5},
+             "default": 2.5, "q": null},
             {"name": "c", "type": "categorical", "choices": ["a", "b"], "default": "a",
              "probabilities": [0.25, 0.75]}
         ],
@@ -1063,8 +1063,15 @@ fn configspace_legacy_keys_load() {
             upper: 10.0,
             log: false
         },
-        "q is dropped"
+        "a null q is no quantisation"
     );
+    // A real quantisation is refused: BO would propose values the user's space does not allow.
+    let mut quantised = json.clone();
+    quantised["hyperparameters"][0]["q"] = serde_json::json!(0.5);
+    let e = ConfigSpace::from_configspace_json(&quantised)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("x") && e.contains("quantised"), "{e}");
     assert_eq!(
         space.get("c").unwrap().domain(),
         &Domain::Categorical {

@@ -40,20 +40,7 @@ impl JsonLog {
             file.seek(SeekFrom::End(0))
                 .map_err(|e| Error::io(path, e))?;
         }
-        let mut records = Vec::new();
-        for (i, line) in text[..complete].lines().enumerate() {
-            if line.trim().is_empty() {
-                continue;
-            }
-            let record = serde_json::from_str(line).map_err(|e| {
-                Error::invalid(
-                    path.display().to_string(),
-                    format!("line {}", i + 1),
-                    e.to_string(),
-                )
-            })?;
-            records.push(record);
-        }
+        let records = parse_lines(path, &text[..complete])?;
         Ok((
             JsonLog {
                 path: path.to_path_buf(),
@@ -86,8 +73,12 @@ pub fn read_records<T: DeserializeOwned>(path: &Path) -> Result<Vec<T>> {
         Err(e) => return Err(Error::io(path, e)),
     };
     let complete = text.rfind('\n').map_or(0, |i| i + 1);
-    text[..complete]
-        .lines()
+    parse_lines(path, &text[..complete])
+}
+
+/// The records of whole lines; an unreadable one is an error naming the file and line.
+fn parse_lines<T: DeserializeOwned>(path: &Path, text: &str) -> Result<Vec<T>> {
+    text.lines()
         .enumerate()
         .filter(|(_, l)| !l.trim().is_empty())
         .map(|(i, line)| {
