@@ -81,6 +81,11 @@ const CASES: &[(&str, i32, &str)] = &[
     ("data import-csv {dir}/r.csv --controls u --dt=-1 -o {dir}/x.npz", 2, "--dt"),
     ("data import-csv {dir}/r.csv --controls u --time-column t -o {dir}/x.npz", 2, "t"),
     ("data import-csv {dir}/missing.csv --controls u --dt 0.1 -o {dir}/x.npz", 2, "missing.csv"),
+    ("data import-csv {dir}/dupcols.csv --controls u --dt 0.1 -o {dir}/x.npz", 2, "dupcols.csv (system): names: dimension name `x` appears twice"),
+    ("data import-csv {dir}/flat-time.csv --controls u --time-column t -o {dir}/x.npz", 2, "flat-time.csv: line 3, column `t`: time 0 does not come after 0"),
+    ("opt init --space {dir}/empty-space.json --dir {dir}/opt2", 2, "empty-space.json: hyperparameters"),
+    ("opt tell --dir {dir}/opt --id 0 --cost 1", 2, "(optimiser): trial 0: was already told (success, cost 2)"),
+    ("control eval --controller {dir}/unknown-optimizer.json", 2, "unknown-optimizer.json (optimizer): iLQX: unknown optimizer"),
     ("data import-csv {dir}/blocks.csv --controls u --trajectory-column id --dt 0.1 -o {dir}/x.npz", 2, "must be contiguous"),
     ("data import-csv {dir}/r.csv --controls u --dt 1e300 -o {dir}/x.npz", 2, "got 1e300"),
     ("data generate --benchmark cartpole-swingup --controls u --trajs 2 --steps 5 --seed 1 -o {dir}/x.npz", 2, "for --urdf robots"),
@@ -102,6 +107,7 @@ const CASES: &[(&str, i32, &str)] = &[
     // Model evaluation.
     ("model eval --model {dir}/missing --data {dir}/d.npz", 2, "missing"),
     ("model eval --model {dir}/c.json --data {dir}/d.npz", 2, "c.json"),
+    ("model eval --model {dir}/old-model.json --data {dir}/d.npz", 2, "old-model.json: class_version: the model was saved by ARX version 0.0-old"),
     // Control.
     ("control eval --controller {dir}/missing.json", 2, "missing.json"),
     ("control eval --controller {dir}/m.csv", 2, "m.csv"),
@@ -157,6 +163,9 @@ fn fixtures(dir: &Path) {
     )
     .unwrap();
     std::fs::write(dir.join("r.csv"), "x,u\n0,1\n1,0\n2,1\n").unwrap();
+    std::fs::write(dir.join("dupcols.csv"), "x,x,u\n1,2,3\n4,5,6\n").unwrap();
+    std::fs::write(dir.join("flat-time.csv"), "t,x,u\n0,2,3\n0,5,6\n").unwrap();
+    std::fs::write(dir.join("empty-space.json"), r#"{"hyperparameters": []}"#).unwrap();
     std::fs::write(
         dir.join("blocks.csv"),
         "id,x,u\n1,0,0\n1,1,1\n2,0,0\n2,1,1\n1,2,2\n1,3,3\n",
@@ -166,6 +175,11 @@ fn fixtures(dir: &Path) {
     std::fs::write(
         dir.join("wrongbench.json"),
         controller.replacen("cartpole-swingup", "cartpole-swingdown", 1),
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("unknown-optimizer.json"),
+        controller.replacen("\"iLQR\"", "\"iLQX\"", 1),
     )
     .unwrap();
     std::fs::write(
@@ -204,6 +218,40 @@ fn fixtures(dir: &Path) {
         p(&space),
         "--dir",
         p(&dir.join("opt")),
+    ]);
+    let fitted = tempfile::tempdir().unwrap();
+    ok(&[
+        "tune",
+        "model",
+        "--data",
+        p(&dir.join("d.npz")),
+        "--models",
+        "arx",
+        "--iters",
+        "1",
+        "--init",
+        "default",
+        "--portfolio",
+        "none",
+        "--out",
+        p(&fitted.path().join("run")),
+    ]);
+    let mut model: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(fitted.path().join("run/model.json")).unwrap(),
+    )
+    .unwrap();
+    model["class_version"] = "0.0-old".into();
+    std::fs::write(dir.join("old-model.json"), model.to_string()).unwrap();
+    ok(&["opt", "ask", "--dir", p(&dir.join("opt")), "--n", "1"]);
+    ok(&[
+        "opt",
+        "tell",
+        "--dir",
+        p(&dir.join("opt")),
+        "--id",
+        "0",
+        "--cost",
+        "2",
     ]);
 }
 

@@ -485,9 +485,11 @@ fn show_reads_without_the_lock_and_prints_short_numbers() {
     let (id, _) = ask(&dir, 1).remove(0);
     tell(&dir, id, -1e308);
     let held = tmp.path().join("held");
+    // --no-fork: the lock holder is the process killed below, not a child that outlives it.
     let mut holder = std::process::Command::new("flock")
+        .arg("--no-fork")
         .arg(dir.join(".lock"))
-        .args(["-c", &format!("touch {} && sleep 600", held.display())])
+        .args(["-c", &format!("touch {} && exec sleep 600", held.display())])
         .spawn()
         .expect("flock(1) from util-linux");
     while !held.exists() {

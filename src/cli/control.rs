@@ -109,6 +109,9 @@ pub fn run(cmd: ControlCommand) -> Result<()> {
             let sim = bench.simulator()?;
             let system = sim.system().clone();
             let mut built = file.build(&registry, bench.clone(), &path)?;
+            for left_out in file.unweighted(&system) {
+                eprintln!("note: {}: {left_out} not given, weight 0", path.display());
+            }
             let base_task = bench.task();
             let mut rng = mpcfolio_core::rng::seeded(seed);
             let mut rollouts = Vec::new();

@@ -236,7 +236,9 @@ pub fn run(cmd: OptCommand) -> Result<()> {
             let mut run = Run::open(&a.dir)?;
             match (a.id, &a.config) {
                 (Some(id), None) => {
-                    run.optimizer.tell(id, a.status, a.cost)?;
+                    run.optimizer
+                        .tell(id, a.status, a.cost)
+                        .map_err(|e| e.in_file(&a.dir))?;
                     run.log.append(&Event::Tell {
                         id,
                         status: a.status,
@@ -252,7 +254,10 @@ pub fn run(cmd: OptCommand) -> Result<()> {
                         .space()
                         .configuration_from_json(&json)
                         .map_err(|e| Error::invalid("opt tell", "--config", e.to_string()))?;
-                    let id = run.optimizer.tell_known(&config, a.status, a.cost)?;
+                    let id = run
+                        .optimizer
+                        .tell_known(&config, a.status, a.cost)
+                        .map_err(|e| e.in_file(&a.dir))?;
                     run.log.append(&Event::Known {
                         id,
                         config,
@@ -272,6 +277,13 @@ pub fn run(cmd: OptCommand) -> Result<()> {
 
 fn init(a: InitArgs) -> Result<()> {
     let space = read_space(&a.space)?;
+    if space.is_empty() {
+        return Err(Error::invalid(
+            a.space.display().to_string(),
+            "hyperparameters",
+            "the space has none: there is nothing to tune",
+        ));
+    }
     let design = match a.init.as_str() {
         "sobol" => match a.n_init {
             Some(n) => InitialDesign::Sobol { n },

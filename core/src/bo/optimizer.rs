@@ -336,7 +336,14 @@ impl Optimizer {
             return Err(Error::invalid(
                 CONTEXT,
                 format!("trial {id}"),
-                format!("was already told ({old:?}, cost {:?})", trial.cost),
+                format!(
+                    "was already told ({}{})",
+                    format!("{old:?}").to_lowercase(),
+                    trial.cost.map_or(String::new(), |c| format!(
+                        ", cost {}",
+                        crate::number::short(c)
+                    ))
+                ),
             ));
         }
         trial.status = Some(status);

@@ -5,6 +5,7 @@ use crate::control::closed_loop::TrueDynamics;
 use crate::control::cost::{Cost, GaussRegCost, QuadraticCost};
 use crate::control::rounded::Rounded;
 use crate::control::Ocp;
+use crate::data::System;
 use crate::fsutil::write_atomic_bytes;
 use crate::plugin::{Benchmark, Controller, Model, Registry};
 use crate::tune::model_file::ModelFile;
@@ -188,6 +189,30 @@ pub struct BuiltController {
 }
 
 impl ControllerFile {
+    /// The cost weights given by name that leave dimensions out (those weigh 0), as
+    /// `cost.q: omega, dx`, so a caller can say so: a left-out name is often a typo'd one.
+    pub fn unweighted(&self, system: &System) -> Vec<String> {
+        let spec = &self.cost;
+        [
+            ("cost.q", &spec.q, &system.state_names),
+            ("cost.f", &spec.f, &system.state_names),
+            ("cost.r", &spec.r, &system.control_names),
+        ]
+        .into_iter()
+        .filter_map(|(field, weights, names)| match weights {
+            Weights::ByName(map) => {
+                let missing: Vec<&str> = names
+                    .iter()
+                    .filter(|n| !map.contains_key(n.as_str()))
+                    .map(String::as_str)
+                    .collect();
+                (!missing.is_empty()).then(|| format!("{field}: {}", missing.join(", ")))
+            }
+            Weights::List(_) => None,
+        })
+        .collect()
+    }
+
     pub fn read(path: &Path) -> Result<ControllerFile> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
         let file: ControllerFile = serde_json::from_str(&text).map_err(|e| {
@@ -272,7 +297,9 @@ impl ControllerFile {
             state_bounds.clone().filter(|_| self.bounds_in_ocp),
             system.dt,
         )?;
-        let optimizer = registry.optimizer(&self.optimizer.name)?;
+        let optimizer = registry
+            .optimizer(&self.optimizer.name)
+            .map_err(|e| e.in_file(file_path))?;
         let space = optimizer.space();
         let mut config = crate::space::Configuration::new();
         for (k, v) in &self.optimizer.config {
@@ -337,5 +364,28 @@ impl ControllerFile {
             controller,
             state_bounds,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_left_out_of_named_weights_are_listed() {
+        let file: ControllerFile = serde_json::from_value(serde_json::json!({
+            "format": FORMAT,
+            "benchmark": "cartpole-swingup",
+            "model": {"kind": "true-dynamics"},
+            "cost": {
+                "q": {"theta": 1.0, "x": 1.0},
+                "f": [1.0, 1.0, 1.0, 1.0],
+                "r": {"u": 0.1}
+            },
+            "optimizer": {"name": "iLQR"}
+        }))
+        .unwrap();
+        let system = System::new(&["theta", "omega", "x", "dx"], &["u"], 0.05).unwrap();
+        assert_eq!(file.unweighted(&system), vec!["cost.q: omega, dx"]);
     }
 }

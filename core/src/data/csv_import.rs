@@ -178,6 +178,21 @@ pub fn import_csv(spec: &CsvImport) -> Result<Dataset> {
                     .collect::<Result<_>>()?;
                 for (k, w) in times.windows(2).enumerate() {
                     let step = w[1] - w[0];
+                    if !(step > 0.0) {
+                        return Err(Error::invalid(
+                            &file,
+                            format!(
+                                "line {}, column `{}`",
+                                rows[k + 1] + 2,
+                                spec.time_column.as_deref().unwrap()
+                            ),
+                            format!(
+                                "time {} does not come after {}; times must increase",
+                                crate::number::short(w[1]),
+                                crate::number::short(w[0])
+                            ),
+                        ));
+                    }
                     match &dt_seen {
                         None => dt_seen = Some((step, format!("{file} line {}", rows[k + 1] + 2))),
                         Some((dt, _)) if (step - dt).abs() > 1e-6 * dt.abs().max(1e-12) + 1e-9 => {
@@ -222,7 +237,8 @@ pub fn import_csv(spec: &CsvImport) -> Result<Dataset> {
         control_names,
         dt,
     };
-    system.validate()?;
+    // Names come from the first file's header.
+    system.validate().map_err(|e| e.in_file(&spec.files[0]))?;
     let mut out = Vec::with_capacity(trajectories.len());
     for (i, (xs, us, file)) in trajectories.into_iter().enumerate() {
         let t = Trajectory::new(&system, xs, us).map_err(|e| e.in_file(&file))?;

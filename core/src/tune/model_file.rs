@@ -75,6 +75,20 @@ impl ModelFile {
         let class = registry
             .model_class(&self.class)
             .map_err(|e| e.in_file(path))?;
+        // Parameters are the class's own layout; another version may read them differently.
+        if class.version() != self.class_version {
+            return Err(Error::invalid(
+                path.display().to_string(),
+                "class_version",
+                format!(
+                    "the model was saved by {} version {}, and this build has version {}: \
+                     fit it again (e.g. `mpcfolio tune model` with the same configuration)",
+                    self.class,
+                    self.class_version,
+                    class.version()
+                ),
+            ));
+        }
         class
             .space()
             .validate(&self.config)
