@@ -178,7 +178,7 @@ pub fn import_csv(spec: &CsvImport) -> Result<Dataset> {
                     .collect::<Result<_>>()?;
                 for (k, w) in times.windows(2).enumerate() {
                     let step = w[1] - w[0];
-                    if !(step > 0.0) {
+                    if step.is_nan() || step <= 0.0 {
                         return Err(Error::invalid(
                             &file,
                             format!(
