@@ -108,6 +108,9 @@ pub fn read_npz(path: &Path) -> Result<Dataset> {
             bad("archive", format!("not a readable .npz file ({e})"))
         }
     })?;
+    // Under cargo-fuzz, mutated inputs would almost never get past a CRC-32, so the fuzzer
+    // skips it to reach the readers behind it (the CRC check has its own tests).
+    #[cfg(not(fuzzing))]
     verify_checksums(&mut npz, &file)?;
     let meta: String = open(&mut npz, "meta", &file)?
         .into_vec::<String>()
