@@ -1,0 +1,470 @@
+//! The tuning loop ([`tune_control`]) and its report.
+
+use super::*;
+
+/// Creates (or, with `resume`, reopens) the run directory and tunes the controller until
+/// `spec.iterations` trials have finished. `spec`'s class and optimizer names are resolved in
+/// `registry` (case-insensitively; the manifest records their registered names).
+#[allow(clippy::too_many_arguments)]
+pub fn tune_control(
+    dir: &Path,
+    resume: bool,
+    spec: &ControlTuningSpec,
+    registry: &Registry,
+    data: &Dataset,
+    data_path: &Path,
+    executor: &mut dyn Executor,
+    progress: &mut dyn FnMut(Event),
+) -> Result<ControlSummary> {
+    check_spec(spec)?;
+    let bench = registry.benchmark(&spec.benchmark)?;
+    let sim = bench.simulator()?;
+    let system = sim.system().clone();
+    check_system(data, data_path, &spec.benchmark, &system)?;
+    let resolve = |names: &[String]| -> Result<Vec<Arc<dyn ModelClass>>> {
+        names.iter().map(|n| registry.model_class(n)).collect()
+    };
+    let classes = resolve(&spec.classes)?;
+    let surrogate_classes = resolve(&spec.surrogate_classes)?;
+    if classes.is_empty() || surrogate_classes.is_empty() {
+        return Err(Error::invalid(CONTEXT, "classes", "no model class chosen"));
+    }
+    let optimizers = select_optimizers(registry, &spec.optimizers)?;
+    if spec.mode == Mode::EndToEnd {
+        // Space errors (no usable optimizer, name clashes) before any work.
+        let space = control_space_with(
+            ModelPart::Tuned(&classes),
+            &system,
+            &optimizers,
+            &spec.transformers,
+            &task_goal(&bench.task(), system.n()),
+        )?;
+        for (i, m) in spec.warm_start.iter().enumerate() {
+            complete_member(&space, m).map_err(|e| {
+                Error::invalid(CONTEXT, format!("warm-start member {i}"), e.to_string())
+            })?;
+        }
+    }
+    let mut spec = spec.clone();
+    spec.classes = classes.iter().map(|c| c.name().to_string()).collect();
+    spec.surrogate_classes = surrogate_classes
+        .iter()
+        .map(|c| c.name().to_string())
+        .collect();
+    spec.optimizers = optimizers.iter().map(|o| o.name().to_string()).collect();
+    let spec = &spec;
+
+    let (surrogate_idx, sysid_idx) = split_data(data, spec.mode, spec.seed)?;
+    let surrogate_half = data.subset(&surrogate_idx);
+    let sysid_half = data.subset(&sysid_idx);
+    let manifest = RunManifest {
+        format: RUN_FORMAT.into(),
+        version: 1,
+        mpcfolio_version: env!("CARGO_PKG_VERSION").into(),
+        data: DataRef {
+            path: std::fs::canonicalize(data_path).map_err(|e| Error::io(data_path, e))?,
+            hash: data.content_hash(),
+        },
+        trajectories: data.trajectories().len(),
+        rows: data.total_steps(),
+        spec: spec.clone(),
+        classes: info_of(classes.iter().map(|c| (c.name(), c.version()))),
+        surrogate_classes: info_of(surrogate_classes.iter().map(|c| (c.name(), c.version()))),
+        optimizers: info_of(optimizers.iter().map(|o| (o.name(), o.version()))),
+        split: Split {
+            seed: spec.seed,
+            surrogate: surrogate_idx.clone(),
+            sysid: sysid_idx.clone(),
+            surrogate_hash: surrogate_half.content_hash(),
+            sysid_hash: sysid_half.content_hash(),
+        },
+    };
+    let _lock = open_run(dir, resume, &manifest)?;
+    let dir = &std::fs::canonicalize(dir).map_err(|e| Error::io(dir, e))?;
+    progress(Event::Stage(format!(
+        "data: {} trajectories, {} for the surrogate and {} for system identification",
+        data.trajectories().len(),
+        surrogate_idx.len(),
+        sysid_idx.len()
+    )));
+    let surrogate_ref = write_half(dir, "surrogate-data.npz", &surrogate_half)?;
+    let sysid_ref = write_half(dir, "sysid-data.npz", &sysid_half)?;
+
+    let set = surrogate_stage(
+        dir,
+        spec,
+        &surrogate_classes,
+        &surrogate_half,
+        &surrogate_ref,
+        executor,
+        progress,
+    )?;
+    let surrogates: Vec<SurrogateRef> = set
+        .surrogates
+        .iter()
+        .map(|s| SurrogateRef {
+            name: s.name.clone(),
+            path: dir.join(&s.path),
+        })
+        .collect();
+
+    let (fixed_model, fixed_class) = match spec.mode {
+        Mode::EndToEnd => (None, None),
+        Mode::TwoStage => {
+            let path = sysid_model_stage(
+                dir,
+                spec,
+                &classes,
+                &sysid_half,
+                &sysid_ref,
+                executor,
+                progress,
+            )?;
+            let class = ModelFile::read(&path)?.class;
+            (Some(path), Some(registry.model_class(&class)?))
+        }
+    };
+    let model_part = match &fixed_class {
+        Some(c) => ModelPart::Fixed(c.as_ref()),
+        None => ModelPart::Tuned(&classes),
+    };
+    let space = control_space_with(
+        model_part,
+        &system,
+        &optimizers,
+        &spec.transformers,
+        &task_goal(&bench.task(), system.n()),
+    )?;
+    for (o, why) in &usable_optimizers(model_part, &optimizers).left_out {
+        progress(Event::Stage(format!("optimizer {o} is left out: it {why}")));
+    }
+    let space_path = dir.join("space.json");
+    let initial_design = if space_path.exists() {
+        let old: SpaceFile = read_json(&space_path)?;
+        if old.space != space.to_json() {
+            return Err(Error::invalid(
+                space_path.display().to_string(),
+                "space",
+                "the joint space differs from the one the run started with (a model class or \
+                 optimizer changed its space): start a new run",
+            ));
+        }
+        old.initial_design
+    } else {
+        let design = if !spec.warm_start.is_empty() {
+            InitialDesign::List {
+                configurations: spec
+                    .warm_start
+                    .iter()
+                    .enumerate()
+                    .map(|(i, m)| {
+                        complete_member(&space, m).map_err(|e| {
+                            Error::invalid(CONTEXT, format!("warm-start member {i}"), e.to_string())
+                        })
+                    })
+                    .collect::<Result<Vec<_>>>()?,
+            }
+        } else {
+            let base = match spec.init {
+                Init::Sobol => InitialDesign::smac_sobol(&space, spec.iterations),
+                Init::Default => InitialDesign::Default,
+            };
+            match model_part {
+                ModelPart::Tuned(classes) if !spec.model_portfolio.is_empty() => {
+                    let model_space = autoselect::autoselect_space(classes)?;
+                    let (models, _) = crate::tune::model_tuner::fit_portfolio(
+                        &model_space,
+                        &spec.model_portfolio,
+                    );
+                    let configurations =
+                        initial_configurations(&space, &Settings::new(spec.seed, base))?;
+                    InitialDesign::List {
+                        configurations: with_portfolio_models(
+                            &space,
+                            &model_space,
+                            configurations,
+                            &models,
+                        )?,
+                    }
+                }
+                _ => base,
+            }
+        };
+        write_json(
+            &space_path,
+            &SpaceFile {
+                space: space.to_json(),
+                initial_design: design.clone(),
+            },
+        )?;
+        design
+    };
+    let space_size = space.len();
+    progress(Event::Stage(format!(
+        "controller: {} trials over {space_size} hyperparameters ({} mode; optimizers {}; {} \
+         surrogate{})",
+        spec.iterations,
+        spec.mode,
+        space
+            .get(OPTIMIZER)
+            .map(|h| match h.domain() {
+                crate::space::Domain::Categorical { choices, .. } => choices
+                    .iter()
+                    .map(|c| c.as_str().map_or_else(|| c.to_string(), str::to_string))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                _ => String::new(),
+            })
+            .unwrap_or_default(),
+        surrogates.len(),
+        if surrogates.len() == 1 { "" } else { "s" }
+    )));
+
+    let (mut proposals, old_proposals) = JsonLog::open::<Proposal>(&dir.join("proposals.jsonl"))?;
+    let (mut trials, old_trials) = JsonLog::open::<ControlTrialRecord>(&dir.join("trials.jsonl"))?;
+    let mut opt = Optimizer::new(space, Settings::new(spec.seed, initial_design))?;
+    let (records, mut requeue) =
+        restore_run(&mut opt, &proposals, &old_proposals, &trials, old_trials)?;
+    let mut records: BTreeMap<u64, ControlTrialRecord> = records;
+    let resumed = records.len();
+    let total = spec.iterations;
+    let mut asked = opt.trials().len();
+    let mut exhausted = false;
+    let fixed_name = fixed_class.as_ref().map(|c| c.name().to_string());
+    while records.len() < total {
+        while executor.running() < executor.capacity()
+            && ((asked < total && !exhausted) || !requeue.is_empty())
+        {
+            let trial = match requeue.pop_front() {
+                Some(t) => t,
+                None => {
+                    let Some(t) = opt.try_ask()? else {
+                        exhausted = true;
+                        break;
+                    };
+                    proposals.append(&Proposal {
+                        id: t.id,
+                        config: t.config.clone(),
+                        origin: t.origin,
+                    })?;
+                    asked += 1;
+                    t
+                }
+            };
+            executor.submit(Job::Control(ControlJob {
+                id: trial.id,
+                benchmark: spec.benchmark.clone(),
+                config: trial.config.clone(),
+                sysid: sysid_ref.clone(),
+                fixed_model: fixed_model.clone(),
+                surrogates: surrogates.clone(),
+                true_dynamics: true,
+                seed: spec.seed,
+                transformers: spec.transformers.clone(),
+            }))?;
+        }
+        if executor.running() == 0 {
+            break;
+        }
+        let result = executor.wait()?;
+        let id = result.id;
+        let record = record_of(&opt, result, &system, fixed_name.as_deref())?;
+        opt.tell(record.id, record.status, record.score)?;
+        trials.append(&record)?;
+        records.insert(record.id, record);
+        progress(Event::Trial {
+            finished: records.len(),
+            total,
+            last: &records[&id],
+            incumbent: best(records.values()),
+        });
+    }
+
+    let all: Vec<ControlTrialRecord> = records.into_values().collect();
+    let best = best(all.iter()).cloned().ok_or_else(|| {
+        Error::invalid(
+            dir.display().to_string(),
+            "trials",
+            format!(
+                "none of the {} trials succeeded; see trials.jsonl for their messages",
+                all.len()
+            ),
+        )
+    })?;
+    let choice = split_config(&best.config, &system)?;
+    let model_out = dir.join("controller-model.json");
+    match (&fixed_model, &choice.model) {
+        (Some(path), _) => {
+            let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+            write_atomic_bytes(&model_out, &bytes)?;
+        }
+        (None, Some((class, own))) => {
+            progress(Event::Stage(format!(
+                "fitting the incumbent's {class} on the SysID half"
+            )));
+            executor.submit(Job::Fit {
+                id: u64::MAX,
+                class: class.clone(),
+                config: own.clone(),
+                data: sysid_ref.clone(),
+                seed: spec.seed,
+                out: model_out.clone(),
+            })?;
+            if let Outcome::Failed { message, .. } = executor.wait()?.outcome {
+                return Err(Error::invalid(
+                    dir.display().to_string(),
+                    "controller-model.json",
+                    format!(
+                        "refitting the incumbent's model (trial {}) failed: {message}",
+                        best.id
+                    ),
+                ));
+            }
+        }
+        (None, None) => unreachable!("an end-to-end configuration has a model part"),
+    }
+    let goal = choice.goal(&task_goal(&bench.task(), system.n()));
+    let gauss_reg = gauss_reg_cost(&choice, &goal, &sysid_half)?.ok();
+    let controller_path = dir.join("controller.json");
+    controller_file(
+        &spec.benchmark,
+        &choice,
+        &system,
+        &goal,
+        gauss_reg.as_ref(),
+        &spec.transformers,
+        PathBuf::from("controller-model.json"),
+        spec.seed,
+    )
+    .write(&controller_path)?;
+    // What `control eval` will do with it; a file that does not build is worth a warning.
+    let builds = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        ControllerFile::read(&controller_path)
+            .and_then(|f| f.build(registry, bench.clone(), &controller_path))
+            .map(|_| ())
+    }));
+    match builds {
+        Ok(Ok(())) => {}
+        Ok(Err(e)) => progress(Event::Stage(format!(
+            "warning: {} does not build: {e}",
+            controller_path.display()
+        ))),
+        Err(_) => progress(Event::Stage(format!(
+            "warning: building {} panicked",
+            controller_path.display()
+        ))),
+    }
+    let incumbent = ControlIncumbent {
+        trial: best.id,
+        config: best.config.clone(),
+        model: best.model.clone(),
+        optimizer: best.optimizer.clone(),
+        score: best.score.expect("the incumbent succeeded"),
+        true_score: best.true_score,
+        controller: "controller.json".into(),
+        controller_model: "controller-model.json".into(),
+    };
+    write_json(&dir.join("incumbent.json"), &incumbent)?;
+    write_atomic_bytes(
+        &dir.join("report.md"),
+        report(&manifest, &set, &all, &incumbent).as_bytes(),
+    )?;
+    Ok(ControlSummary {
+        trials: all,
+        incumbent,
+        controller_path,
+        resumed,
+        surrogates: set.surrogates,
+        space_size,
+    })
+}
+
+pub(super) fn report(
+    manifest: &RunManifest,
+    set: &SurrogateSet,
+    trials: &[ControlTrialRecord],
+    incumbent: &ControlIncumbent,
+) -> String {
+    let spec = &manifest.spec;
+    let mut out = String::new();
+    out.push_str("# Control tuning report\n\n");
+    out.push_str(&format!(
+        "- benchmark: {}, mode {}, seed {}\n- data: `{}` ({} trajectories, {} rows, hash {}); \
+         {} for the surrogate, {} for system identification\n- surrogates: {} ({}), tuned over \
+         {} in {} trials\n- optimizers: {}\n- trials: {}\n\n",
+        spec.benchmark,
+        spec.mode,
+        spec.seed,
+        manifest.data.path.display(),
+        manifest.trajectories,
+        manifest.rows,
+        &manifest.data.hash[..16.min(manifest.data.hash.len())],
+        manifest.split.surrogate.len(),
+        manifest.split.sysid.len(),
+        set.surrogates.len(),
+        set.surrogates
+            .iter()
+            .map(|s| format!("{} {}", s.name, s.class))
+            .collect::<Vec<_>>()
+            .join(", "),
+        spec.surrogate_classes.join(", "),
+        spec.surrogate_iterations,
+        manifest
+            .optimizers
+            .iter()
+            .map(|o| format!("{} {}", o.name, o.version))
+            .collect::<Vec<_>>()
+            .join(", "),
+        trials.len()
+    ));
+    out.push_str(&format!(
+        "**Incumbent**: trial {} ({} + {}), surrogate score {:.4}, true-dynamics score {}\n\n\
+         ```json\n{}\n```\n\n",
+        incumbent.trial,
+        incumbent.model,
+        incumbent.optimizer,
+        incumbent.score,
+        incumbent
+            .true_score
+            .map_or("-".to_string(), |s| format!("{s:.4}")),
+        serde_json::to_string_pretty(&incumbent.config).expect("serialises")
+    ));
+    out.push_str(
+        "| model | optimizer | trials | succeeded | best surrogate score | its true score |\n\
+         |---|---|---|---|---|---|\n",
+    );
+    let mut groups: BTreeMap<(&str, &str), (usize, usize, Option<&ControlTrialRecord>)> =
+        BTreeMap::new();
+    for t in trials {
+        let e = groups
+            .entry((&t.model, &t.optimizer))
+            .or_insert((0, 0, None));
+        e.0 += 1;
+        if let Some(s) = t.score {
+            e.1 += 1;
+            if e.2.is_none_or(|b| s < b.score.unwrap_or(f64::INFINITY)) {
+                e.2 = Some(t);
+            }
+        }
+    }
+    for ((model, optimizer), (n, ok, b)) in groups {
+        let fmt = |v: Option<f64>| v.map_or("-".to_string(), |s| format!("{s:.4}"));
+        out.push_str(&format!(
+            "| {model} | {optimizer} | {n} | {ok} | {} | {} |\n",
+            fmt(b.and_then(|b| b.score)),
+            fmt(b.and_then(|b| b.true_score))
+        ));
+    }
+    out.push_str("\nBest surrogate score so far by trial: ");
+    let mut best = f64::INFINITY;
+    let curve: Vec<String> = trials
+        .iter()
+        .map(|t| {
+            best = best.min(t.score.unwrap_or(f64::INFINITY));
+            format!("{best:.4}")
+        })
+        .collect();
+    out.push_str(&curve.join(" "));
+    out.push('\n');
+    out
+}
