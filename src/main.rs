@@ -62,8 +62,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
-            // 2 = the user's input was wrong (as clap uses for bad arguments).
-            ExitCode::from(2)
+            ExitCode::from(e.exit_code())
         }
     }
 }

@@ -270,6 +270,33 @@ fn bad_plugins_are_short_errors_naming_the_file_and_the_host_goes_on() {
         by_class("Ridge").iter().any(|t| t["status"] == "success"),
         "{trials}"
     );
+
+    // A run whose every trial fails finished, with nothing to show: exit 1, not 2 (bad input).
+    let failed = tmp.path().join("failed");
+    let o = common::mpcfolio(&[
+        "tune",
+        "model",
+        "--data",
+        p(&train),
+        "--models",
+        "panicky",
+        "--iters",
+        "1",
+        "--init",
+        "default",
+        "--portfolio",
+        "none",
+        "--out",
+        p(&failed),
+        "--plugins",
+        p(&dir),
+    ]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("trials: none of the 1 trials succeeded"),
+        "{stderr}"
+    );
 }
 
 fn ridge_in(dir: &Path, ridge: &Path) -> PathBuf {

@@ -6,7 +6,7 @@
 
 mod problems;
 
-use mpcfolio_core::bo::optimizer::{InitialDesign, Optimizer, Settings, Status};
+use mpcfolio_core::bo::optimizer::{BoOptimizer, InitialDesign, Settings, Status};
 use mpcfolio_core::space::ConfigSpace;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -49,7 +49,7 @@ fn quality(args: &[String]) {
         for &seed in &seeds {
             let started = Instant::now();
             let settings = Settings::new(seed, InitialDesign::smac_sobol(&space, n_trials));
-            let mut opt = Optimizer::new(space.clone(), settings).unwrap();
+            let mut opt = BoOptimizer::new(space.clone(), settings).unwrap();
             let (mut best, mut costs, mut best_so_far, mut origins) =
                 (f64::INFINITY, vec![], vec![], vec![]);
             let mut objective_s = 0.0;
@@ -87,7 +87,7 @@ fn overhead(args: &[String]) {
     let asks: usize = arg(args, "--asks").unwrap_or("20").parse().unwrap();
     let space = space("autoselect");
     let settings = Settings::new(0, InitialDesign::smac_sobol(&space, observed));
-    let mut opt = Optimizer::new(space, settings).unwrap();
+    let mut opt = BoOptimizer::new(space, settings).unwrap();
     for _ in 0..observed {
         let t = opt.ask().unwrap();
         let cost = problems::objective("autoselect", &t.config);

@@ -1,5 +1,5 @@
-//! One error type for misuse: bad files, bad fields, bad values. Failures of a trial are data
-//! (a status), never an `Error`.
+//! One error type for misuse (bad files, bad fields, bad values) and for a run that finished
+//! with nothing to show. Failures of a trial are data (a status), never an `Error`.
 
 use std::path::{Path, PathBuf};
 
@@ -17,6 +17,14 @@ pub enum Error {
     /// A value that breaks a rule. `context` names the file or object, `field` the item in it.
     #[error("{context}: {field}: {message}")]
     Invalid {
+        context: String,
+        field: String,
+        message: String,
+    },
+    /// The input was fine and the work ran, but nothing succeeded (every trial failed): a
+    /// result, not a mistake, so the process exits 1, not 2.
+    #[error("{context}: {field}: {message}")]
+    NothingSucceeded {
         context: String,
         field: String,
         message: String,
@@ -40,6 +48,27 @@ impl Error {
             context: context.into(),
             field: field.into(),
             message: message.into(),
+        }
+    }
+
+    pub fn nothing_succeeded(
+        context: impl Into<String>,
+        field: impl Into<String>,
+        message: impl Into<String>,
+    ) -> Self {
+        Error::NothingSucceeded {
+            context: context.into(),
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+
+    /// The process exit code that reports this error: 1 when the run finished with nothing
+    /// succeeded, 2 for bad input (as clap uses for bad arguments).
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            Error::NothingSucceeded { .. } => 1,
+            Error::Io { .. } | Error::Invalid { .. } => 2,
         }
     }
 

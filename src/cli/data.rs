@@ -77,7 +77,7 @@ pub struct GenerateArgs {
     #[arg(long, default_value_t = 100)]
     seed: u64,
     /// Excitation: uniform, prbs, random-walk or multisine.
-    #[arg(long, default_value = "uniform", value_parser = parse_input)]
+    #[arg(long, default_value = "uniform", value_parser = super::names_of::<InputKind>())]
     input: InputKind,
     /// Simulator steps per time step (MuJoCo robots; default: the robot's Gym frame skip).
     #[arg(long)]
@@ -87,7 +87,7 @@ pub struct GenerateArgs {
     jobs: Option<usize>,
     /// A trajectory whose simulation goes unstable: fail, drop it, or truncate it before the
     /// unstable step. Dropped and truncated ones are listed in the dataset's provenance.
-    #[arg(long, default_value = "fail", value_parser = parse_on_unstable)]
+    #[arg(long, default_value = "fail", value_parser = super::names_of::<OnUnstable>())]
     on_unstable: OnUnstable,
     /// Output .npz file.
     #[arg(short, long)]
@@ -113,10 +113,6 @@ fn parse_bounds(s: &str) -> std::result::Result<(f64, f64), String> {
     Ok((lo, hi))
 }
 
-fn parse_on_unstable(s: &str) -> std::result::Result<OnUnstable, String> {
-    s.parse()
-}
-
 /// Runs `f` on a pool of `jobs` threads (None: rayon's default, one per core).
 pub fn with_jobs<T: Send>(jobs: Option<usize>, f: impl FnOnce() -> T + Send) -> Result<T> {
     let Some(jobs) = jobs else {
@@ -130,10 +126,6 @@ pub fn with_jobs<T: Send>(jobs: Option<usize>, f: impl FnOnce() -> T + Send) -> 
         .build()
         .map_err(|e| Error::invalid("--jobs", jobs.to_string(), e.to_string()))?;
     Ok(pool.install(f))
-}
-
-fn parse_input(s: &str) -> std::result::Result<InputKind, String> {
-    s.parse()
 }
 
 #[derive(Args, Debug)]

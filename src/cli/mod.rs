@@ -66,6 +66,18 @@ enum Command {
     Worker,
 }
 
+/// clap's parser for an enum named by strum: `--help` and errors list the names, and the
+/// names are the ones the enum itself writes and reads (run files, provenance).
+pub fn names_of<T>() -> impl clap::builder::TypedValueParser<Value = T>
+where
+    T: strum::VariantNames + std::str::FromStr + Clone + Send + Sync + 'static,
+{
+    use clap::builder::TypedValueParser as _;
+    clap::builder::PossibleValuesParser::new(T::VARIANTS).map(|name: String| {
+        T::from_str(&name).unwrap_or_else(|_| unreachable!("{name} is a variant"))
+    })
+}
+
 pub fn run(cli: Cli) -> Result<()> {
     crate::wiring::add_plugin_dirs(&cli.plugins)?;
     match cli.command {

@@ -3,7 +3,7 @@
 //! between (or during) calls never loses or corrupts a trial.
 
 use clap::{Args, Subcommand};
-use mpcfolio_core::bo::optimizer::{InitialDesign, Optimizer, Origin, Settings, Status};
+use mpcfolio_core::bo::optimizer::{BoOptimizer, InitialDesign, Origin, Settings, Status};
 use mpcfolio_core::fsutil::write_atomic_bytes;
 use mpcfolio_core::portfolio::Portfolio;
 use mpcfolio_core::space::{ConfigSpace, Configuration};
@@ -74,7 +74,7 @@ pub struct TellArgs {
     #[arg(long, allow_negative_numbers = true)]
     cost: Option<f64>,
     /// success, crashed, timeout or invalid.
-    #[arg(long, default_value = "success")]
+    #[arg(long, default_value = "success", value_parser = super::names_of::<Status>())]
     status: Status,
 }
 
@@ -133,7 +133,7 @@ pub fn read_space(path: &Path) -> Result<ConfigSpace> {
 struct Run {
     _lock: DirLock,
     log: JsonLog,
-    optimizer: Optimizer,
+    optimizer: BoOptimizer,
 }
 
 impl Run {
@@ -162,7 +162,7 @@ fn check_run_dir(dir: &Path) -> Result<()> {
 }
 
 /// The optimiser of a run directory, rebuilt from its settings and the events of its log.
-fn replay(dir: &Path, events: Vec<Event>) -> Result<Optimizer> {
+fn replay(dir: &Path, events: Vec<Event>) -> Result<BoOptimizer> {
     let run_path = dir.join("run.json");
     let run: RunFile = serde_json::from_value(read_json(&run_path)?)
         .map_err(|e| Error::invalid(run_path.display().to_string(), "run", e.to_string()))?;
@@ -174,7 +174,7 @@ fn replay(dir: &Path, events: Vec<Event>) -> Result<Optimizer> {
         ));
     }
     let space = read_space(&dir.join("space.json"))?;
-    let mut optimizer = Optimizer::new(space, run.settings)?;
+    let mut optimizer = BoOptimizer::new(space, run.settings)?;
     let log_path = dir.join("trials.jsonl");
     let at = |i: usize, e: Error| {
         Error::invalid(
@@ -327,7 +327,7 @@ fn init(a: InitArgs) -> Result<()> {
     };
     let settings = Settings::new(a.seed, design);
     // Building the optimiser checks the settings and the initial design against the space.
-    Optimizer::new(space.clone(), settings.clone())?;
+    BoOptimizer::new(space.clone(), settings.clone())?;
     if a.dir.join("run.json").exists() {
         return Err(Error::invalid(
             a.dir.display().to_string(),

@@ -114,8 +114,8 @@ pub struct ControlArgs {
     iters: usize,
     /// end-to-end (one joint space of model, cost and optimizer) or two-stage (tune the model
     /// by one-step RMSE first, then fix it and tune cost and optimizer).
-    #[arg(long, default_value = "end-to-end")]
-    mode: String,
+    #[arg(long, default_value = "end-to-end", value_parser = super::names_of::<Mode>())]
+    mode: Mode,
     /// The controller's model classes: `auto` (MLP, ARX, Koopman, SINDy, ApproximateGP),
     /// `all`, or a comma-separated list.
     #[arg(long, default_value = "auto", value_delimiter = ',')]
@@ -137,8 +137,8 @@ pub struct ControlArgs {
     #[arg(long, default_value_t = 0)]
     bootstraps: usize,
     /// Initial design of the controller's BO: sobol (SMAC's size rule) or default.
-    #[arg(long, default_value = "sobol")]
-    init: String,
+    #[arg(long, default_value = "sobol", value_parser = super::names_of::<Init>())]
+    init: Init,
     /// Parallel evaluations (worker processes).
     #[arg(long, default_value_t = 2)]
     jobs: usize,
@@ -271,8 +271,7 @@ pub(crate) fn worker_pool(out: &std::path::Path, jobs: usize, timeout: f64) -> R
 
 fn tune_control_command(a: ControlArgs) -> Result<()> {
     let registry = crate::wiring::registry()?;
-    let mode: Mode = a.mode.parse()?;
-    let init: Init = a.init.parse()?;
+    let (mode, init) = (a.mode, a.init);
     mpcfolio_core::tune::worker::time_limit(a.timeout, "--timeout")?;
     if a.jobs == 0 {
         return Err(Error::invalid(

@@ -43,7 +43,20 @@ const EXHAUSTION_DRAWS: usize = 10_000;
 const RANDOM_CHUNK: usize = 1024;
 
 /// How a trial ended. Only `Success` carries a cost the surrogate uses as is.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    Serialize,
+    Deserialize,
+    strum::EnumString,
+    strum::Display,
+    strum::IntoStaticStr,
+    strum::VariantNames,
+)]
+#[strum(serialize_all = "snake_case")]
 #[serde(rename_all = "snake_case")]
 pub enum Status {
     Success,
@@ -51,21 +64,6 @@ pub enum Status {
     Timeout,
     /// The configuration could not be evaluated (e.g. a plugin refused it).
     Invalid,
-}
-
-impl std::str::FromStr for Status {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        match s {
-            "success" => Ok(Status::Success),
-            "crashed" => Ok(Status::Crashed),
-            "timeout" => Ok(Status::Timeout),
-            "invalid" => Ok(Status::Invalid),
-            _ => Err(format!(
-                "unknown status `{s}`; choose success, crashed, timeout or invalid"
-            )),
-        }
-    }
 }
 
 /// Where a proposal came from.
@@ -188,7 +186,7 @@ impl Trial {
     }
 }
 
-pub struct Optimizer {
+pub struct BoOptimizer {
     space: ConfigSpace,
     settings: Settings,
     kinds: Vec<FeatureKind>,
@@ -217,7 +215,7 @@ fn key(vector: &[f64]) -> Vec<u64> {
         .collect()
 }
 
-impl Optimizer {
+impl BoOptimizer {
     pub fn new(space: ConfigSpace, settings: Settings) -> Result<Self> {
         settings.check()?;
         if space.is_empty() {
@@ -232,7 +230,7 @@ impl Optimizer {
             })
             .collect();
         let initial = initial_configurations(&space, &settings)?;
-        Ok(Optimizer {
+        Ok(BoOptimizer {
             space,
             settings,
             kinds,

@@ -482,7 +482,7 @@ fn tune_candidate(
         Ok(summary) => Ok(candidate_of(&d.name, plan, &summary.trials)),
         // No trial succeeded (the tuner's one error about its trials): a failed candidate, so
         // the pipeline goes on without it instead of failing on every resume.
-        Err(Error::Invalid { field, .. }) if field == "trials" => {
+        Err(Error::NothingSucceeded { .. }) => {
             let trials: Vec<TrialRecord> = read_records(&dir.join("trials.jsonl"))?;
             Ok(candidate_of(&d.name, plan, &trials))
         }

@@ -16,7 +16,7 @@ use super::evaluate::Protocol;
 use super::model_file::ModelFile;
 use super::store::{DirLock, JsonLog};
 use super::worker::{DataRef, Executor, Job, JobResult, Outcome};
-use crate::bo::optimizer::{InitialDesign, Optimizer, Origin, Settings, Status, Trial};
+use crate::bo::optimizer::{BoOptimizer, InitialDesign, Origin, Settings, Status, Trial};
 use crate::data::Dataset;
 use crate::fsutil::write_atomic_bytes;
 use crate::plugin::{ModelClass, Registry};
@@ -89,7 +89,7 @@ pub struct ClassInfo {
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct RunManifest {
+pub struct ModelRunManifest {
     pub format: String,
     pub version: u32,
     pub mpcfolio_version: String,
@@ -221,7 +221,7 @@ pub fn tune_models(
         path: std::fs::canonicalize(data_path).map_err(|e| Error::io(data_path, e))?,
         hash: data.content_hash(),
     };
-    let manifest = RunManifest {
+    let manifest = ModelRunManifest {
         format: RUN_FORMAT.into(),
         version: 1,
         mpcfolio_version: env!("CARGO_PKG_VERSION").into(),
@@ -248,7 +248,7 @@ pub fn tune_models(
     } = open_run(dir, resume, &manifest)?;
 
     let settings = Settings::new(spec.seed, initial_design);
-    let mut opt = Optimizer::new(space, settings)?;
+    let mut opt = BoOptimizer::new(space, settings)?;
     let (records, mut requeue) =
         restore_run(&mut opt, &proposals, &old_proposals, &trials, old_trials)?;
     let mut records: BTreeMap<u64, TrialRecord> = records;
@@ -313,7 +313,7 @@ pub fn tune_models(
 
     let all: Vec<TrialRecord> = records.into_values().collect();
     let best = best(all.iter()).cloned().ok_or_else(|| {
-        Error::invalid(
+        Error::nothing_succeeded(
             dir.display().to_string(),
             "trials",
             format!(
@@ -382,7 +382,7 @@ fn best<'a>(records: impl Iterator<Item = &'a TrialRecord>) -> Option<&'a TrialR
         })
 }
 
-fn record_of(opt: &Optimizer, result: &JobResult) -> Result<TrialRecord> {
+fn record_of(opt: &BoOptimizer, result: &JobResult) -> Result<TrialRecord> {
     let trial = opt.trials().get(result.id as usize).ok_or_else(|| {
         Error::invalid(
             "tuner",
@@ -406,7 +406,7 @@ fn record_of(opt: &Optimizer, result: &JobResult) -> Result<TrialRecord> {
     })
 }
 
-fn open_run(dir: &Path, resume: bool, manifest: &RunManifest) -> Result<RunFiles> {
+fn open_run(dir: &Path, resume: bool, manifest: &ModelRunManifest) -> Result<RunFiles> {
     let run_path = dir.join("run.json");
     let context = run_path.display().to_string();
     let mut initial_design = manifest.spec.initial_design.clone();
@@ -419,7 +419,7 @@ fn open_run(dir: &Path, resume: bool, manifest: &RunManifest) -> Result<RunFiles
             ));
         }
         let text = std::fs::read_to_string(&run_path).map_err(|e| Error::io(&run_path, e))?;
-        let old: RunManifest = serde_json::from_str(&text)
+        let old: ModelRunManifest = serde_json::from_str(&text)
             .map_err(|e| Error::invalid(&context, "run", e.to_string()))?;
         let same = |field: &str, a: String, b: String| -> Result<()> {
             if a == b {
@@ -514,7 +514,7 @@ fn open_run(dir: &Path, resume: bool, manifest: &RunManifest) -> Result<RunFiles
     })
 }
 
-fn report(manifest: &RunManifest, trials: &[TrialRecord], incumbent: &Incumbent) -> String {
+fn report(manifest: &ModelRunManifest, trials: &[TrialRecord], incumbent: &Incumbent) -> String {
     let mut out = String::new();
     let spec = &manifest.spec;
     out.push_str("# Model tuning report\n\n");
@@ -587,7 +587,7 @@ impl LoggedTrial for TrialRecord {
 /// trial told. Returns the finished records by id and the proposals whose result was lost with
 /// the last run, to be evaluated again first.
 pub(crate) fn restore_run<R: LoggedTrial>(
-    opt: &mut Optimizer,
+    opt: &mut BoOptimizer,
     proposals: &JsonLog,
     old_proposals: &[Proposal],
     trials: &JsonLog,

@@ -20,7 +20,19 @@ pub struct GenerateSpec {
 
 /// What to do with a trajectory whose simulation goes unstable. Whatever is chosen is recorded
 /// in the dataset's provenance (`unstable`), never silent.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    Default,
+    strum::EnumString,
+    strum::Display,
+    strum::IntoStaticStr,
+    strum::VariantNames,
+)]
+#[strum(serialize_all = "kebab-case")]
 pub enum OnUnstable {
     /// Stop with an error naming the trajectory and step.
     #[default]
@@ -31,25 +43,9 @@ pub enum OnUnstable {
     Truncate,
 }
 
-impl std::str::FromStr for OnUnstable {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        match s {
-            "fail" => Ok(OnUnstable::Fail),
-            "drop" => Ok(OnUnstable::Drop),
-            "truncate" => Ok(OnUnstable::Truncate),
-            other => Err(format!("`{other}`: expected fail, drop or truncate")),
-        }
-    }
-}
-
 impl OnUnstable {
     pub fn name(self) -> &'static str {
-        match self {
-            OnUnstable::Fail => "fail",
-            OnUnstable::Drop => "drop",
-            OnUnstable::Truncate => "truncate",
-        }
+        self.into()
     }
 }
 

@@ -4,9 +4,20 @@
 use mpcfolio_core::rng::Rng;
 use rand::Rng as _;
 use rand_distr::{Distribution, Normal};
-use std::str::FromStr;
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    Default,
+    strum::EnumString,
+    strum::Display,
+    strum::IntoStaticStr,
+    strum::VariantNames,
+)]
+#[strum(serialize_all = "kebab-case")]
 pub enum InputKind {
     /// i.i.d. uniform within the bounds at every step (the reference's default).
     #[default]
@@ -34,24 +45,7 @@ impl InputKind {
     ];
 
     pub fn name(self) -> &'static str {
-        match self {
-            InputKind::Uniform => "uniform",
-            InputKind::Prbs => "prbs",
-            InputKind::RandomWalk => "random-walk",
-            InputKind::Multisine => "multisine",
-        }
-    }
-}
-
-impl FromStr for InputKind {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        InputKind::ALL
-            .into_iter()
-            .find(|k| k.name() == s)
-            .ok_or_else(|| {
-                format!("unknown input `{s}`; choose uniform, prbs, random-walk or multisine")
-            })
+        self.into()
     }
 }
 

@@ -6,7 +6,7 @@ use mpcfolio_core::control::{Task, TaskScore};
 use mpcfolio_core::plugin::{Benchmark, Simulator, StepReward};
 use mpcfolio_core::rng::Rng;
 use mpcfolio_core::{Error, Result};
-use mpcfolio_sim_mujoco::{Data, Model, MujocoSimulator, ObjectKind};
+use mpcfolio_sim_mujoco::{Data, MjModel, MujocoSimulator, ObjectKind};
 use mpcfolio_urdf::mjcf::{rewrite_mjcf, MjcfEdits};
 use rand::Rng as _;
 use rand_distr::{Distribution, Normal};
@@ -386,7 +386,7 @@ impl MujocoBenchmark {
 
     fn build(&self) -> Result<MujocoSimulator> {
         let (source, text) = variant_mjcf(self.robot, &self.variant)?;
-        let mut model = Model::from_xml(&source, &text)?;
+        let mut model = MjModel::from_xml(&source, &text)?;
         if let Variant::Gravity { factor, .. } = self.variant {
             model.set_gravity([0.0, 0.0, -factor * STANDARD_GRAVITY])?;
         }
@@ -545,7 +545,7 @@ impl Benchmark for MujocoBenchmark {
 }
 
 /// [qpos0; 0]: the model's reference pose at rest.
-fn reference_state(model: &Model) -> Vec<f64> {
+fn reference_state(model: &MjModel) -> Vec<f64> {
     let mut data = match Data::new(model) {
         Ok(d) => d,
         Err(_) => return vec![0.0; model.state_len()],

@@ -23,9 +23,9 @@ fn objective(c: &Configuration) -> f64 {
     (x - 1.3).powi(2) + (n.log2() - 3.0).powi(2) + branch
 }
 
-fn run(seed: u64, n: usize) -> (Optimizer, Vec<f64>) {
+fn run(seed: u64, n: usize) -> (BoOptimizer, Vec<f64>) {
     let mut opt =
-        Optimizer::new(space(), Settings::new(seed, InitialDesign::Sobol { n: 6 })).unwrap();
+        BoOptimizer::new(space(), Settings::new(seed, InitialDesign::Sobol { n: 6 })).unwrap();
     let mut costs = Vec::new();
     for _ in 0..n {
         let t = opt.ask().unwrap();
@@ -62,7 +62,7 @@ fn deterministic_distinct_and_improving() {
 fn replay_continues_like_an_uninterrupted_run() {
     let (full, _) = run(9, 20);
     let (half, _) = run(9, 12);
-    let mut rebuilt = Optimizer::new(space(), half.settings().clone()).unwrap();
+    let mut rebuilt = BoOptimizer::new(space(), half.settings().clone()).unwrap();
     for t in half.trials() {
         rebuilt.restore_proposal(t.id, &t.config, t.origin).unwrap();
         rebuilt.tell(t.id, t.status.unwrap(), t.cost).unwrap();
@@ -82,7 +82,7 @@ fn list_design_is_exactly_its_members_in_order() {
         let mut rng = rng::seeded(1);
         s.sample_n(&mut rng, 4)
     };
-    let mut opt = Optimizer::new(
+    let mut opt = BoOptimizer::new(
         s.clone(),
         Settings::new(
             0,
@@ -105,7 +105,7 @@ fn list_design_is_exactly_its_members_in_order() {
 
 #[test]
 fn failures_batches_and_misuse() {
-    let mut opt = Optimizer::new(space(), Settings::new(0, InitialDesign::Default)).unwrap();
+    let mut opt = BoOptimizer::new(space(), Settings::new(0, InitialDesign::Default)).unwrap();
     let t = opt.ask().unwrap();
     assert_eq!(t.config, opt.space().default_configuration());
     opt.tell(t.id, Status::Crashed, None).unwrap();
@@ -149,13 +149,14 @@ fn failures_batches_and_misuse() {
         random_fraction: 1.5,
         ..Settings::new(0, InitialDesign::Default)
     };
-    assert!(Optimizer::new(space(), bad).is_err());
+    assert!(BoOptimizer::new(space(), bad).is_err());
 }
 
 #[test]
 fn sobol_design_covers_choices_and_respects_conditions() {
     let s = space();
-    let opt = Optimizer::new(s.clone(), Settings::new(5, InitialDesign::Sobol { n: 32 })).unwrap();
+    let opt =
+        BoOptimizer::new(s.clone(), Settings::new(5, InitialDesign::Sobol { n: 32 })).unwrap();
     let design = opt.initial_design();
     assert_eq!(design.len(), 32);
     let kinds: HashSet<&str> = design.iter().map(|c| c["kind"].as_str().unwrap()).collect();

@@ -57,7 +57,7 @@ pub fn tune_control(
     let (surrogate_idx, sysid_idx) = split_data(data, spec.mode, spec.seed)?;
     let surrogate_half = data.subset(&surrogate_idx);
     let sysid_half = data.subset(&sysid_idx);
-    let manifest = RunManifest {
+    let manifest = ControlRunManifest {
         format: RUN_FORMAT.into(),
         version: 1,
         mpcfolio_version: env!("CARGO_PKG_VERSION").into(),
@@ -222,7 +222,7 @@ pub fn tune_control(
 
     let (mut proposals, old_proposals) = JsonLog::open::<Proposal>(&dir.join("proposals.jsonl"))?;
     let (mut trials, old_trials) = JsonLog::open::<ControlTrialRecord>(&dir.join("trials.jsonl"))?;
-    let mut opt = Optimizer::new(space, Settings::new(spec.seed, initial_design))?;
+    let mut opt = BoOptimizer::new(space, Settings::new(spec.seed, initial_design))?;
     let (records, mut requeue) =
         restore_run(&mut opt, &proposals, &old_proposals, &trials, old_trials)?;
     let mut records: BTreeMap<u64, ControlTrialRecord> = records;
@@ -282,7 +282,7 @@ pub fn tune_control(
 
     let all: Vec<ControlTrialRecord> = records.into_values().collect();
     let best = best(all.iter()).cloned().ok_or_else(|| {
-        Error::invalid(
+        Error::nothing_succeeded(
             dir.display().to_string(),
             "trials",
             format!(
@@ -380,7 +380,7 @@ pub fn tune_control(
 }
 
 pub(super) fn report(
-    manifest: &RunManifest,
+    manifest: &ControlRunManifest,
     set: &SurrogateSet,
     trials: &[ControlTrialRecord],
     incumbent: &ControlIncumbent,

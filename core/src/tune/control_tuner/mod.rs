@@ -55,7 +55,7 @@ use super::model_tuner::{
 use super::store::{DirLock, JsonLog};
 use super::worker::{DataRef, Executor, Job, JobResult, Outcome};
 use crate::bo::optimizer::{
-    initial_configurations, InitialDesign, Optimizer, Origin, Settings, Status,
+    initial_configurations, BoOptimizer, InitialDesign, Origin, Settings, Status,
 };
 use crate::control::closed_loop::{
     self, Episode, ModelPlant, Rollout, SimulatorPlant, Termination,
@@ -96,8 +96,20 @@ pub const DEFAULT_OPTIMIZER: &str = "iLQR";
 const CONTEXT: &str = "tune control";
 
 /// How the controller's model is chosen.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    Serialize,
+    Deserialize,
+    strum::EnumString,
+    strum::Display,
+    strum::VariantNames,
+)]
 #[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case")]
 pub enum Mode {
     /// One joint space: model, cost and optimizer.
     EndToEnd,
@@ -105,53 +117,26 @@ pub enum Mode {
     TwoStage,
 }
 
-impl std::str::FromStr for Mode {
-    type Err = Error;
-    fn from_str(s: &str) -> Result<Self> {
-        match s {
-            "end-to-end" => Ok(Mode::EndToEnd),
-            "two-stage" => Ok(Mode::TwoStage),
-            other => Err(Error::invalid(
-                CONTEXT,
-                "mode",
-                format!("`{other}` is not end-to-end or two-stage"),
-            )),
-        }
-    }
-}
-
-impl std::fmt::Display for Mode {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            Mode::EndToEnd => "end-to-end",
-            Mode::TwoStage => "two-stage",
-        })
-    }
-}
-
 /// The initial design of the controller's BO.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    Serialize,
+    Deserialize,
+    strum::EnumString,
+    strum::Display,
+    strum::VariantNames,
+)]
 #[serde(rename_all = "snake_case")]
+#[strum(serialize_all = "snake_case")]
 pub enum Init {
     /// Sobol points, SMAC's size rule (min(10·#hyperparameters, iterations / 4)).
     Sobol,
     /// Only the default configuration.
     Default,
-}
-
-impl std::str::FromStr for Init {
-    type Err = Error;
-    fn from_str(s: &str) -> Result<Self> {
-        match s {
-            "sobol" => Ok(Init::Sobol),
-            "default" => Ok(Init::Default),
-            other => Err(Error::invalid(
-                CONTEXT,
-                "init",
-                format!("`{other}` is not sobol or default"),
-            )),
-        }
-    }
 }
 
 /// What a control-tuning run was asked to do. Everything but `iterations` must match on
@@ -243,7 +228,7 @@ pub struct Split {
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct RunManifest {
+pub struct ControlRunManifest {
     pub format: String,
     pub version: u32,
     pub mpcfolio_version: String,

@@ -150,7 +150,11 @@ pub fn check_system(
     Ok(())
 }
 
-pub(super) fn compare_manifests(context: &str, old: &RunManifest, new: &RunManifest) -> Result<()> {
+pub(super) fn compare_manifests(
+    context: &str,
+    old: &ControlRunManifest,
+    new: &ControlRunManifest,
+) -> Result<()> {
     let same = |field: &str, a: String, b: String| -> Result<()> {
         if a == b {
             Ok(())
@@ -209,7 +213,7 @@ pub(super) fn json<T: Serialize>(value: &T) -> String {
 
 /// Creates or reopens the run directory: checks a resumed run's arguments, takes the lock,
 /// writes `run.json` (a larger `iterations` is recorded).
-pub(super) fn open_run(dir: &Path, resume: bool, manifest: &RunManifest) -> Result<DirLock> {
+pub(super) fn open_run(dir: &Path, resume: bool, manifest: &ControlRunManifest) -> Result<DirLock> {
     let run_path = dir.join("run.json");
     let context = run_path.display().to_string();
     if run_path.exists() {
@@ -221,7 +225,7 @@ pub(super) fn open_run(dir: &Path, resume: bool, manifest: &RunManifest) -> Resu
                  run directory",
             ));
         }
-        let old: RunManifest = read_json(&run_path)?;
+        let old: ControlRunManifest = read_json(&run_path)?;
         if old.format != RUN_FORMAT {
             return Err(Error::invalid(
                 &context,

@@ -253,7 +253,7 @@ pub(super) fn best<'a>(
 }
 
 pub(super) fn record_of(
-    opt: &Optimizer,
+    opt: &BoOptimizer,
     result: JobResult,
     system: &System,
     fixed_class: Option<&str>,

@@ -8,7 +8,7 @@ use mpcfolio_core::control::{Task, TaskScore};
 use mpcfolio_core::plugin::{Benchmark, Simulator};
 use mpcfolio_core::rng::Rng;
 use mpcfolio_core::{Error, Result};
-use mpcfolio_sim_mujoco::{Model, MujocoSimulator};
+use mpcfolio_sim_mujoco::{MjModel, MujocoSimulator};
 use rand::Rng as _;
 use std::sync::{Arc, OnceLock};
 
@@ -56,7 +56,7 @@ impl Arm {
         } else {
             MJCF.to_string()
         };
-        let model = Model::from_xml("robot.xml", &xml)?;
+        let model = MjModel::from_xml("robot.xml", &xml)?;
         MujocoSimulator::new(&self.name, model, self.substeps, None)
     }
 

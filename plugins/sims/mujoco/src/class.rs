@@ -1,6 +1,6 @@
 //! MuJoCo as a `SimulatorClass`: opens any MJCF file, so a robot can be a file and a task.
 
-use crate::{Model, MujocoSimulator};
+use crate::{MjModel, MujocoSimulator};
 use mpcfolio_core::plugin::{Simulator, SimulatorClass};
 use mpcfolio_core::space::{ConfigSpace, Configuration, Hyperparameter};
 use mpcfolio_core::{Error, Result};
@@ -41,7 +41,7 @@ impl SimulatorClass for MujocoClass {
             .file_stem()
             .and_then(|s| s.to_str())
             .ok_or_else(|| Error::invalid(path.display().to_string(), "file name", "not UTF-8"))?;
-        let model = Model::from_file(path)?;
+        let model = MjModel::from_file(path)?;
         let default_bounds = (bound > 0.0).then_some((-bound, bound));
         Ok(Arc::new(MujocoSimulator::new(
             name,

@@ -9,7 +9,7 @@ pub mod sys;
 
 pub use class::MujocoClass;
 pub use model::HEADER_VERSION;
-pub use model::{init, last_warning, library_version, Data, Instability, Model, ObjectKind};
+pub use model::{init, last_warning, library_version, Data, Instability, MjModel, ObjectKind};
 pub use simulator::{MujocoSession, MujocoSimulator};
 
 use mpcfolio_core::plugin::{Registry, Source};

@@ -1,4 +1,4 @@
-//! Safe ownership of MuJoCo's model and data. A `Model` is immutable once shared and may be read
+//! Safe ownership of MuJoCo's model and data. A `MjModel` is immutable once shared and may be read
 //! from many threads; each thread steps its own `Data`.
 
 use crate::sys;
@@ -78,20 +78,20 @@ pub fn last_warning() -> String {
 
 const ERR_LEN: usize = 1000;
 
-pub struct Model {
+pub struct MjModel {
     ptr: NonNull<sys::mjModel>,
     source: String,
 }
 
 // SAFETY: a compiled mjModel is plain memory that MuJoCo only reads during simulation; the only
 // mutators (`set_gravity`, `set_timestep`) need `&mut self`.
-unsafe impl Send for Model {}
+unsafe impl Send for MjModel {}
 // SAFETY: as for Send: shared references only read.
-unsafe impl Sync for Model {}
+unsafe impl Sync for MjModel {}
 
-impl std::fmt::Debug for Model {
+impl std::fmt::Debug for MjModel {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Model")
+        f.debug_struct("MjModel")
             .field("source", &self.source)
             .field("nq", &self.nq())
             .field("nv", &self.nv())
@@ -100,7 +100,7 @@ impl std::fmt::Debug for Model {
     }
 }
 
-impl Drop for Model {
+impl Drop for MjModel {
     fn drop(&mut self) {
         // SAFETY: the model was made by MuJoCo's loader, is owned here alone, and every Data
         // borrowing it is gone (their lifetime is tied to `&self`).
@@ -108,9 +108,9 @@ impl Drop for Model {
     }
 }
 
-fn loaded(ptr: *mut sys::mjModel, err: &[u8], source: &str) -> Result<Model> {
+fn loaded(ptr: *mut sys::mjModel, err: &[u8], source: &str) -> Result<MjModel> {
     match NonNull::new(ptr) {
-        Some(ptr) => Ok(Model {
+        Some(ptr) => Ok(MjModel {
             ptr,
             source: source.to_string(),
         }),
@@ -122,8 +122,8 @@ fn loaded(ptr: *mut sys::mjModel, err: &[u8], source: &str) -> Result<Model> {
     }
 }
 
-impl Model {
-    pub fn from_file(path: &Path) -> Result<Model> {
+impl MjModel {
+    pub fn from_file(path: &Path) -> Result<MjModel> {
         init()?;
         let source = path.display().to_string();
         if !path.is_file() {
@@ -143,7 +143,7 @@ impl Model {
     }
 
     /// Compiles MJCF text; `name` is how errors refer to it. Files it includes are not found.
-    pub fn from_xml(name: &str, xml: &str) -> Result<Model> {
+    pub fn from_xml(name: &str, xml: &str) -> Result<MjModel> {
         init()?;
         let file_name = Path::new(name)
             .file_name()
@@ -410,7 +410,7 @@ const UNSTABLE_WARNINGS: [u32; 3] = [
 
 /// One thread's simulation state of a model.
 pub struct Data<'m> {
-    model: &'m Model,
+    model: &'m MjModel,
     ptr: NonNull<sys::mjData>,
 }
 
@@ -425,7 +425,7 @@ impl Drop for Data<'_> {
 }
 
 impl<'m> Data<'m> {
-    pub fn new(model: &'m Model) -> Result<Data<'m>> {
+    pub fn new(model: &'m MjModel) -> Result<Data<'m>> {
         // SAFETY: the model is live for 'm, which the data's lifetime is bound to.
         let ptr = unsafe { sys::mj_makeData(model.ptr.as_ptr()) };
         let ptr = NonNull::new(ptr).ok_or_else(|| {
@@ -438,7 +438,7 @@ impl<'m> Data<'m> {
         Ok(Data { model, ptr })
     }
 
-    pub fn model(&self) -> &'m Model {
+    pub fn model(&self) -> &'m MjModel {
         self.model
     }
 
@@ -628,7 +628,7 @@ impl<'m> Data<'m> {
     }
 }
 
-impl Model {
+impl MjModel {
     pub fn as_raw(&self) -> *const sys::mjModel {
         self.ptr.as_ptr()
     }

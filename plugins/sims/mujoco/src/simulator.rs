@@ -1,13 +1,13 @@
 //! The `Simulator` plugin over a shared model: one `Data` per session (thread).
 
-use crate::model::{Data, Model};
+use crate::model::{Data, MjModel};
 use mpcfolio_core::data::System;
 use mpcfolio_core::plugin::{SimSession, Simulator, StepStatus};
 use mpcfolio_core::{Error, Result};
 
 pub struct MujocoSimulator {
     name: String,
-    model: Model,
+    model: MjModel,
     system: System,
     bounds: Vec<(f64, f64)>,
     substeps: usize,
@@ -18,7 +18,7 @@ impl MujocoSimulator {
     /// `default_bounds` for data generation.
     pub fn new(
         name: &str,
-        model: Model,
+        model: MjModel,
         substeps: usize,
         default_bounds: Option<(f64, f64)>,
     ) -> Result<Self> {
@@ -61,7 +61,7 @@ impl MujocoSimulator {
         })
     }
 
-    pub fn model(&self) -> &Model {
+    pub fn model(&self) -> &MjModel {
         &self.model
     }
 

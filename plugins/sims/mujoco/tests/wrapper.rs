@@ -2,7 +2,7 @@
 //! determinism, and instability reported as data instead of a process exit.
 
 use mpcfolio_core::plugin::{Simulator, StepStatus};
-use mpcfolio_sim_mujoco::{Data, Instability, Model, MujocoSimulator, ObjectKind};
+use mpcfolio_sim_mujoco::{Data, Instability, MjModel, MujocoSimulator, ObjectKind};
 
 const PENDULUM: &str = r#"<mujoco model="pendulum">
   <option timestep="0.01" gravity="0 0 -9.81"/>
@@ -31,7 +31,7 @@ const UNSTABLE: &str = r#"<mujoco model="unstable">
 fn version_and_dimensions() {
     mpcfolio_sim_mujoco::init().unwrap();
     assert_eq!(mpcfolio_sim_mujoco::library_version(), 222);
-    let m = Model::from_xml("pendulum.xml", PENDULUM).unwrap();
+    let m = MjModel::from_xml("pendulum.xml", PENDULUM).unwrap();
     assert_eq!((m.nq(), m.nv(), m.nu(), m.na()), (1, 1, 1, 0));
     assert_eq!(m.state_names(), ["qpos.hinge", "qvel.hinge"]);
     assert_eq!(m.control_names(), ["torque"]);
@@ -51,21 +51,21 @@ fn version_and_dimensions() {
 
 #[test]
 fn load_errors_carry_mujoco_text() {
-    let e = Model::from_xml("broken.xml", "<mujoco><worldbody><body></mujoco>").unwrap_err();
+    let e = MjModel::from_xml("broken.xml", "<mujoco><worldbody><body></mujoco>").unwrap_err();
     let text = e.to_string();
     assert!(text.starts_with("broken.xml: MJCF:"), "{text}");
-    let e = Model::from_xml(
+    let e = MjModel::from_xml(
         "bad.xml",
         "<mujoco><worldbody><geom type=\"sphere\" size=\"-1\"/></worldbody></mujoco>",
     );
     assert!(e.is_err());
-    let e = Model::from_file(std::path::Path::new("/nonexistent/robot.xml")).unwrap_err();
+    let e = MjModel::from_file(std::path::Path::new("/nonexistent/robot.xml")).unwrap_err();
     assert!(e.to_string().contains("/nonexistent/robot.xml"), "{e}");
 }
 
 #[test]
 fn options_must_be_valid() {
-    let mut m = Model::from_xml("pendulum.xml", PENDULUM).unwrap();
+    let mut m = MjModel::from_xml("pendulum.xml", PENDULUM).unwrap();
     m.set_gravity([0.0, 0.0, -4.905]).unwrap();
     assert_eq!(m.gravity(), [0.0, 0.0, -4.905]);
     let e = m.set_gravity([0.0, 0.0, f64::NAN]).unwrap_err();
@@ -79,7 +79,7 @@ fn options_must_be_valid() {
 fn a_step_depends_on_state_and_control_only() {
     let sim = MujocoSimulator::new(
         "pendulum",
-        Model::from_xml("p.xml", PENDULUM).unwrap(),
+        MjModel::from_xml("p.xml", PENDULUM).unwrap(),
         5,
         None,
     )
@@ -108,7 +108,7 @@ fn a_step_depends_on_state_and_control_only() {
 
 #[test]
 fn state_round_trips_through_data() {
-    let m = Model::from_xml("p.xml", PENDULUM).unwrap();
+    let m = MjModel::from_xml("p.xml", PENDULUM).unwrap();
     let mut d = Data::new(&m).unwrap();
     d.set_state(&[0.25, -1.5]);
     let mut x = [0.0; 2];
@@ -123,7 +123,7 @@ fn state_round_trips_through_data() {
 fn instability_is_a_status_not_an_exit() {
     let sim = MujocoSimulator::new(
         "unstable",
-        Model::from_xml("u.xml", UNSTABLE).unwrap(),
+        MjModel::from_xml("u.xml", UNSTABLE).unwrap(),
         1,
         None,
     )
@@ -139,7 +139,7 @@ fn instability_is_a_status_not_an_exit() {
     }
     // The session is still usable afterwards.
     assert_eq!(s.step(&[0.0, 0.0], &[0.0], &mut next), StepStatus::Ok);
-    let m = Model::from_xml("u.xml", UNSTABLE).unwrap();
+    let m = MjModel::from_xml("u.xml", UNSTABLE).unwrap();
     let mut d = Data::new(&m).unwrap();
     d.ctrl()[0] = 1.0;
     let e = d.step(1).unwrap_err();
@@ -153,7 +153,7 @@ fn instability_is_a_status_not_an_exit() {
 #[test]
 fn many_models_and_data_load_and_drop() {
     for _ in 0..200 {
-        let m = Model::from_xml("p.xml", PENDULUM).unwrap();
+        let m = MjModel::from_xml("p.xml", PENDULUM).unwrap();
         let _d1 = Data::new(&m).unwrap();
         let _d2 = Data::new(&m).unwrap();
     }
@@ -162,13 +162,13 @@ fn many_models_and_data_load_and_drop() {
 #[test]
 fn unlimited_controls_need_bounds() {
     let xml = PENDULUM.replace(" ctrlrange=\"-2 2\" ctrllimited=\"true\"", "");
-    let e = MujocoSimulator::new("p", Model::from_xml("p.xml", &xml).unwrap(), 1, None)
+    let e = MujocoSimulator::new("p", MjModel::from_xml("p.xml", &xml).unwrap(), 1, None)
         .err()
         .unwrap();
     assert!(e.to_string().contains("ctrlrange"), "{e}");
     let s = MujocoSimulator::new(
         "p",
-        Model::from_xml("p.xml", &xml).unwrap(),
+        MjModel::from_xml("p.xml", &xml).unwrap(),
         1,
         Some((-1.0, 1.0)),
     )
@@ -199,12 +199,12 @@ fn a_mujoco_error_mid_step_returns_instead_of_exiting() {
     let (model, nstack) = (100..20_000)
         .step_by(100)
         .find_map(|n| {
-            Model::from_xml("crowded.xml", &crowded(n))
+            MjModel::from_xml("crowded.xml", &crowded(n))
                 .ok()
                 .map(|m| (m, n))
         })
         .expect("some stack size compiles");
-    let e = Model::from_xml("crowded.xml", &crowded(nstack - 100)).unwrap_err();
+    let e = MjModel::from_xml("crowded.xml", &crowded(nstack - 100)).unwrap_err();
     assert!(e.to_string().contains("Stack overflow"), "{e}");
     let mut d = Data::new(&model).unwrap();
     d.step(1).expect("apart, the boxes fit the stack");
@@ -244,7 +244,7 @@ fn out_of_range_ids_are_caught_with_the_id_and_the_count() {
         r#"<geom name="rod""#,
         r#"<site name="tip" pos="0 0 -0.5"/><geom name="rod""#,
     );
-    let m = Model::from_xml("pendulum.xml", &with_site).unwrap();
+    let m = MjModel::from_xml("pendulum.xml", &with_site).unwrap();
     assert_eq!((m.nbody(), m.nsite(), m.njnt()), (2, 1, 1));
     let mut d = Data::new(&m).unwrap();
     d.kinematics().unwrap();
