@@ -6,7 +6,6 @@ mod common;
 use common::{mpcfolio, ok, p, user_error};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 fn data(dir: &Path, name: &str, benchmark: &str, trajs: &str, seed: &str) -> PathBuf {
     let f = dir.join(name);
@@ -223,27 +222,30 @@ fn space_show_lists_the_autoselect_space() {
 fn failures_are_trials_not_crashes() {
     let tmp = tempfile::tempdir().unwrap();
     let train = data(tmp.path(), "train.npz", "cartpole-swingup", "20", "1");
-    // MLP trials cannot finish 200 epochs in 0.05 s: each is stopped and recorded as timed out.
+    // Trials whose workers hang are stopped at the time-out and recorded as timed out.
     let run = tmp.path().join("slow");
-    let o = mpcfolio(&[
-        "tune",
-        "model",
-        "--data",
-        p(&train),
-        "--models",
-        "mlp",
-        "--iters",
-        "2",
-        "--jobs",
-        "2",
-        "--timeout",
-        "0.05",
-        "--out",
-        p(&run),
-    ]);
+    let o = common::mpcfolio_with_fault(
+        "hang:evaluate:0..",
+        &[
+            "tune",
+            "model",
+            "--data",
+            p(&train),
+            "--models",
+            "mlp",
+            "--iters",
+            "2",
+            "--jobs",
+            "2",
+            "--timeout",
+            "0.5",
+            "--out",
+            p(&run),
+        ],
+    );
     assert_eq!(
         o.status.code(),
-        Some(2),
+        Some(1),
         "no trial succeeded: {}",
         String::from_utf8_lossy(&o.stderr)
     );
@@ -299,8 +301,10 @@ fn a_killed_worker_is_a_crashed_trial_and_the_run_goes_on() {
     let tmp = tempfile::tempdir().unwrap();
     let train = data(tmp.path(), "train.npz", "cartpole-swingup", "6", "1");
     let run = tmp.path().join("run");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_mpcfolio"))
-        .args([
+    // The worker of trial 1 dies of a signal mid-trial (a test hook, so no timing is involved).
+    let o = common::mpcfolio_with_fault(
+        "abort:evaluate:1",
+        &[
             "tune",
             "model",
             "--data",
@@ -315,26 +319,13 @@ fn a_killed_worker_is_a_crashed_trial_and_the_run_goes_on() {
             "default",
             "--out",
             p(&run),
-        ])
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    // The default configuration is an MLP, which trains for a while: kill its worker.
-    let tuner = child.id();
-    let worker = (0..200)
-        .find_map(|_| {
-            std::thread::sleep(std::time::Duration::from_millis(25));
-            children_of(tuner).into_iter().next()
-        })
-        .expect("a worker process starts");
-    std::thread::sleep(std::time::Duration::from_millis(100));
-    Command::new("kill")
-        .args(["-9", &worker.to_string()])
-        .status()
-        .unwrap();
-    let status = child.wait().unwrap();
-    assert!(status.success(), "the run survives its worker's death");
+        ],
+    );
+    assert!(
+        o.status.success(),
+        "the run survives its worker's death: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     let records = trials(&run);
     assert_eq!(records.len(), 6);
     let crashed: Vec<&Value> = records
@@ -343,30 +334,11 @@ fn a_killed_worker_is_a_crashed_trial_and_the_run_goes_on() {
         .collect();
     assert_eq!(crashed.len(), 1, "{records:?}");
     assert!(
-        crashed[0]["message"].as_str().unwrap().contains("signal 9"),
+        crashed[0]["message"].as_str().unwrap().contains("signal 6"),
         "{:?}",
         crashed[0]
     );
     assert!(records.iter().any(|t| t["status"] == "success"));
-}
-
-fn children_of(pid: u32) -> Vec<u32> {
-    let mut out = Vec::new();
-    for entry in std::fs::read_dir("/proc").unwrap().flatten() {
-        let Ok(child) = entry.file_name().to_string_lossy().parse::<u32>() else {
-            continue;
-        };
-        let Ok(stat) = std::fs::read_to_string(format!("/proc/{child}/stat")) else {
-            continue;
-        };
-        // Fields after the parenthesised command name: state, ppid, …
-        let after = &stat[stat.rfind(')').unwrap() + 2..];
-        let ppid: u32 = after.split(' ').nth(1).unwrap().parse().unwrap();
-        if ppid == pid {
-            out.push(child);
-        }
-    }
-    out
 }
 
 #[test]

@@ -169,8 +169,10 @@ fn resume_after_a_kill_continues_without_repeating_trials() {
     ok(&args(&d, &whole, "8"));
 
     let run = tmp.path().join("run");
+    // Trials from 3 on hang (a test hook), so the kill below always lands mid-run.
     let mut child = Command::new(env!("CARGO_BIN_EXE_mpcfolio"))
         .args(args(&d, &run, "8"))
+        .env("MPCFOLIO_TEST_FAULT", "hang:control:3..")
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()

@@ -12,6 +12,16 @@ pub fn mpcfolio(args: &[&str]) -> Output {
         .expect("the binary runs")
 }
 
+/// The binary with `MPCFOLIO_TEST_FAULT` set: its workers hang or abort on chosen jobs (see
+/// `mpcfolio_core::tune::worker::TestFault`), so a test needs no timing.
+pub fn mpcfolio_with_fault(fault: &str, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mpcfolio"))
+        .args(args)
+        .env("MPCFOLIO_TEST_FAULT", fault)
+        .output()
+        .expect("the binary runs")
+}
+
 pub fn ok(args: &[&str]) -> String {
     let o = mpcfolio(args);
     assert!(

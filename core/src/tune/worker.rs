@@ -293,6 +293,7 @@ fn panic_text(panic: &Box<dyn std::any::Any + Send>) -> String {
 
 /// The worker process's loop: one job per input line, one result per output line.
 pub fn serve(registry: &Registry, input: impl BufRead, mut output: impl Write) -> Result<()> {
+    let fault = TestFault::from_env()?;
     let mut cache = None;
     for line in input.lines() {
         let line = line.map_err(|e| Error::io("<worker stdin>", e))?;
@@ -302,6 +303,9 @@ pub fn serve(registry: &Registry, input: impl BufRead, mut output: impl Write) -
         let job: Job = serde_json::from_str(&line).map_err(|e| {
             Error::invalid("worker", "job", format!("unreadable job ({e}): {line}"))
         })?;
+        if let Some(fault) = &fault {
+            fault.inject(&job);
+        }
         let started = Instant::now();
         let (outcome, control) = run_job_measured(registry, &job, &mut cache);
         let result = JobResult {
@@ -319,6 +323,91 @@ pub fn serve(registry: &Registry, input: impl BufRead, mut output: impl Write) -
             .map_err(|e| Error::io("<worker stdout>", e))?;
     }
     Ok(())
+}
+
+/// The variable of [`TestFault`].
+pub const TEST_FAULT_VAR: &str = "MPCFOLIO_TEST_FAULT";
+
+/// Fault injection for end-to-end tests, so that none depends on timing: with
+/// `MPCFOLIO_TEST_FAULT=ACTION:KIND:IDS` a worker makes the jobs of that kind (`evaluate`,
+/// `fit`, `control`) with those ids (`3`, `1,4` or `2..` for 2 and after) hang until their
+/// time-out (`hang`) or die of a signal (`abort`), as a slow trial or a crash would. Unset, it
+/// costs one environment lookup per worker.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TestFault {
+    hang: bool,
+    kind: String,
+    ids: Vec<u64>,
+    from: Option<u64>,
+}
+
+impl TestFault {
+    fn from_env() -> Result<Option<TestFault>> {
+        match std::env::var(TEST_FAULT_VAR) {
+            Ok(text) => TestFault::parse(&text).map(Some),
+            Err(_) => Ok(None),
+        }
+    }
+
+    pub fn parse(text: &str) -> Result<TestFault> {
+        let bad = || {
+            Error::invalid(
+                TEST_FAULT_VAR,
+                text,
+                "expected ACTION:KIND:IDS, e.g. hang:evaluate:2.. or abort:control:0,3",
+            )
+        };
+        let mut parts = text.splitn(3, ':');
+        let (Some(action), Some(kind), Some(ids)) = (parts.next(), parts.next(), parts.next())
+        else {
+            return Err(bad());
+        };
+        let hang = match action {
+            "hang" => true,
+            "abort" => false,
+            _ => return Err(bad()),
+        };
+        if !["evaluate", "fit", "control"].contains(&kind) {
+            return Err(bad());
+        }
+        let (ids, from) = match ids.strip_suffix("..") {
+            Some(from) => (Vec::new(), Some(from.parse().map_err(|_| bad())?)),
+            None => (
+                ids.split(',')
+                    .map(|id| id.parse().map_err(|_| bad()))
+                    .collect::<Result<_>>()?,
+                None,
+            ),
+        };
+        Ok(TestFault {
+            hang,
+            kind: kind.to_string(),
+            ids,
+            from,
+        })
+    }
+
+    fn applies(&self, job: &Job) -> bool {
+        let kind = match job {
+            Job::Evaluate { .. } => "evaluate",
+            Job::Fit { .. } | Job::FitSubset { .. } => "fit",
+            Job::Control(_) => "control",
+        };
+        let id = job.id();
+        kind == self.kind && (self.ids.contains(&id) || self.from.is_some_and(|from| id >= from))
+    }
+
+    fn inject(&self, job: &Job) {
+        if !self.applies(job) {
+            return;
+        }
+        if self.hang {
+            loop {
+                std::thread::sleep(Duration::from_secs(3600));
+            }
+        }
+        std::process::abort();
+    }
 }
 
 /// The longest time limit a unit may have: a week (past it, deadlines overflow the clock).
@@ -635,6 +724,47 @@ impl Drop for WorkerPool {
             if self.slots[slot].is_some() {
                 self.retire(slot, true);
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn test_faults_parse_and_pick_their_jobs() {
+        let job = |id| Job::Evaluate {
+            id,
+            class: "ARX".into(),
+            config: Configuration::with_capacity(0),
+            data: DataRef {
+                path: PathBuf::from("d.npz"),
+                hash: String::new(),
+            },
+            protocol: Protocol::Holdout {
+                fraction: 0.5,
+                seed: 0,
+            },
+            horizon: 1,
+            seed: 0,
+        };
+        let from = TestFault::parse("hang:evaluate:2..").unwrap();
+        assert!(!from.applies(&job(1)) && from.applies(&job(2)) && from.applies(&job(9)));
+        let listed = TestFault::parse("abort:evaluate:0,3").unwrap();
+        assert!(listed.applies(&job(3)) && !listed.applies(&job(2)));
+        assert!(!TestFault::parse("abort:control:0")
+            .unwrap()
+            .applies(&job(0)));
+        for bad in [
+            "hang",
+            "hang:evaluate",
+            "explode:evaluate:1",
+            "hang:train:1",
+            "hang:fit:x",
+        ] {
+            let e = TestFault::parse(bad).unwrap_err().to_string();
+            assert!(e.starts_with(TEST_FAULT_VAR), "{e}");
         }
     }
 }
