@@ -76,7 +76,7 @@ fn score(a: ScoreArgs) -> Result<()> {
     use mpcfolio_core::tune::model_tuner::select_classes;
     use mpcfolio_core::tune::worker::{DataRef, Executor, Job};
     let registry = crate::wiring::registry()?;
-    mpcfolio_core::tune::worker::time_limit(a.timeout, "--timeout")?;
+    crate::cli::tune::check_workers(1, a.timeout)?;
     let (context, json) = read_config_arg(&a.config)?;
     let space = autoselect_space(&select_classes(&registry, &["all".to_string()])?)?;
     // Missing hyperparameters take their defaults, so `{"model": "MLP"}` is the default MLP.

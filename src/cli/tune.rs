@@ -6,6 +6,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use mpcfolio_core::bo::optimizer::InitialDesign;
 use mpcfolio_core::control::controller_file::StateBound;
 use mpcfolio_core::data::read_npz;
+use mpcfolio_core::portfolio::warm_start::{portfolio_members, warm_start, PortfolioSource};
 use mpcfolio_core::portfolio::Portfolio;
 use mpcfolio_core::tune::autoselect::autoselect_space;
 use mpcfolio_core::tune::control_tuner::{
@@ -13,9 +14,7 @@ use mpcfolio_core::tune::control_tuner::{
     Transformers,
 };
 use mpcfolio_core::tune::evaluate::Protocol;
-use mpcfolio_core::tune::model_tuner::{
-    fit_portfolio, select_classes, tune_models, ModelTuningSpec,
-};
+use mpcfolio_core::tune::model_tuner::{select_classes, tune_models, ModelTuningSpec};
 use mpcfolio_core::tune::worker::WorkerPool;
 use mpcfolio_core::{Error, Result};
 use std::path::{Path, PathBuf};
@@ -194,6 +193,7 @@ const MODEL_FLAGS: &[(&str, &str)] = &[
     ("horizon", "--horizon"),
     ("folds", "--folds"),
     ("jobs", "--jobs"),
+    ("portfolio_size", "--portfolio-size"),
 ];
 
 const CONTROL_FLAGS: &[(&str, &str)] = &[
@@ -210,6 +210,7 @@ const CONTROL_FLAGS: &[(&str, &str)] = &[
     ("horizon", "--horizon"),
     ("folds", "--folds"),
     ("jobs", "--jobs"),
+    ("portfolio_size", "--portfolio-size"),
 ];
 
 pub fn run(cmd: TuneCommand) -> Result<()> {
@@ -225,15 +226,18 @@ pub fn run(cmd: TuneCommand) -> Result<()> {
     }
 }
 
+/// `--jobs` and `--timeout` checked (once, in core) before anything starts.
+pub(crate) fn check_workers(jobs: usize, timeout: f64) -> Result<std::time::Duration> {
+    mpcfolio_core::tune::worker::check_pool(jobs, timeout)
+        .map_err(|e| e.with_names(&[("jobs", "--jobs"), ("timeout", "--timeout")]))
+}
+
 /// Worker processes of this binary (`mpcfolio worker`), their stderr appended to
 /// `out/workers.log`. Each gets cores / jobs threads for its own parallel work (a trial's
 /// surrogates, MPPI's rollouts), so `--jobs` workers do not oversubscribe the cores; an
 /// explicit `RAYON_NUM_THREADS` is passed on unchanged.
 pub(crate) fn worker_pool(out: &std::path::Path, jobs: usize, timeout: f64) -> Result<WorkerPool> {
-    if jobs == 0 {
-        return Err(Error::invalid("workers", "--jobs", "must be at least 1"));
-    }
-    let limit = mpcfolio_core::tune::worker::time_limit(timeout, "--timeout")?;
+    let limit = check_workers(jobs, timeout)?;
     // Only now, with the arguments checked, is anything created.
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let log_path = out.join("workers.log");
@@ -272,14 +276,7 @@ pub(crate) fn worker_pool(out: &std::path::Path, jobs: usize, timeout: f64) -> R
 fn tune_control_command(a: ControlArgs) -> Result<()> {
     let registry = crate::wiring::registry()?;
     let (mode, init) = (a.mode, a.init);
-    mpcfolio_core::tune::worker::time_limit(a.timeout, "--timeout")?;
-    if a.jobs == 0 {
-        return Err(Error::invalid(
-            "tune control",
-            "--jobs",
-            "must be at least 1",
-        ));
-    }
+    check_workers(a.jobs, a.timeout)?;
     // Each bootstrap surrogate is a model fit (documented in the README).
     mpcfolio_core::fsutil::check_cap(a.bootstraps as u128, 1000, "tune control", "--bootstraps")?;
     let bench = registry
@@ -291,8 +288,11 @@ fn tune_control_command(a: ControlArgs) -> Result<()> {
     let optimizers = select_optimizers(&registry, &a.optimizers)?;
     let data = read_npz(&a.data)?;
     check_system(&data, &a.data, &a.benchmark, &system)?;
-    let (portfolio, mut notes) =
-        portfolio_members(&a.portfolio, a.portfolio_size, &data.content_hash())?;
+    let (portfolio, mut notes) = portfolio_members(
+        PortfolioSource::named(&a.portfolio, default_portfolio()?),
+        a.portfolio_size,
+        &data.content_hash(),
+    )?;
     let spec = ControlTuningSpec {
         benchmark: bench.name().to_string(),
         mode,
@@ -464,7 +464,7 @@ fn tune_model(a: ModelArgs) -> Result<()> {
     let classes = select_classes(&registry, &a.models)?;
     let space = autoselect_space(&classes)?;
     let data = read_npz(&a.data)?;
-    mpcfolio_core::tune::worker::time_limit(a.timeout, "--timeout")?;
+    check_workers(a.jobs, a.timeout)?;
     let protocol = a.eval.protocol(a.seed);
     // Fold and horizon checks before any worker starts.
     mpcfolio_core::tune::evaluate::splits(&protocol, data.trajectories().len())
@@ -495,7 +495,7 @@ fn tune_model(a: ModelArgs) -> Result<()> {
         )),
     };
     let (start, notes) = warm_start(
-        &a.portfolio,
+        PortfolioSource::named(&a.portfolio, default_portfolio()?),
         a.portfolio_size,
         a.strict,
         &space,
@@ -650,123 +650,4 @@ pub(crate) fn default_portfolio() -> Result<Option<Portfolio>> {
     embedded::DEFAULT_PORTFOLIO
         .map(|text| Portfolio::from_json_str(text, "the default portfolio"))
         .transpose()
-}
-
-/// What a warm start takes from a portfolio: its members (name, configuration) and a label
-/// for the run.
-pub(crate) struct PortfolioStart {
-    pub members: Vec<(String, serde_json::Value)>,
-    pub label: String,
-}
-
-/// The first `size` members of the portfolio that `which` names (`default`, a file, or `none`
-/// for no warm start), with notes for the user (a missing default, a short portfolio, data
-/// that the portfolio was built on), to print once the run has passed its checks.
-pub(crate) fn portfolio_members(
-    which: &str,
-    size: usize,
-    data_hash: &str,
-) -> Result<(Option<PortfolioStart>, Vec<String>)> {
-    if size == 0 {
-        return Err(Error::invalid(
-            "tune",
-            "--portfolio-size",
-            "must be at least 1 (use --portfolio none for no warm start)",
-        ));
-    }
-    let mut notes = Vec::new();
-    let (p, source) = match which {
-        "none" => return Ok((None, notes)),
-        "default" => match default_portfolio()? {
-            Some(p) => (p, "default".to_string()),
-            None => {
-                notes.push(
-                    "note: this build ships no default portfolio yet (portfolios/default/portfolio.json \
-                     is built by `mpcfolio meta run portfolios/default-meta`); starting from \
-                     the --init design"
-                        .to_string(),
-                );
-                return Ok((None, notes));
-            }
-        },
-        file => (Portfolio::read(Path::new(file))?, file.to_string()),
-    };
-    if let Some(d) = leaked_dataset(&p, data_hash) {
-        notes.push(format!(
-            "note: these data are `{d}`, one of the datasets the portfolio {source} was built \
-             on: a result on them is not a fair test of the warm start"
-        ));
-    }
-    let total = p.members.len();
-    if size > total {
-        notes.push(format!(
-            "note: --portfolio-size {size} is larger than the portfolio {source} ({total} \
-             members): using all {total}"
-        ));
-    }
-    let mut members = Vec::new();
-    for (i, m) in p.members.iter().take(size).enumerate() {
-        let config = m.config.clone().ok_or_else(|| {
-            Error::invalid(
-                &source,
-                format!("member {i} (`{}`)", m.name),
-                "has no configuration",
-            )
-        })?;
-        members.push((m.name.clone(), config));
-    }
-    let label = format!("{source} (first {} of {total} members)", members.len());
-    Ok((Some(PortfolioStart { members, label }), notes))
-}
-
-/// The configurations a run starts with and the label of their portfolio.
-pub(crate) type FittedStart = (Vec<mpcfolio_core::space::Configuration>, String);
-
-/// The members a model-tuning run evaluates first: [`portfolio_members`] that fit `space`;
-/// a member that does not is skipped with a warning note, or refused with `strict`. The notes
-/// come back also when there is no warm start.
-pub(crate) fn warm_start(
-    which: &str,
-    size: usize,
-    strict: bool,
-    space: &mpcfolio_core::space::ConfigSpace,
-    data_hash: &str,
-) -> Result<(Option<FittedStart>, Vec<String>)> {
-    let (start, mut notes) = portfolio_members(which, size, data_hash)?;
-    let Some(PortfolioStart { members, label, .. }) = start else {
-        return Ok((None, notes));
-    };
-    let configs: Vec<serde_json::Value> = members.iter().map(|(_, c)| c.clone()).collect();
-    let (fit, skipped) = fit_portfolio(space, &configs);
-    for (i, why) in &skipped {
-        let name = &members[*i].0;
-        if strict {
-            return Err(Error::invalid(
-                &label,
-                format!("member {i} (`{name}`)"),
-                why.clone(),
-            ));
-        }
-        notes.push(format!(
-            "warning: portfolio {label}: member {i} (`{name}`) does not fit the space and is \
-             skipped: {why}"
-        ));
-    }
-    if fit.is_empty() {
-        return Err(Error::invalid(
-            &label,
-            "members",
-            "none of the members fits the space of the chosen --models",
-        ));
-    }
-    Ok((Some((fit, label)), notes))
-}
-
-/// The name of the dataset the portfolio was built on whose hash is `data_hash`, if any.
-fn leaked_dataset(p: &Portfolio, data_hash: &str) -> Option<String> {
-    let datasets = p.provenance.meta.as_ref()?["plan"]["datasets"].as_array()?;
-    datasets
-        .iter()
-        .find(|d| d["hash"].as_str() == Some(data_hash))
-        .and_then(|d| d["name"].as_str().map(str::to_string))
 }

@@ -45,6 +45,7 @@
 pub mod file;
 pub mod greedy;
 pub mod matrix;
+pub mod warm_start;
 
 pub use file::{BuildOptions, Member, Portfolio, Provenance, FORMAT, FORMAT_VERSION};
 pub use greedy::{GreedyOptions, GreedyResult, TieBreak};

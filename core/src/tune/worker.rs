@@ -325,6 +325,15 @@ pub fn serve(registry: &Registry, input: impl BufRead, mut output: impl Write) -
     Ok(())
 }
 
+/// Checks what a pool of workers is asked for: at least one worker (`jobs`) and a time limit
+/// per unit as [`time_limit`] (`timeout`, in seconds).
+pub fn check_pool(jobs: usize, timeout_s: f64) -> Result<Duration> {
+    if jobs == 0 {
+        return Err(Error::invalid("workers", "jobs", "must be at least 1"));
+    }
+    time_limit(timeout_s, "timeout")
+}
+
 /// The variable of [`TestFault`].
 pub const TEST_FAULT_VAR: &str = "MPCFOLIO_TEST_FAULT";
 
@@ -509,9 +518,7 @@ impl WorkerPool {
         timeout: Duration,
         spawn: Box<dyn Fn() -> Command + Send>,
     ) -> Result<Self> {
-        if jobs == 0 {
-            return Err(Error::invalid("worker pool", "jobs", "must be at least 1"));
-        }
+        check_pool(jobs, timeout.as_secs_f64())?;
         let (sender, lines) = channel();
         Ok(WorkerPool {
             spawn,
