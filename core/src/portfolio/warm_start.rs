@@ -16,7 +16,7 @@ pub enum PortfolioSource {
     /// No warm start.
     None,
     /// The portfolio this build ships (`None` when it ships none yet).
-    Default(Option<Portfolio>),
+    Default(Option<Box<Portfolio>>),
     File(PathBuf),
 }
 
@@ -25,7 +25,7 @@ impl PortfolioSource {
     pub fn named(which: &str, shipped: Option<Portfolio>) -> PortfolioSource {
         match which {
             "none" => PortfolioSource::None,
-            "default" => PortfolioSource::Default(shipped),
+            "default" => PortfolioSource::Default(shipped.map(Box::new)),
             file => PortfolioSource::File(PathBuf::from(file)),
         }
     }
@@ -57,7 +57,7 @@ pub fn portfolio_members(
     let mut notes = Vec::new();
     let (p, source) = match source {
         PortfolioSource::None => return Ok((None, notes)),
-        PortfolioSource::Default(Some(p)) => (p, "default".to_string()),
+        PortfolioSource::Default(Some(p)) => (*p, "default".to_string()),
         PortfolioSource::Default(None) => {
             notes.push(
                 "note: this build ships no default portfolio yet (portfolios/default/portfolio.json \
