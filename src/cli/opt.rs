@@ -3,16 +3,12 @@
 //! between (or during) calls never loses or corrupts a trial.
 
 use clap::{Args, Subcommand};
-use mpcfolio_core::bo::optimizer::{BoOptimizer, InitialDesign, Origin, Settings, Status};
-use mpcfolio_core::fsutil::write_atomic_bytes;
+use mpcfolio_core::bo::optimizer::{InitialDesign, Settings, Status};
+use mpcfolio_core::bo::run_dir::read_space;
+use mpcfolio_core::bo::run_dir::OptRun;
 use mpcfolio_core::portfolio::Portfolio;
-use mpcfolio_core::space::{ConfigSpace, Configuration};
-use mpcfolio_core::tune::store::{read_records, DirLock, JsonLog};
 use mpcfolio_core::{number, Error, Result};
-use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
-
-const RUN_FORMAT: &str = "mpcfolio-opt-run";
 
 #[derive(Subcommand, Debug)]
 pub enum OptCommand {
@@ -78,131 +74,6 @@ pub struct TellArgs {
     status: Status,
 }
 
-#[derive(Serialize, Deserialize)]
-struct RunFile {
-    format: String,
-    version: u32,
-    mpcfolio_version: String,
-    space_source: String,
-    settings: Settings,
-}
-
-#[derive(Serialize, Deserialize)]
-#[serde(tag = "event", rename_all = "snake_case")]
-enum Event {
-    Ask {
-        id: u64,
-        config: Configuration,
-        origin: Origin,
-        unix_time: f64,
-    },
-    Tell {
-        id: u64,
-        status: Status,
-        #[serde(skip_serializing_if = "Option::is_none")]
-        cost: Option<f64>,
-        unix_time: f64,
-    },
-    Known {
-        id: u64,
-        config: Configuration,
-        status: Status,
-        #[serde(skip_serializing_if = "Option::is_none")]
-        cost: Option<f64>,
-        unix_time: f64,
-    },
-}
-
-fn now() -> f64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0.0, |d| d.as_secs_f64())
-}
-
-pub fn read_json(path: &Path) -> Result<serde_json::Value> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    serde_json::from_str(&text)
-        .map_err(|e| Error::invalid(path.display().to_string(), "JSON", e.to_string()))
-}
-
-pub fn read_space(path: &Path) -> Result<ConfigSpace> {
-    ConfigSpace::from_any_json(&read_json(path)?).map_err(|e| e.in_file(path))
-}
-
-/// A run directory opened under its lock, with the optimiser rebuilt from the log.
-struct Run {
-    _lock: DirLock,
-    log: JsonLog,
-    optimizer: BoOptimizer,
-}
-
-impl Run {
-    fn open(dir: &Path) -> Result<Run> {
-        check_run_dir(dir)?;
-        let lock = DirLock::acquire(dir)?;
-        let (log, events) = JsonLog::open::<Event>(&dir.join("trials.jsonl"))?;
-        Ok(Run {
-            optimizer: replay(dir, events)?,
-            _lock: lock,
-            log,
-        })
-    }
-}
-
-fn check_run_dir(dir: &Path) -> Result<()> {
-    if dir.join("run.json").exists() {
-        Ok(())
-    } else {
-        Err(Error::invalid(
-            dir.display().to_string(),
-            "run.json",
-            "missing: not a run directory (create one with `mpcfolio opt init`)",
-        ))
-    }
-}
-
-/// The optimiser of a run directory, rebuilt from its settings and the events of its log.
-fn replay(dir: &Path, events: Vec<Event>) -> Result<BoOptimizer> {
-    let run_path = dir.join("run.json");
-    let run: RunFile = serde_json::from_value(read_json(&run_path)?)
-        .map_err(|e| Error::invalid(run_path.display().to_string(), "run", e.to_string()))?;
-    if run.format != RUN_FORMAT {
-        return Err(Error::invalid(
-            run_path.display().to_string(),
-            "format",
-            format!("`{}` is not {RUN_FORMAT}", run.format),
-        ));
-    }
-    let space = read_space(&dir.join("space.json"))?;
-    let mut optimizer = BoOptimizer::new(space, run.settings)?;
-    let log_path = dir.join("trials.jsonl");
-    let at = |i: usize, e: Error| {
-        Error::invalid(
-            log_path.display().to_string(),
-            format!("line {}", i + 1),
-            e.to_string(),
-        )
-    };
-    for (i, event) in events.into_iter().enumerate() {
-        match event {
-            Event::Ask {
-                id, config, origin, ..
-            } => optimizer.restore_proposal(id, &config, origin),
-            Event::Tell {
-                id, status, cost, ..
-            } => optimizer.tell(id, status, cost),
-            Event::Known {
-                config,
-                status,
-                cost,
-                ..
-            } => optimizer.tell_known(&config, status, cost).map(|_| ()),
-        }
-        .map_err(|e| at(i, e))?;
-    }
-    Ok(optimizer)
-}
-
 pub fn run(cmd: OptCommand) -> Result<()> {
     match cmd {
         OptCommand::Init(a) => init(a),
@@ -216,15 +87,9 @@ pub fn run(cmd: OptCommand) -> Result<()> {
             }
             // Documented in the README: one call proposes at most this many.
             mpcfolio_core::fsutil::check_cap(n as u128, 100_000, "opt ask", "--n")?;
-            let mut run = Run::open(&dir)?;
+            let mut run = OptRun::open(&dir)?;
             for _ in 0..n {
-                let trial = run.optimizer.ask()?;
-                run.log.append(&Event::Ask {
-                    id: trial.id,
-                    config: trial.config.clone(),
-                    origin: trial.origin,
-                    unix_time: now(),
-                })?;
+                let trial = run.ask()?;
                 println!(
                     "{}",
                     serde_json::json!({"id": trial.id, "config": trial.config.to_json()})
@@ -233,38 +98,23 @@ pub fn run(cmd: OptCommand) -> Result<()> {
             Ok(())
         }
         OptCommand::Tell(a) => {
-            let mut run = Run::open(&a.dir)?;
+            let mut run = OptRun::open(&a.dir)?;
             match (a.id, &a.config) {
                 (Some(id), None) => {
-                    run.optimizer
-                        .tell(id, a.status, a.cost)
+                    run.tell(id, a.status, a.cost)
                         .map_err(|e| e.in_file(&a.dir))?;
-                    run.log.append(&Event::Tell {
-                        id,
-                        status: a.status,
-                        cost: a.cost,
-                        unix_time: now(),
-                    })?;
                 }
                 (None, Some(text)) => {
                     let json: serde_json::Value = serde_json::from_str(text)
                         .map_err(|e| Error::invalid("opt tell", "--config", e.to_string()))?;
                     let config = run
-                        .optimizer
+                        .optimizer()
                         .space()
                         .configuration_from_json(&json)
                         .map_err(|e| Error::invalid("opt tell", "--config", e.to_string()))?;
                     let id = run
-                        .optimizer
-                        .tell_known(&config, a.status, a.cost)
+                        .tell_known(config, a.status, a.cost)
                         .map_err(|e| e.in_file(&a.dir))?;
-                    run.log.append(&Event::Known {
-                        id,
-                        config,
-                        status: a.status,
-                        cost: a.cost,
-                        unix_time: now(),
-                    })?;
                     println!("{}", serde_json::json!({"id": id}));
                 }
                 _ => unreachable!("clap requires exactly one of --id and --config"),
@@ -326,33 +176,7 @@ fn init(a: InitArgs) -> Result<()> {
         },
     };
     let settings = Settings::new(a.seed, design);
-    // Building the optimiser checks the settings and the initial design against the space.
-    BoOptimizer::new(space.clone(), settings.clone())?;
-    if a.dir.join("run.json").exists() {
-        return Err(Error::invalid(
-            a.dir.display().to_string(),
-            "run.json",
-            "exists already: this directory holds a run",
-        ));
-    }
-    std::fs::create_dir_all(&a.dir).map_err(|e| Error::io(&a.dir, e))?;
-    let _lock = DirLock::acquire(&a.dir)?;
-    let pretty = |v: &serde_json::Value| serde_json::to_vec_pretty(v).expect("JSON serialises");
-    write_atomic_bytes(&a.dir.join("space.json"), &pretty(&space.to_json()))?;
-    std::fs::File::create(a.dir.join("trials.jsonl"))
-        .map_err(|e| Error::io(a.dir.join("trials.jsonl"), e))?;
-    // run.json last: its presence marks a complete directory.
-    let run = RunFile {
-        format: RUN_FORMAT.into(),
-        version: 1,
-        mpcfolio_version: env!("CARGO_PKG_VERSION").into(),
-        space_source: a.space.display().to_string(),
-        settings,
-    };
-    write_atomic_bytes(
-        &a.dir.join("run.json"),
-        &pretty(&serde_json::to_value(&run).expect("run serialises")),
-    )?;
+    OptRun::create(&a.dir, &space, settings, &a.space.display().to_string())?;
     println!(
         "created {} ({} hyperparameters, initial design {})",
         a.dir.display(),
@@ -362,12 +186,9 @@ fn init(a: InitArgs) -> Result<()> {
     Ok(())
 }
 
-/// Reads without the lock (a reader never waits for, or needs write access next to, a running
-/// ask or tell): records are whole lines written at once, and a torn last one is skipped.
+/// Reads without the lock (see [`OptRun::read`]).
 fn show(dir: &Path, json: bool) -> Result<()> {
-    check_run_dir(dir)?;
-    let events = read_records::<Event>(&dir.join("trials.jsonl"))?;
-    let opt = &replay(dir, events)?;
+    let opt = &OptRun::read(dir)?;
     let trials = opt.trials();
     let count = |s: Option<Status>| trials.iter().filter(|t| t.status == s).count();
     if json {

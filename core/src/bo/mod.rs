@@ -23,6 +23,7 @@ pub mod design;
 pub mod forest;
 pub mod normal;
 pub mod optimizer;
+pub mod run_dir;
 
 pub use acquisition::{
     expected_improvement, ln_expected_improvement, ln_lognormal_expected_improvement,
