@@ -17,6 +17,7 @@ use crate::bo::optimizer::Status;
 use crate::data::{read_npz, Dataset};
 use crate::fsutil::write_atomic_bytes;
 use crate::plugin::{ModelClass, Registry};
+use crate::portfolio::matrix::first_of_each_config;
 use crate::portfolio::{BuildOptions, Candidate, PerformanceMatrix, Portfolio};
 use crate::space::Configuration;
 use crate::tune::autoselect;
@@ -54,11 +55,7 @@ pub struct CandidateRecord {
     pub failure: Option<String>,
 }
 
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Duplicate {
-    pub name: String,
-    pub duplicate_of: String,
-}
+pub use crate::portfolio::matrix::Duplicate;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CandidateSet {
@@ -156,30 +153,20 @@ fn classes_of(plan: &MetaPlan, registry: &Registry) -> Result<Vec<Arc<dyn ModelC
 /// The distinct candidates in dataset order; a candidate whose configuration equals an
 /// earlier one's is dropped and listed.
 pub fn distinct(records: &[CandidateRecord]) -> CandidateSet {
-    let mut seen: HashMap<String, String> = HashMap::new();
-    let mut set = CandidateSet {
-        candidates: Vec::new(),
-        dropped_duplicates: Vec::new(),
-        failed: Vec::new(),
-    };
-    for r in records {
-        if r.failure.is_some() {
-            set.failed.push(r.name.clone());
-            continue;
-        }
-        let key = r.config.to_json().to_string();
-        match seen.get(&key) {
-            Some(first) => set.dropped_duplicates.push(Duplicate {
-                name: r.name.clone(),
-                duplicate_of: first.clone(),
-            }),
-            None => {
-                seen.insert(key, r.name.clone());
-                set.candidates.push(r.clone());
-            }
-        }
+    let (failed, usable): (Vec<&CandidateRecord>, Vec<&CandidateRecord>) =
+        records.iter().partition(|r| r.failure.is_some());
+    let configs: Vec<serde_json::Value> = usable.iter().map(|r| r.config.to_json()).collect();
+    let (keep, dropped_duplicates) = first_of_each_config(
+        usable
+            .iter()
+            .zip(&configs)
+            .map(|(r, c)| (r.name.as_str(), Some(c))),
+    );
+    CandidateSet {
+        candidates: keep.into_iter().map(|i| usable[i].clone()).collect(),
+        dropped_duplicates,
+        failed: failed.into_iter().map(|r| r.name.clone()).collect(),
     }
-    set
 }
 
 /// The cells (dataset index, candidate index) of the plan, dataset-major so a worker keeps one
@@ -242,15 +229,7 @@ fn candidate_spec(plan: &MetaPlan, classes: &[Arc<dyn ModelClass>]) -> Result<Mo
 
 /// A dataset's candidate: its best trial, or a failed record when none succeeded.
 fn candidate_of(name: &str, plan: &MetaPlan, trials: &[TrialRecord]) -> CandidateRecord {
-    let best = trials
-        .iter()
-        .filter(|t| t.status == Status::Success)
-        .min_by(|a, b| {
-            a.score
-                .unwrap_or(f64::INFINITY)
-                .total_cmp(&b.score.unwrap_or(f64::INFINITY))
-                .then(a.id.cmp(&b.id))
-        });
+    let best = crate::tune::model_tuner::best(trials.iter());
     let spent = time_spent(trials);
     let stopped_by = if trials.len() >= plan.budget.iterations {
         "iterations"
@@ -468,6 +447,9 @@ fn tune_candidate(
     progress: &mut dyn FnMut(Progress),
 ) -> Result<CandidateRecord> {
     let dir = meta.join("candidates").join(&d.name);
+    // A second read (`check_datasets` read every dataset once, to refuse a changed one before
+    // any work): seconds, against the minutes of tuning, and no dataset is held in memory
+    // for the whole pipeline.
     let data: Dataset = read_npz(&data_ref.path)?;
     match tune_models(
         &dir,

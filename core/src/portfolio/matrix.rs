@@ -83,6 +83,30 @@ fn check_names<'a>(
     Ok(seen.len())
 }
 
+/// The indices of the items to keep, in order, and the duplicates dropped: an item whose
+/// configuration equals an earlier kept one's (as JSON values, so `1` equals `1.0`) is a
+/// duplicate of it; an item without a configuration is always kept.
+pub fn first_of_each_config<'a>(
+    items: impl IntoIterator<Item = (&'a str, Option<&'a Value>)>,
+) -> (Vec<usize>, Vec<Duplicate>) {
+    let mut kept: Vec<(usize, &str, Option<&Value>)> = Vec::new();
+    let mut dropped = Vec::new();
+    for (i, (name, config)) in items.into_iter().enumerate() {
+        let earlier = config.and_then(|cfg| {
+            kept.iter()
+                .find(|(_, _, other)| other.is_some_and(|other| json_equal(cfg, other)))
+        });
+        match earlier {
+            Some((_, first, _)) => dropped.push(Duplicate {
+                name: name.to_string(),
+                duplicate_of: first.to_string(),
+            }),
+            None => kept.push((i, name, config)),
+        }
+    }
+    (kept.into_iter().map(|(i, _, _)| i).collect(), dropped)
+}
+
 impl PerformanceMatrix {
     /// Builds a matrix from rows of scores, one row per dataset, one value per candidate.
     /// Non-finite values are failed cells.
@@ -363,25 +387,11 @@ impl PerformanceMatrix {
     /// Configurations compare as JSON values with numbers compared numerically (1 = 1.0) and
     /// object keys in any order; candidates without a configuration are never dropped.
     pub fn dedup_configs(&self) -> (PerformanceMatrix, Vec<Duplicate>) {
-        let mut keep: Vec<usize> = Vec::new();
-        let mut dropped = Vec::new();
-        for (c, cand) in self.candidates.iter().enumerate() {
-            let earlier = cand.config.as_ref().and_then(|cfg| {
-                keep.iter().copied().find(|&k| {
-                    self.candidates[k]
-                        .config
-                        .as_ref()
-                        .is_some_and(|other| json_equal(cfg, other))
-                })
-            });
-            match earlier {
-                Some(k) => dropped.push(Duplicate {
-                    name: cand.name.clone(),
-                    duplicate_of: self.candidates[k].name.clone(),
-                }),
-                None => keep.push(c),
-            }
-        }
+        let (keep, dropped) = first_of_each_config(
+            self.candidates
+                .iter()
+                .map(|c| (c.name.as_str(), c.config.as_ref())),
+        );
         let candidates = keep.iter().map(|&c| self.candidates[c].clone()).collect();
         let scores = (0..self.datasets.len())
             .flat_map(|d| keep.iter().map(move |&c| (d, c)))

@@ -371,7 +371,9 @@ pub fn tune_models(
     })
 }
 
-fn best<'a>(records: impl Iterator<Item = &'a TrialRecord>) -> Option<&'a TrialRecord> {
+/// The incumbent of a run's trials: the lowest score among the successes, the earlier trial on
+/// a tie.
+pub fn best<'a>(records: impl Iterator<Item = &'a TrialRecord>) -> Option<&'a TrialRecord> {
     records
         .filter(|r| r.status == Status::Success)
         .min_by(|a, b| {
