@@ -219,9 +219,20 @@ impl Tag {
     }
 }
 
+/// The length of a leading UTF-8 byte-order mark: quick-xml skips it and counts its positions
+/// from after it, while the splices here index the whole text.
+pub(crate) fn bom_len(xml: &str) -> usize {
+    if xml.starts_with('\u{feff}') {
+        '\u{feff}'.len_utf8()
+    } else {
+        0
+    }
+}
+
 impl Outline {
     fn read(source_name: &str, xml: &str) -> Result<Self> {
         let mut reader = Reader::from_str(xml);
+        let bom = bom_len(xml);
         // The elements open at this point, with where their start tag begins.
         let mut open: Vec<(String, usize)> = Vec::new();
         let mut root: Option<(Tag, bool)> = None;
@@ -229,10 +240,10 @@ impl Outline {
         let mut options = Vec::new();
         loop {
             let event = reader.read_event().map_err(|e| {
-                let at = reader.error_position() as usize;
+                let at = reader.error_position() as usize + bom;
                 Error::invalid(source_name, "xml", format!("{}: {e}", position(xml, at)))
             })?;
-            let end = reader.buffer_position() as usize;
+            let end = reader.buffer_position() as usize + bom;
             let (start, is_empty) = match &event {
                 Event::Start(tag) => (end - tag.len() - "<>".len(), false),
                 Event::Empty(tag) => (end - tag.len() - "</>".len(), true),

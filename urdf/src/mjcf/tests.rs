@@ -571,3 +571,17 @@ fn gym_assets_round_trip() {
     assert_eq!(out, expected);
     assert_eq!(size_of(&out, "thigh_geom"), [0.0625]);
 }
+
+/// A leading byte-order mark (editors on some systems write one) shifts quick-xml's positions;
+/// the splice must still land on the attribute, and the mark stays.
+#[test]
+fn a_byte_order_mark_is_kept_and_does_not_shift_the_splice() {
+    let xml = "\u{feff}<!-- c -->\n<mujoco><option gravity=\"0 0 -9.81\"/><worldbody>\
+               <geom name=\"g\" type=\"sphere\" size=\"0.1\"/></worldbody></mujoco>\n";
+    let out = rewrite_mjcf("bom.xml", xml, &gravity([0.0, 0.0, -4.9])).unwrap();
+    assert!(out.starts_with('\u{feff}'), "{out}");
+    assert_eq!(option_gravity(&out), vec![vec![0.0, 0.0, -4.9]]);
+    let out = rewrite_mjcf("bom.xml", xml, &scale("g", 2.0)).unwrap();
+    assert_eq!(size_of(&out, "g"), vec![0.2]);
+    assert_eq!(out.replace("0.2", "0.1"), xml);
+}

@@ -1016,3 +1016,11 @@ fn scaling_errors_name_the_link_and_change_nothing() {
     scale_links("a.urdf", &mut robot, &[], 2.0).unwrap();
     assert_eq!(format!("{robot:?}"), format!("{original:?}"));
 }
+
+/// A leading byte-order mark does not shift the line and column of an error.
+#[test]
+fn a_byte_order_mark_keeps_error_positions() {
+    let text = "\u{feff}<robot name=\"r\">\n<link/></robot>";
+    let e = parse_urdf("bom.urdf", text).unwrap_err().to_string();
+    assert!(e.contains("line 2, column 1"), "{e}");
+}

@@ -136,11 +136,12 @@ impl Outline {
         let mut seen_root = false;
         let mut version_1_2 = false;
         let mut links_with_inertial = HashSet::new();
+        let bom = crate::mjcf::bom_len(text);
         loop {
             let event = reader
                 .read_event()
-                .map_err(|e| xml_error(reader.error_position() as usize, &e.to_string()))?;
-            let end = reader.buffer_position() as usize;
+                .map_err(|e| xml_error(reader.error_position() as usize + bom, &e.to_string()))?;
+            let end = reader.buffer_position() as usize + bom;
             let (tag, is_empty, start) = match &event {
                 Event::Start(tag) => (tag, false, end - tag.len() - "<>".len()),
                 Event::Empty(tag) => (tag, true, end - tag.len() - "</>".len()),
