@@ -99,8 +99,11 @@ impl Cost for Diag {
 fn steady_state_allocations(c: &mut dyn Controller, model: &dyn Model) -> usize {
     static POOL: std::sync::OnceLock<rayon::ThreadPool> = std::sync::OnceLock::new();
     let pool = POOL.get_or_init(|| {
+        // One worker: with two, a steal under load now and then makes rayon's scheduler
+        // allocate once (seen about one run in five on a loaded machine), which is the
+        // scheduler's, not the optimizer's; one worker runs the same splits deterministically.
         rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
+            .num_threads(1)
             .start_handler(|_| COUNTED.with(|c| c.set(true)))
             .build()
             .unwrap()
