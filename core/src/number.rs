@@ -1,9 +1,14 @@
 //! Numbers as people read them: Rust's `Display` writes 1e300 with 301 digits and `{:.6}` pads
 //! 1e-12 to zeros, so every number a message or table shows goes through here.
 
+/// Whether `x` reads better with an exponent: outside 1e-4 ≤ |x| < 1e9.
+fn wants_exponent(x: f64) -> bool {
+    x != 0.0 && x.is_finite() && !(1e-4..1e9).contains(&x.abs())
+}
+
 /// Shortest round-trip form, with an exponent outside 1e-4 ≤ |x| < 1e9 (`1e300`, `2.5e-7`).
 pub fn short(x: f64) -> String {
-    if x != 0.0 && x.is_finite() && !(1e-4..1e9).contains(&x.abs()) {
+    if wants_exponent(x) {
         format!("{x:e}")
     } else {
         format!("{x}")
@@ -13,7 +18,7 @@ pub fn short(x: f64) -> String {
 /// Six decimals (scores and costs in tables), with an exponent where that would hide the value
 /// or run long.
 pub fn fixed6(x: f64) -> String {
-    if x != 0.0 && x.is_finite() && !(1e-4..1e9).contains(&x.abs()) {
+    if wants_exponent(x) {
         format!("{x:.6e}")
     } else {
         format!("{x:.6}")

@@ -74,7 +74,7 @@ fn scratch_file(data: &[u8], extension: &str) -> PathBuf {
 pub fn npz(data: &[u8]) -> bool {
     let path = scratch_file(data, "npz");
     if let Ok(dataset) = read_npz(&path) {
-        let again = scratch().join(format!("{}.again.npz", path.display()));
+        let again = path.with_extension("again.npz");
         write_npz(&dataset, &again).expect("a dataset that was read can be written");
         let back = read_npz(&again).expect("a written dataset reads back");
         assert_eq!(back.trajectories(), dataset.trajectories());

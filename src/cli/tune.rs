@@ -289,7 +289,7 @@ fn tune_control_command(a: ControlArgs) -> Result<()> {
     let data = read_npz(&a.data)?;
     check_system(&data, &a.data, &a.benchmark, &system)?;
     let (portfolio, mut notes) = portfolio_members(
-        PortfolioSource::named(&a.portfolio, default_portfolio()?),
+        PortfolioSource::named(&a.portfolio, default_portfolio)?,
         a.portfolio_size,
         &data.content_hash(),
     )?;
@@ -495,7 +495,7 @@ fn tune_model(a: ModelArgs) -> Result<()> {
         )),
     };
     let (start, notes) = warm_start(
-        PortfolioSource::named(&a.portfolio, default_portfolio()?),
+        PortfolioSource::named(&a.portfolio, default_portfolio)?,
         a.portfolio_size,
         a.strict,
         &space,

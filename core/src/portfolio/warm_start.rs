@@ -21,13 +21,17 @@ pub enum PortfolioSource {
 }
 
 impl PortfolioSource {
-    /// `none`, `default` or a path, as a user writes it; `default` is the shipped one.
-    pub fn named(which: &str, shipped: Option<Portfolio>) -> PortfolioSource {
-        match which {
+    /// `none`, `default` or a path, as a user writes it; `default` is the shipped one, which
+    /// `shipped` reads only then.
+    pub fn named(
+        which: &str,
+        shipped: impl FnOnce() -> Result<Option<Portfolio>>,
+    ) -> Result<PortfolioSource> {
+        Ok(match which {
             "none" => PortfolioSource::None,
-            "default" => PortfolioSource::Default(shipped.map(Box::new)),
+            "default" => PortfolioSource::Default(shipped()?.map(Box::new)),
             file => PortfolioSource::File(PathBuf::from(file)),
-        }
+        })
     }
 }
 
