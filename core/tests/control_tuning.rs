@@ -116,7 +116,7 @@ impl Model for LinModel {
     fn state_at(&self, traj: &Trajectory, t: usize, out: &mut [f64]) {
         out.copy_from_slice(traj.state(t));
     }
-    fn predict_batch(&self, states: &[f64], controls: &[f64], out: &mut [f64]) {
+    fn predict_with(&self, states: &[f64], controls: &[f64], out: &mut [f64], _work: &mut [f64]) {
         for ((x, u), y) in states.chunks(2).zip(controls).zip(out.chunks_mut(2)) {
             for (i, r) in self.rows.iter().enumerate() {
                 y[i] = r[0] * x[0] + r[1] * x[1] + r[2] * u;
@@ -245,7 +245,7 @@ impl Model for ScaledModel {
     fn state_at(&self, traj: &Trajectory, t: usize, out: &mut [f64]) {
         out.copy_from_slice(traj.state(t));
     }
-    fn predict_batch(&self, states: &[f64], controls: &[f64], out: &mut [f64]) {
+    fn predict_with(&self, states: &[f64], controls: &[f64], out: &mut [f64], _work: &mut [f64]) {
         for ((x, u), y) in states.chunks(2).zip(controls).zip(out.chunks_mut(2)) {
             y[0] = x[0] + DT * x[1];
             y[1] = x[1] + DT * self.gain * u;

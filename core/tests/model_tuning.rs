@@ -31,7 +31,7 @@ impl Model for RidgeModel {
     fn state_at(&self, traj: &Trajectory, t: usize, out: &mut [f64]) {
         out[0] = traj.state(t)[0];
     }
-    fn predict_batch(&self, states: &[f64], controls: &[f64], out: &mut [f64]) {
+    fn predict_with(&self, states: &[f64], controls: &[f64], out: &mut [f64], _work: &mut [f64]) {
         for i in 0..states.len() {
             out[i] = self.a * states[i] + self.b * controls[i];
         }

@@ -6,7 +6,9 @@ use crate::convert::*;
 use crate::ffi::*;
 use crate::Plugins;
 use abi_stable::sabi_trait::TD_Opaque;
-use abi_stable::std_types::{RArc, RNone, ROption, RSlice, RSliceMut, RSome, RStr, RString, RVec};
+use abi_stable::std_types::{
+    RArc, RNone, ROption, RSlice, RSliceMut, RSome, RStr, RString, RVec, Tuple2,
+};
 use mpcfolio_core::control::cost::{Cost, CostDerivatives};
 use mpcfolio_core::control::Ocp;
 use mpcfolio_core::data::Trajectory;
@@ -21,11 +23,22 @@ fn err(e: impl std::fmt::Display) -> String {
     e.to_string()
 }
 
-fn check_len(what: &str, got: usize, want: usize) -> Result<(), String> {
+/// The message is formatted only on failure: these checks run on every model call.
+fn check_len(call: &str, buffer: &str, got: usize, want: usize) -> Result<(), String> {
     if got == want {
         Ok(())
     } else {
-        Err(format!("{what}: {got} values, expected {want}"))
+        Err(format!("{call} {buffer}: {got} values, expected {want}"))
+    }
+}
+
+fn check_at_least(call: &str, got: usize, want: usize) -> Result<(), String> {
+    if got >= want {
+        Ok(())
+    } else {
+        Err(format!(
+            "{call} workspace: {got} values, the model needs {want}"
+        ))
     }
 }
 
@@ -91,15 +104,17 @@ impl ExportModel {
         states: RSlice<'_, f64>,
         controls: RSlice<'_, f64>,
         mut out: RSliceMut<'_, f64>,
-        predict: impl FnOnce(&dyn Model, &[f64], &[f64], &mut [f64]),
+        mut work: RSliceMut<'_, f64>,
+        predict: impl FnOnce(&dyn Model, &[f64], &[f64], &mut [f64], &mut [f64]),
     ) -> FfiResult<()> {
         guard(what, || {
             let (d, m) = self.dims();
             let rows = states.len().checked_div(d).unwrap_or(0);
-            check_len(&format!("{what} states"), states.len(), rows * d)?;
-            check_len(&format!("{what} controls"), controls.len(), rows * m)?;
-            check_len(&format!("{what} output"), out.len(), rows * d)?;
-            predict(self.0.as_ref(), &states, &controls, &mut out);
+            check_len(what, "states", states.len(), rows * d)?;
+            check_len(what, "controls", controls.len(), rows * m)?;
+            check_len(what, "output", out.len(), rows * d)?;
+            check_at_least(what, work.len(), self.0.workspace_len(rows))?;
+            predict(self.0.as_ref(), &states, &controls, &mut out, &mut work);
             Ok(())
         })
     }
@@ -129,32 +144,51 @@ impl FfiModel for ExportModel {
             if t >= traj.len() {
                 return Err(format!("state_at: row {t} of {} rows", traj.len()));
             }
-            check_len("state_at output", out.len(), self.0.state_dim())?;
+            check_len("state_at", "output", out.len(), self.0.state_dim())?;
             self.0.state_at(&traj, t, &mut out);
             Ok(())
         })
     }
 
-    fn predict_batch(
-        &self,
-        states: RSlice<'_, f64>,
-        controls: RSlice<'_, f64>,
-        out: RSliceMut<'_, f64>,
-    ) -> FfiResult<()> {
-        self.batch("predict_batch", states, controls, out, |m, s, u, o| {
-            m.predict_batch(s, u, o)
+    fn workspace_lens(&self, rows: u64) -> FfiResult<Tuple2<u64, u64>> {
+        guard("workspace_lens", || {
+            let batch = self.0.workspace_len(rows as usize) as u64;
+            Ok(Tuple2(batch, self.0.jacobians_workspace_len() as u64))
         })
     }
 
-    fn predict_batch_f32(
+    fn predict_with(
         &self,
         states: RSlice<'_, f64>,
         controls: RSlice<'_, f64>,
         out: RSliceMut<'_, f64>,
+        work: RSliceMut<'_, f64>,
     ) -> FfiResult<()> {
-        self.batch("predict_batch_f32", states, controls, out, |m, s, u, o| {
-            m.predict_batch_f32(s, u, o)
-        })
+        self.batch(
+            "predict_with",
+            states,
+            controls,
+            out,
+            work,
+            |m, s, u, o, w| m.predict_with(s, u, o, w),
+        )
+    }
+
+    fn predict_with_f32(
+        &self,
+        states: RSlice<'_, f64>,
+        controls: RSlice<'_, f64>,
+        out: RSliceMut<'_, f64>,
+        work: RSliceMut<'_, f64>,
+    ) -> FfiResult<()> {
+        self.batch(
+            "predict_with_f32",
+            states,
+            controls,
+            out,
+            work,
+            |m, s, u, o, w| m.predict_with_f32(s, u, o, w),
+        )
     }
 
     fn parameters(&self) -> FfiResult<RString> {
@@ -174,23 +208,26 @@ impl FfiModel for ExportModel {
         })
     }
 
-    fn jacobians(
+    fn jacobians_with(
         &self,
         state: RSlice<'_, f64>,
         control: RSlice<'_, f64>,
         mut next: RSliceMut<'_, f64>,
         mut a: RSliceMut<'_, f64>,
         mut b: RSliceMut<'_, f64>,
+        mut work: RSliceMut<'_, f64>,
     ) -> FfiResult<()> {
-        guard("jacobians", || {
+        guard("jacobians_with", || {
             let (d, m) = self.dims();
-            check_len("jacobians state", state.len(), d)?;
-            check_len("jacobians control", control.len(), m)?;
-            check_len("jacobians next", next.len(), d)?;
-            check_len("jacobians ∂s⁺/∂s", a.len(), d * d)?;
-            check_len("jacobians ∂s⁺/∂u", b.len(), d * m)?;
+            let call = "jacobians_with";
+            check_len(call, "state", state.len(), d)?;
+            check_len(call, "control", control.len(), m)?;
+            check_len(call, "next", next.len(), d)?;
+            check_len(call, "∂s⁺/∂s", a.len(), d * d)?;
+            check_len(call, "∂s⁺/∂u", b.len(), d * m)?;
+            check_at_least(call, work.len(), self.0.jacobians_workspace_len())?;
             self.0
-                .jacobians(&state, &control, &mut next, &mut a, &mut b);
+                .jacobians_with(&state, &control, &mut next, &mut a, &mut b, &mut work);
             Ok(())
         })
     }
@@ -237,14 +274,14 @@ impl FfiCost for ExportCost {
         guard("stage_derivatives", || {
             let mut d = self.scratch.lock().map_err(err)?;
             let ok = self.cost.stage_derivatives(&x, &u, &mut d);
-            for (dst, src) in [
-                (&mut *lx, &d.lx),
-                (&mut *lu, &d.lu),
-                (&mut *lxx, &d.lxx),
-                (&mut *luu, &d.luu),
-                (&mut *lux, &d.lux),
+            for (name, dst, src) in [
+                ("lx", &mut *lx, &d.lx),
+                ("lu", &mut *lu, &d.lu),
+                ("lxx", &mut *lxx, &d.lxx),
+                ("luu", &mut *luu, &d.luu),
+                ("lux", &mut *lux, &d.lux),
             ] {
-                check_len("cost derivatives", dst.len(), src.len())?;
+                check_len("stage_derivatives", name, dst.len(), src.len())?;
                 dst.copy_from_slice(src);
             }
             Ok(ok)
@@ -260,8 +297,8 @@ impl FfiCost for ExportCost {
         guard("terminal_derivatives", || {
             let mut d = self.scratch.lock().map_err(err)?;
             let ok = self.cost.terminal_derivatives(&x, &mut d);
-            check_len("terminal lx", lx.len(), d.lx.len())?;
-            check_len("terminal lxx", lxx.len(), d.lxx.len())?;
+            check_len("terminal_derivatives", "lx", lx.len(), d.lx.len())?;
+            check_len("terminal_derivatives", "lxx", lxx.len(), d.lxx.len())?;
             lx.copy_from_slice(&d.lx);
             lxx.copy_from_slice(&d.lxx);
             Ok(ok)

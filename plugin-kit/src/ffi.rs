@@ -17,12 +17,14 @@
 
 use abi_stable::library::RootModule;
 use abi_stable::sabi_types::VersionStrings;
-use abi_stable::std_types::{RArc, RBox, ROption, RResult, RSlice, RSliceMut, RStr, RString, RVec};
+use abi_stable::std_types::{
+    RArc, RBox, ROption, RResult, RSlice, RSliceMut, RStr, RString, RVec, Tuple2,
+};
 use abi_stable::{declare_root_module_statics, sabi_trait, StableAbi};
 
 /// The interface version, checked by `abi_stable` at load time: another major version is
 /// refused, a newer minor version is accepted.
-pub const INTERFACE_VERSION: &str = "1.0.0";
+pub const INTERFACE_VERSION: &str = "2.0.0";
 
 /// The name of the symbol holding a plugin's `LibHeader` (`abi_stable`'s mangling of
 /// "root module loader"); `export_plugins!` defines it without needing `abi_stable` in the
@@ -133,30 +135,37 @@ pub trait FfiModel: Send + Sync {
         t: u64,
         out: RSliceMut<'_, f64>,
     ) -> FfiResult<()>;
-    fn predict_batch(
+    /// `Model::workspace_len` and `Model::jacobians_workspace_len`: [batch of `rows`, Jacobians].
+    fn workspace_lens(&self, rows: u64) -> FfiResult<Tuple2<u64, u64>>;
+    /// `Model::predict_with`, in the host's workspace.
+    fn predict_with(
         &self,
         states: RSlice<'_, f64>,
         controls: RSlice<'_, f64>,
         out: RSliceMut<'_, f64>,
+        work: RSliceMut<'_, f64>,
     ) -> FfiResult<()>;
-    /// `Model::predict_batch_f32` (single-precision products where the model has them).
-    fn predict_batch_f32(
+    /// `Model::predict_with_f32` (single-precision products where the model has them).
+    fn predict_with_f32(
         &self,
         states: RSlice<'_, f64>,
         controls: RSlice<'_, f64>,
         out: RSliceMut<'_, f64>,
+        work: RSliceMut<'_, f64>,
     ) -> FfiResult<()>;
     /// The fitted parameters as JSON text.
     fn parameters(&self) -> FfiResult<RString>;
     fn linear_form(&self) -> FfiResult<ROption<FfiLinearForm>>;
+    /// `Model::jacobians_with`, in the host's workspace.
     #[sabi(last_prefix_field)]
-    fn jacobians(
+    fn jacobians_with(
         &self,
         state: RSlice<'_, f64>,
         control: RSlice<'_, f64>,
         next: RSliceMut<'_, f64>,
         a: RSliceMut<'_, f64>,
         b: RSliceMut<'_, f64>,
+        work: RSliceMut<'_, f64>,
     ) -> FfiResult<()>;
 }
 

@@ -240,6 +240,19 @@ impl DynModel {
         }
     }
 
+    /// The plugin's scratch lengths for a batch of `rows` and for Jacobians; on an error, one
+    /// warning and none (the call that follows then fails with its own message).
+    fn workspace_lens(&self, rows: usize) -> (usize, usize) {
+        match self.ffi.workspace_lens(rows as u64) {
+            RResult::ROk(t) => (t.0 as usize, t.1 as usize),
+            RResult::RErr(e) => {
+                self.origin
+                    .warn(&format!("{} workspace_lens", self.label), &e);
+                (0, 0)
+            }
+        }
+    }
+
     pub fn new(ffi: FfiModelBox, origin: Arc<Origin>, label: &str) -> Result<Self> {
         let info = info_json(&origin, label, ffi.info())?;
         let what = format!("{label} info");
@@ -302,22 +315,38 @@ impl Model for DynModel {
         self.nan_on_error("state_at", r, out);
     }
 
-    fn predict_batch(&self, states: &[f64], controls: &[f64], out: &mut [f64]) {
-        let r = self.ffi.predict_batch(
-            RSlice::from_slice(states),
-            RSlice::from_slice(controls),
-            RSliceMut::from_mut_slice(out),
-        );
-        self.nan_on_error("predict_batch", r, out);
+    fn workspace_len(&self, rows: usize) -> usize {
+        self.workspace_lens(rows).0
     }
 
-    fn predict_batch_f32(&self, states: &[f64], controls: &[f64], out: &mut [f64]) {
-        let r = self.ffi.predict_batch_f32(
+    fn jacobians_workspace_len(&self) -> usize {
+        self.workspace_lens(1).1
+    }
+
+    fn predict_with(&self, states: &[f64], controls: &[f64], out: &mut [f64], work: &mut [f64]) {
+        let r = self.ffi.predict_with(
             RSlice::from_slice(states),
             RSlice::from_slice(controls),
             RSliceMut::from_mut_slice(out),
+            RSliceMut::from_mut_slice(work),
         );
-        self.nan_on_error("predict_batch_f32", r, out);
+        self.nan_on_error("predict_with", r, out);
+    }
+
+    fn predict_with_f32(
+        &self,
+        states: &[f64],
+        controls: &[f64],
+        out: &mut [f64],
+        work: &mut [f64],
+    ) {
+        let r = self.ffi.predict_with_f32(
+            RSlice::from_slice(states),
+            RSlice::from_slice(controls),
+            RSliceMut::from_mut_slice(out),
+            RSliceMut::from_mut_slice(work),
+        );
+        self.nan_on_error("predict_with_f32", r, out);
     }
 
     fn parameters(&self) -> serde_json::Value {
@@ -360,20 +389,22 @@ impl Model for DynModel {
         })
     }
 
-    fn jacobians(
+    fn jacobians_with(
         &self,
         state: &[f64],
         control: &[f64],
         next: &mut [f64],
         a: &mut [f64],
         b: &mut [f64],
+        work: &mut [f64],
     ) {
-        let r = self.ffi.jacobians(
+        let r = self.ffi.jacobians_with(
             RSlice::from_slice(state),
             RSlice::from_slice(control),
             RSliceMut::from_mut_slice(next),
             RSliceMut::from_mut_slice(a),
             RSliceMut::from_mut_slice(b),
+            RSliceMut::from_mut_slice(work),
         );
         if let RResult::RErr(e) = r {
             self.origin.warn(&format!("{} jacobians", self.label), &e);

@@ -3,7 +3,9 @@
 
 use crate::control::Task;
 use crate::data::{System, Trajectory};
-use crate::plugin::{Controller, Model, SimSession, SolveStatus, StepReward, StepStatus};
+use crate::plugin::{
+    Controller, Model, SimSession, SolveStatus, StepReward, StepStatus, Workspace,
+};
 use crate::{Error, Result};
 use std::time::Instant;
 
@@ -53,6 +55,7 @@ pub struct ModelPlant<'a> {
     model: &'a dyn Model,
     z: Vec<f64>,
     z_next: Vec<f64>,
+    work: Workspace,
 }
 
 impl<'a> ModelPlant<'a> {
@@ -62,6 +65,7 @@ impl<'a> ModelPlant<'a> {
             model,
             z: vec![0.0; d],
             z_next: vec![0.0; d],
+            work: Workspace::new(model, 1),
         }
     }
 }
@@ -82,7 +86,8 @@ impl Plant for ModelPlant<'_> {
         Ok(())
     }
     fn step(&mut self, u: &[f64], x_next: &mut [f64]) -> StepStatus {
-        self.model.predict_batch(&self.z, u, &mut self.z_next);
+        self.model
+            .predict_with(&self.z, u, &mut self.z_next, self.work.as_mut_slice());
         std::mem::swap(&mut self.z, &mut self.z_next);
         let n = x_next.len();
         x_next.copy_from_slice(&self.z[..n]);
@@ -314,7 +319,7 @@ impl Model for TrueDynamics {
     fn state_at(&self, traj: &Trajectory, t: usize, out: &mut [f64]) {
         out.copy_from_slice(traj.state(t));
     }
-    fn predict_batch(&self, states: &[f64], controls: &[f64], out: &mut [f64]) {
+    fn predict_with(&self, states: &[f64], controls: &[f64], out: &mut [f64], _: &mut [f64]) {
         let (n, m) = (self.system.n(), self.system.m());
         let sim = self
             .benchmark

@@ -1,7 +1,10 @@
 //! The plugin-author kit's conformance checks: any model class, built in or loaded, must pass
 //! them. Each returns a message naming the class, configuration and check that failed.
 
-use super::{finite_difference_jacobians, Model, ModelClass};
+use super::{
+    finite_difference_jacobians, finite_difference_rows, finite_difference_workspace_len, Model,
+    ModelClass,
+};
 use crate::data::Dataset;
 use crate::space::Configuration;
 
@@ -144,7 +147,20 @@ pub fn check_model_class(
             model.jacobians(s, u, &mut next, &mut a, &mut b);
             let (mut next_fd, mut a_fd, mut b_fd) =
                 (vec![0.0; d], vec![0.0; d * d], vec![0.0; d * m]);
-            finite_difference_jacobians(model.as_ref(), s, u, &mut next_fd, &mut a_fd, &mut b_fd);
+            let mut work = vec![
+                0.0;
+                finite_difference_workspace_len(d, m)
+                    + model.workspace_len(finite_difference_rows(d, m))
+            ];
+            finite_difference_jacobians(
+                model.as_ref(),
+                s,
+                u,
+                &mut next_fd,
+                &mut a_fd,
+                &mut b_fd,
+                &mut work,
+            );
             let scale = a_fd
                 .iter()
                 .chain(&b_fd)

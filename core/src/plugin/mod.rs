@@ -6,8 +6,8 @@ mod model;
 mod optimizer;
 
 pub use model::{
-    finite_difference_jacobians, padded_row, LinearForm, Model, ModelCapabilities, ModelClass,
-    Transitions,
+    finite_difference_jacobians, finite_difference_rows, finite_difference_workspace_len,
+    padded_row, scratch, LinearForm, Model, ModelCapabilities, ModelClass, Transitions, Workspace,
 };
 pub use optimizer::{ControlStep, Controller, OptimizerClass, OptimizerNeeds, SolveStatus};
 

@@ -58,13 +58,27 @@ pub trait Model: Send + Sync {
     /// The model state at row `t` of a trajectory. Rows before the first count as copies of
     /// the first state with zero control, so every t is valid (closed loops start that way).
     fn state_at(&self, traj: &Trajectory, t: usize, out: &mut [f64]);
-    /// Next model states of a batch: `states` is rows × d, `controls` rows × m, `out` rows × d.
-    fn predict_batch(&self, states: &[f64], controls: &[f64], out: &mut [f64]);
-    /// `predict_batch` with single-precision arithmetic where the model has it (an MLP's
+
+    /// Scratch values `predict_with` and `predict_with_f32` need for a batch of `rows`. The
+    /// caller owns the scratch (a `Workspace`), so a control loop allocates it once.
+    fn workspace_len(&self, rows: usize) -> usize {
+        let _ = rows;
+        0
+    }
+    /// Next model states of a batch: `states` is rows × d, `controls` rows × m, `out` rows × d,
+    /// with `work` at least `workspace_len(rows)` long. Allocates nothing.
+    fn predict_with(&self, states: &[f64], controls: &[f64], out: &mut [f64], work: &mut [f64]);
+    /// `predict_with` with single-precision arithmetic where the model has it (an MLP's
     /// matrix products: about 1e-7 relative error, twice the speed), for sampling planners
     /// whose noise dwarfs the rounding. A row's result never depends on the rest of the batch.
-    fn predict_batch_f32(&self, states: &[f64], controls: &[f64], out: &mut [f64]) {
-        self.predict_batch(states, controls, out)
+    fn predict_with_f32(
+        &self,
+        states: &[f64],
+        controls: &[f64],
+        out: &mut [f64],
+        work: &mut [f64],
+    ) {
+        self.predict_with(states, controls, out, work)
     }
     /// The fitted parameters, enough for `ModelClass::load` to rebuild the model.
     fn parameters(&self) -> serde_json::Value;
@@ -73,8 +87,39 @@ pub trait Model: Send + Sync {
         None
     }
 
-    /// Next state with its Jacobians: `a` = ∂s⁺/∂s (d×d), `b` = ∂s⁺/∂u (d×m), row-major.
-    /// The default differentiates `predict_batch` numerically (central differences).
+    /// Scratch values `jacobians_with` needs.
+    fn jacobians_workspace_len(&self) -> usize {
+        let (d, m) = (self.state_dim(), self.system().m());
+        finite_difference_workspace_len(d, m) + self.workspace_len(finite_difference_rows(d, m))
+    }
+    /// Next state with its Jacobians: `a` = ∂s⁺/∂s (d×d), `b` = ∂s⁺/∂u (d×m), row-major, with
+    /// `work` at least `jacobians_workspace_len()` long. The default differentiates
+    /// `predict_with` numerically (central differences).
+    fn jacobians_with(
+        &self,
+        state: &[f64],
+        control: &[f64],
+        next: &mut [f64],
+        a: &mut [f64],
+        b: &mut [f64],
+        work: &mut [f64],
+    ) {
+        finite_difference_jacobians(self, state, control, next, a, b, work);
+    }
+
+    /// `predict_with` with a scratch of its own: for one-off calls, not control loops.
+    fn predict_batch(&self, states: &[f64], controls: &[f64], out: &mut [f64]) {
+        let rows = states.len() / self.state_dim().max(1);
+        let mut work = vec![0.0; self.workspace_len(rows)];
+        self.predict_with(states, controls, out, &mut work)
+    }
+    /// `predict_with_f32` with a scratch of its own.
+    fn predict_batch_f32(&self, states: &[f64], controls: &[f64], out: &mut [f64]) {
+        let rows = states.len() / self.state_dim().max(1);
+        let mut work = vec![0.0; self.workspace_len(rows)];
+        self.predict_with_f32(states, controls, out, &mut work)
+    }
+    /// `jacobians_with` with a scratch of its own.
     fn jacobians(
         &self,
         state: &[f64],
@@ -83,11 +128,57 @@ pub trait Model: Send + Sync {
         a: &mut [f64],
         b: &mut [f64],
     ) {
-        finite_difference_jacobians(self, state, control, next, a, b);
+        let mut work = vec![0.0; self.jacobians_workspace_len()];
+        self.jacobians_with(state, control, next, a, b, &mut work)
     }
 }
 
-/// Central differences of `predict_batch` in one batch of 1 + 2(d + m) rows.
+/// Caller-owned scratch for a model's calls, sized once for batches of up to `rows` rows and
+/// for Jacobians; a planner keeps one per thread of work.
+#[derive(Clone, Debug, Default)]
+pub struct Workspace {
+    buf: Vec<f64>,
+}
+
+impl Workspace {
+    pub fn new<M: Model + ?Sized>(model: &M, rows: usize) -> Self {
+        let len = model
+            .workspace_len(rows)
+            .max(model.jacobians_workspace_len());
+        Workspace {
+            buf: vec![0.0; len],
+        }
+    }
+
+    pub fn as_mut_slice(&mut self) -> &mut [f64] {
+        &mut self.buf
+    }
+}
+
+/// The first `len` values of a caller's scratch, with a message naming the call when the
+/// caller sized it for a smaller batch.
+pub fn scratch<'w>(work: &'w mut [f64], len: usize, call: &str) -> &'w mut [f64] {
+    let have = work.len();
+    assert!(
+        have >= len,
+        "{call}: the workspace holds {have} values, the call needs {len}"
+    );
+    &mut work[..len]
+}
+
+/// Rows of the central-difference batch: the point and ± each of d + m coordinates.
+pub fn finite_difference_rows(d: usize, m: usize) -> usize {
+    1 + 2 * (d + m)
+}
+
+/// Scratch of `finite_difference_jacobians` beside the model's own: the batch's states,
+/// controls and predictions.
+pub fn finite_difference_workspace_len(d: usize, m: usize) -> usize {
+    finite_difference_rows(d, m) * (2 * d + m)
+}
+
+/// Central differences of `predict_with` in one batch of 1 + 2(d + m) rows; `work` is at least
+/// `finite_difference_workspace_len(d, m)` plus the model's `workspace_len` of that batch.
 pub fn finite_difference_jacobians<M: Model + ?Sized>(
     model: &M,
     state: &[f64],
@@ -95,29 +186,31 @@ pub fn finite_difference_jacobians<M: Model + ?Sized>(
     next: &mut [f64],
     a: &mut [f64],
     b: &mut [f64],
+    work: &mut [f64],
 ) {
     let (d, m) = (state.len(), control.len());
-    let rows = 1 + 2 * (d + m);
-    let mut xs = Vec::with_capacity(rows * d);
-    let mut us = Vec::with_capacity(rows * m);
+    let rows = finite_difference_rows(d, m);
+    let own = finite_difference_workspace_len(d, m);
+    scratch(work, own, "finite_difference_jacobians");
+    let (buffers, model_work) = work.split_at_mut(own);
+    let (xs, rest) = buffers.split_at_mut(rows * d);
+    let (us, out) = rest.split_at_mut(rows * m);
     let step = |v: f64| 1e-6 * v.abs().max(1.0);
-    xs.extend_from_slice(state);
-    us.extend_from_slice(control);
+    for r in 0..rows {
+        xs[r * d..(r + 1) * d].copy_from_slice(state);
+        us[r * m..(r + 1) * m].copy_from_slice(control);
+    }
     for i in 0..d + m {
-        for sign in [1.0, -1.0] {
-            let mut x = state.to_vec();
-            let mut u = control.to_vec();
+        for (k, sign) in [1.0, -1.0].into_iter().enumerate() {
+            let r = 1 + 2 * i + k;
             if i < d {
-                x[i] += sign * step(state[i]);
+                xs[r * d + i] += sign * step(state[i]);
             } else {
-                u[i - d] += sign * step(control[i - d]);
+                us[r * m + (i - d)] += sign * step(control[i - d]);
             }
-            xs.extend(x);
-            us.extend(u);
         }
     }
-    let mut out = vec![0.0; rows * d];
-    model.predict_batch(&xs, &us, &mut out);
+    model.predict_with(xs, us, out, model_work);
     next.copy_from_slice(&out[..d]);
     for i in 0..d + m {
         let h = if i < d {

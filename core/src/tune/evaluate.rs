@@ -61,11 +61,12 @@ pub fn rmse(model: &dyn Model, test: &Dataset, horizon: usize) -> Result<Rmse> {
     }
     let mut controls = vec![0.0; rows * m];
     let mut next = vec![0.0; rows * d];
+    let mut work = vec![0.0; model.workspace_len(rows)];
     for k in 0..horizon {
         for (r, &(i, t)) in starts.iter().enumerate() {
             controls[r * m..(r + 1) * m].copy_from_slice(trajs[i].control(t + k));
         }
-        model.predict_batch(&states, &controls, &mut next);
+        model.predict_with(&states, &controls, &mut next, &mut work);
         std::mem::swap(&mut states, &mut next);
     }
     let mut sse = vec![0.0; n];

@@ -62,9 +62,15 @@ impl Model for Counted {
     fn state_at(&self, traj: &mpcfolio_core::data::Trajectory, t: usize, out: &mut [f64]) {
         self.inner.state_at(traj, t, out)
     }
-    fn predict_batch(&self, states: &[f64], controls: &[f64], out: &mut [f64]) {
+    fn workspace_len(&self, rows: usize) -> usize {
+        self.inner.workspace_len(rows)
+    }
+    fn jacobians_workspace_len(&self) -> usize {
+        self.inner.jacobians_workspace_len()
+    }
+    fn predict_with(&self, states: &[f64], controls: &[f64], out: &mut [f64], work: &mut [f64]) {
         let t = Instant::now();
-        self.inner.predict_batch(states, controls, out);
+        self.inner.predict_with(states, controls, out, work);
         let mut s = self.stats.lock().unwrap();
         s[0] += 1.0;
         s[1] += t.elapsed().as_secs_f64();
@@ -72,9 +78,17 @@ impl Model for Counted {
     fn parameters(&self) -> serde_json::Value {
         self.inner.parameters()
     }
-    fn jacobians(&self, z: &[f64], u: &[f64], next: &mut [f64], a: &mut [f64], b: &mut [f64]) {
+    fn jacobians_with(
+        &self,
+        z: &[f64],
+        u: &[f64],
+        next: &mut [f64],
+        a: &mut [f64],
+        b: &mut [f64],
+        work: &mut [f64],
+    ) {
         let t = Instant::now();
-        self.inner.jacobians(z, u, next, a, b);
+        self.inner.jacobians_with(z, u, next, a, b, work);
         let mut s = self.stats.lock().unwrap();
         s[2] += 1.0;
         s[3] += t.elapsed().as_secs_f64();

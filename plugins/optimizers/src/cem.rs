@@ -108,6 +108,7 @@ impl CemController {
         let (h, k, m) = (settings.horizon, settings.population, dims.m);
         let init_std =
             common::range_scale(&ocp.control_bounds, settings.init_std, settings.init_std);
+        let rollout = BatchRollout::new(model.as_ref(), dims, k, h);
         let mut c = CemController {
             settings,
             model,
@@ -120,7 +121,7 @@ impl CemController {
             sequences: vec![0.0; k * h * m],
             costs: vec![0.0; k],
             order: (0..k).collect(),
-            rollout: BatchRollout::new(dims, k, h),
+            rollout,
             cost: common::CostFn::new(&ocp.cost),
             plan_age: None,
             ocp,

@@ -64,7 +64,7 @@ use clarabel::solver::{
 use mpcfolio_core::control::cost::CostDerivatives;
 use mpcfolio_core::control::Ocp;
 use mpcfolio_core::plugin::{
-    ControlStep, Controller, Model, OptimizerClass, OptimizerNeeds, SolveStatus,
+    ControlStep, Controller, Model, OptimizerClass, OptimizerNeeds, SolveStatus, Workspace,
 };
 use mpcfolio_core::space::{ConfigSpace, Configuration, Hyperparameter};
 use mpcfolio_core::{Error, Result};
@@ -170,6 +170,8 @@ pub struct DtController {
     stage: Vec<CostDerivatives>,
     terminal: CostDerivatives,
     pred: Vec<f64>,
+    /// The model's scratch: a batch of H rows, and Jacobians.
+    work: Workspace,
     stats: DtStats,
     qp: QpWorkspace,
 }
@@ -417,6 +419,7 @@ impl DtController {
         Ok(DtController {
             settings,
             cost: common::CostFn::new(&ocp.cost),
+            work: Workspace::new(model.as_ref(), h),
             model,
             ocp,
             dims: dm,
@@ -469,10 +472,11 @@ impl DtController {
                 }
                 // The last state: predicted from the one before it.
                 let (done, rest) = self.zs.split_at_mut(h * d);
-                self.model.predict_batch(
+                self.model.predict_with(
                     &done[(h - 1) * d..],
                     &self.us[(h - 1) * m..],
                     &mut rest[..d],
+                    self.work.as_mut_slice(),
                 );
                 for t in 0..h {
                     clamp(&mut self.us[t * m..(t + 1) * m], &self.ocp.control_bounds);
@@ -487,10 +491,11 @@ impl DtController {
                 }
                 for t in 0..h {
                     let (done, rest) = self.zs.split_at_mut((t + 1) * d);
-                    self.model.predict_batch(
+                    self.model.predict_with(
                         &done[t * d..],
                         &self.us[t * m..(t + 1) * m],
                         &mut rest[..d],
+                        self.work.as_mut_slice(),
                     );
                 }
             }
@@ -512,7 +517,8 @@ impl DtController {
         } else {
             (&self.zs, &self.us)
         };
-        self.model.predict_batch(&zs[..h * d], us, &mut self.pred);
+        self.model
+            .predict_with(&zs[..h * d], us, &mut self.pred, self.work.as_mut_slice());
         let j = common::trajectory_cost(&self.cost, self.ocp.dt, (n, m, d), zs, us);
         let mut infeasibility = 0.0;
         for t in 0..h {
@@ -541,12 +547,13 @@ impl DtController {
         for t in 0..h {
             let z = &self.zs[t * d..(t + 1) * d];
             let u = &self.us[t * m..(t + 1) * m];
-            self.model.jacobians(
+            self.model.jacobians_with(
                 z,
                 u,
                 &mut self.fz[t * d..(t + 1) * d],
                 &mut self.fa[t * d * d..(t + 1) * d * d],
                 &mut self.fb[t * d * m..(t + 1) * d * m],
+                self.work.as_mut_slice(),
             );
             let l = &mut self.stage[t];
             if !(self.ocp.cost.stage_derivatives(&z[..n], u, l)

@@ -42,7 +42,7 @@ use crate::common::{self, clamp, dims, Dims};
 use mpcfolio_core::control::cost::CostDerivatives;
 use mpcfolio_core::control::Ocp;
 use mpcfolio_core::plugin::{
-    ControlStep, Controller, Model, OptimizerClass, OptimizerNeeds, SolveStatus,
+    ControlStep, Controller, Model, OptimizerClass, OptimizerNeeds, SolveStatus, Workspace,
 };
 use mpcfolio_core::space::{ConfigSpace, Configuration, Hyperparameter};
 use mpcfolio_core::{Error, Result};
@@ -196,6 +196,8 @@ pub struct IlqrController {
     hi_t: Vec<f64>,
     next: Vec<f64>,
     dx: Vec<f64>,
+    /// The model's scratch: one-row predictions and Jacobians.
+    work: Workspace,
     qp: BoxQp,
     mu: f64,
     delta: f64,
@@ -236,6 +238,7 @@ impl IlqrController {
         let (lower, upper) = ocp.control_bounds.iter().copied().unzip();
         Ok(IlqrController {
             settings,
+            work: Workspace::new(model.as_ref(), 1),
             model,
             dims: dm,
             lower,
@@ -315,8 +318,12 @@ impl IlqrController {
         self.xs[..d].copy_from_slice(z);
         for t in 0..self.settings.horizon {
             let (done, rest) = self.xs.split_at_mut((t + 1) * d);
-            self.model
-                .predict_batch(&done[t * d..], &self.us[t * m..(t + 1) * m], &mut rest[..d]);
+            self.model.predict_with(
+                &done[t * d..],
+                &self.us[t * m..(t + 1) * m],
+                &mut rest[..d],
+                self.work.as_mut_slice(),
+            );
             if !common::all_finite(&rest[..d]) {
                 return false;
             }
@@ -341,10 +348,11 @@ impl IlqrController {
                 self.us_new[t * m + i] = v.clamp(self.lower[i], self.upper[i]);
             }
             let (done, rest) = self.xs_new.split_at_mut((t + 1) * d);
-            self.model.predict_batch(
+            self.model.predict_with(
                 &done[t * d..],
                 &self.us_new[t * m..(t + 1) * m],
                 &mut rest[..d],
+                self.work.as_mut_slice(),
             );
             if !common::all_finite(&rest[..d]) {
                 return f64::INFINITY;
@@ -362,7 +370,8 @@ impl IlqrController {
             let u = &self.us[t * m..(t + 1) * m];
             let a = &mut self.fa[t * d * d..(t + 1) * d * d];
             let b = &mut self.fb[t * d * m..(t + 1) * d * m];
-            self.model.jacobians(x, u, &mut self.next, a, b);
+            self.model
+                .jacobians_with(x, u, &mut self.next, a, b, self.work.as_mut_slice());
             if !(common::all_finite(a) && common::all_finite(b)) {
                 return false;
             }

@@ -112,6 +112,7 @@ impl MppiController {
         let (h, k, m) = (settings.horizon, settings.num_path, dims.m);
         // σ · (hi − lo)/2, or σ for an unbounded control.
         let scale = common::range_scale(&ocp.control_bounds, 0.5 * settings.sigma, settings.sigma);
+        let rollout = BatchRollout::new(model.as_ref(), dims, k, h);
         let mut c = MppiController {
             settings,
             model,
@@ -122,7 +123,7 @@ impl MppiController {
             nominal: vec![0.0; h * m],
             sequences: vec![0.0; k * h * m],
             costs: vec![0.0; k],
-            rollout: BatchRollout::new(dims, k, h),
+            rollout,
             cost: common::CostFn::new(&ocp.cost),
             plan_age: None,
             ocp,

@@ -9,7 +9,7 @@
 
 use crate::common::Dims;
 use mpcfolio_core::control::cost::Cost;
-use mpcfolio_core::plugin::Model;
+use mpcfolio_core::plugin::{Model, Workspace};
 use rayon::prelude::*;
 
 /// Paths per parallel chunk: large enough that a chunk's batch keeps the matrix products
@@ -23,6 +23,8 @@ struct Chunk {
     next: Vec<f64>,
     controls: Vec<f64>,
     dead: Vec<bool>,
+    /// The model's scratch for a batch of this chunk's paths.
+    work: Workspace,
 }
 
 /// Preallocated buffers for `paths` rollouts of `horizon` steps.
@@ -33,7 +35,7 @@ pub(crate) struct BatchRollout {
 }
 
 impl BatchRollout {
-    pub fn new(dims: Dims, paths: usize, horizon: usize) -> Self {
+    pub fn new(model: &dyn Model, dims: Dims, paths: usize, horizon: usize) -> Self {
         let chunks = (0..paths)
             .step_by(CHUNK_PATHS)
             .map(|start| {
@@ -44,6 +46,7 @@ impl BatchRollout {
                     next: vec![0.0; k * dims.d],
                     controls: vec![0.0; k * dims.m],
                     dead: vec![false; k],
+                    work: Workspace::new(model, k),
                 }
             })
             .collect();
@@ -117,7 +120,12 @@ impl Chunk {
                     costs[p] += dt * cost.stage(x, &self.controls[p * m..(p + 1) * m]);
                 }
             }
-            model.predict_batch_f32(&self.states, &self.controls, &mut self.next);
+            model.predict_with_f32(
+                &self.states,
+                &self.controls,
+                &mut self.next,
+                self.work.as_mut_slice(),
+            );
             std::mem::swap(&mut self.states, &mut self.next);
             for p in 0..k {
                 let row = &mut self.states[p * d..(p + 1) * d];

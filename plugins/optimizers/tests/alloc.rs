@@ -10,7 +10,10 @@ mod common;
 use common::models::Pendulum;
 use mpcfolio_core::control::cost::{Cost, CostDerivatives};
 use mpcfolio_core::control::Ocp;
-use mpcfolio_core::plugin::{Controller, Model, OptimizerClass, SolveStatus};
+use mpcfolio_core::data::Trajectory;
+use mpcfolio_core::plugin::{
+    Controller, Model, ModelClass, OptimizerClass, SolveStatus, Workspace,
+};
 use mpcfolio_core::space::Value;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -96,7 +99,7 @@ impl Cost for Diag {
     }
 }
 
-fn steady_state_allocations(c: &mut dyn Controller, model: &dyn Model) -> usize {
+fn steady_state_allocations(c: &mut dyn Controller, model: &dyn Model, x0: &[f64]) -> usize {
     static POOL: std::sync::OnceLock<rayon::ThreadPool> = std::sync::OnceLock::new();
     let pool = POOL.get_or_init(|| {
         // One worker: with two, a steal under load now and then makes rayon's scheduler
@@ -108,18 +111,25 @@ fn steady_state_allocations(c: &mut dyn Controller, model: &dyn Model) -> usize 
             .build()
             .unwrap()
     });
-    pool.install(|| steps_allocations(c, model))
+    pool.install(|| steps_allocations(c, model, x0))
 }
 
-fn steps_allocations(c: &mut dyn Controller, model: &dyn Model) -> usize {
-    let mut z = [2.5, 0.0];
-    let mut next = [0.0; 2];
-    let mut u = [0.0];
+/// Allocations in 30 control steps after 5 of warm-up, from the model state of `x0` at rest,
+/// the plant being the model itself (stepped in a workspace made before counting).
+fn steps_allocations(c: &mut dyn Controller, model: &dyn Model, x0: &[f64]) -> usize {
+    let system = model.system();
+    let rest: Vec<f64> = x0.iter().chain(x0).copied().collect();
+    let traj = Trajectory::new(system, rest, vec![0.0; 2 * system.m()]).unwrap();
+    let d = model.state_dim();
+    let (mut z, mut next) = (vec![0.0; d], vec![0.0; d]);
+    model.state_at(&traj, 0, &mut z);
+    let mut u = vec![0.0; system.m()];
+    let mut work = Workspace::new(model, 1);
     let mut step = |c: &mut dyn Controller| {
         let s = c.control(&z, &mut u);
         assert_eq!(s.status, SolveStatus::Solved);
-        model.predict_batch(&z, &u, &mut next);
-        z = next;
+        model.predict_with(&z, &u, &mut next, work.as_mut_slice());
+        std::mem::swap(&mut z, &mut next);
     };
     for _ in 0..5 {
         step(c);
@@ -156,7 +166,7 @@ fn lqr_steps_do_not_allocate() {
             0,
         )
         .unwrap();
-    assert_eq!(steady_state_allocations(c.as_mut(), &model), 0);
+    assert_eq!(steady_state_allocations(c.as_mut(), &model, &[2.5, 0.0]), 0);
 }
 
 #[test]
@@ -193,11 +203,70 @@ fn control_steps_do_not_allocate() {
                 cfg.insert(k, v);
             }
             let mut c = class.build(&cfg, model.clone(), ocp.clone(), 0).unwrap();
-            let n = steady_state_allocations(c.as_mut(), model.as_ref());
+            let n = steady_state_allocations(c.as_mut(), model.as_ref(), &[2.5, 0.0]);
             assert_eq!(
                 n,
                 0,
                 "{}: {n} allocations in 30 control steps",
+                class.name()
+            );
+        }
+    }
+}
+
+#[test]
+fn control_steps_with_fitted_models_do_not_allocate() {
+    // iLQR (analytic or finite-difference Jacobians), MPPI and CEM (batched f32 rollouts)
+    // planning with ARX, SINDy and MLP models fitted on cart-pole data.
+    use mpcfolio_benchmarks::generate::{generate, GenerateSpec};
+    let spec = GenerateSpec {
+        trajectories: 20,
+        steps: 100,
+        seed: 3,
+        input: Default::default(),
+        on_unstable: Default::default(),
+    };
+    let bench = common::cartpole();
+    let data = generate(bench.as_ref(), &spec, &|| {}).unwrap().dataset;
+    let mlp = mpcfolio_sysid::mlp::MlpClass::mlp().with_epochs(3);
+    let classes: Vec<&dyn ModelClass> = vec![
+        &mpcfolio_sysid::arx::Arx,
+        &mpcfolio_sysid::sindy::Sindy,
+        &mlp,
+    ];
+    let models: Vec<Arc<dyn Model>> = classes
+        .iter()
+        .map(|class| {
+            let config = class.space().default_configuration();
+            Arc::from(class.fit(&data, &config, 0).unwrap())
+        })
+        .collect();
+    let _serial = serial();
+    let cost = mpcfolio_core::control::cost::QuadraticCost::diagonal(
+        &[1.0, 10.0, 0.1, 0.1],
+        &[0.01],
+        &[1.0, 10.0, 0.1, 0.1],
+        &[0.0, std::f64::consts::PI, 0.0, 0.0],
+    )
+    .unwrap();
+    let ocp = Ocp::new(Arc::new(cost), vec![(-20.0, 20.0)], None, 0.05).unwrap();
+    let optimizers: Vec<Box<dyn OptimizerClass>> = vec![
+        Box::new(mpcfolio_optimizers::ilqr::Ilqr),
+        Box::new(mpcfolio_optimizers::mppi::Mppi),
+        Box::new(mpcfolio_optimizers::cem::Cem),
+    ];
+    for (class, model) in classes.iter().zip(&models) {
+        for optimizer in &optimizers {
+            let cfg = optimizer.space().default_configuration();
+            let mut c = optimizer
+                .build(&cfg, model.clone(), ocp.clone(), 0)
+                .unwrap();
+            let n = steady_state_allocations(c.as_mut(), model.as_ref(), &[0.0, 0.3, 0.0, 0.0]);
+            assert_eq!(
+                n,
+                0,
+                "{} with {}: {n} allocations in 30 control steps",
+                optimizer.name(),
                 class.name()
             );
         }

@@ -17,7 +17,7 @@ use mpcfolio_core::data::Dataset;
 use mpcfolio_core::plugin::{Benchmark, ModelClass};
 use mpcfolio_core::rng;
 use mpcfolio_sysid::mlp::{training_data, MlpClass, BATCH_SIZE};
-use mpcfolio_sysid::nn::{self, huber_loss, Activation, Architecture, Network, Scratch};
+use mpcfolio_sysid::nn::{self, huber_loss, Activation, Architecture, Network};
 use serde_json::{json, Value};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -131,7 +131,7 @@ fn main() {
         let report = nn::train(&mut net, &train.x, &train.y, &settings, &mut rng);
         let train_s = t.elapsed().as_secs_f64();
         let mut prediction = vec![0.0; rows * outputs];
-        net.predict(&train.x, rows, &mut prediction, &mut Scratch::default());
+        net.predict(&train.x, rows, &mut prediction);
         let final_loss = huber_loss(&prediction, &train.y);
         results.push(json!({
             "impl": "mpcfolio", "seed": seed, "epochs": epochs, "rows": rows,

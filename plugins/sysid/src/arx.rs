@@ -155,16 +155,25 @@ struct ArxModel {
     w: Vec<f64>,
     /// Wᵀ row-major (W's columns contiguous), for `accumulate_columns`.
     wt: Vec<f64>,
+    /// The linear form over the model state, built once: the Jacobians are its A and B.
+    form: LinearForm,
 }
 
 impl ArxModel {
     fn new(system: System, k: usize, w: DMatrix<f64>) -> Self {
-        ArxModel {
+        let mut model = ArxModel {
             system,
             k,
             wt: to_row_major(&w.transpose()),
             w: to_row_major(&w),
-        }
+            form: LinearForm {
+                a: Vec::new(),
+                b: Vec::new(),
+                c: Vec::new(),
+            },
+        };
+        model.form = model.build_form();
+        model
     }
 
     fn d(&self) -> usize {
@@ -190,7 +199,7 @@ impl ArxModel {
         }
     }
 
-    fn form(&self) -> LinearForm {
+    fn build_form(&self) -> LinearForm {
         let (n, m, k, d) = (self.system.n(), self.system.m(), self.k, self.d());
         let p = d + 1 + m;
         let mut a = vec![0.0; d * d];
@@ -235,7 +244,7 @@ impl Model for ArxModel {
         history_rows(traj, t, self.k, self.system.n(), self.system.m(), out);
     }
 
-    fn predict_batch(&self, states: &[f64], controls: &[f64], out: &mut [f64]) {
+    fn predict_with(&self, states: &[f64], controls: &[f64], out: &mut [f64], _work: &mut [f64]) {
         let (d, m) = (self.d(), self.system.m());
         for r in 0..states.len() / d {
             self.step(
@@ -251,21 +260,21 @@ impl Model for ArxModel {
     }
 
     fn linear_form(&self) -> Option<LinearForm> {
-        Some(self.form())
+        Some(self.form.clone())
     }
 
-    fn jacobians(
+    fn jacobians_with(
         &self,
         state: &[f64],
         control: &[f64],
         next: &mut [f64],
         a: &mut [f64],
         b: &mut [f64],
+        _work: &mut [f64],
     ) {
         self.step(state, control, next);
-        let form = self.form();
-        a.copy_from_slice(&form.a);
-        b.copy_from_slice(&form.b);
+        a.copy_from_slice(&self.form.a);
+        b.copy_from_slice(&self.form.b);
     }
 }
 

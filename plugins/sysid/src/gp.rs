@@ -25,7 +25,7 @@ pub use svgp::{ApproximateGp, BATCH_SIZE, EPOCHS};
 use crate::common::{from_row_major, to_row_major, Pairs, Standardizer};
 use kernel::Kernel;
 use mpcfolio_core::data::{System, Trajectory};
-use mpcfolio_core::plugin::{Model, ModelClass};
+use mpcfolio_core::plugin::{scratch, Model, ModelClass};
 use mpcfolio_core::{Error, Result};
 use nalgebra::DMatrix;
 use serde_json::json;
@@ -113,30 +113,6 @@ impl KernelMean {
             s += w * self.kernel.eval_add_grad(z, c, *w, grad);
         }
         self.constant + s
-    }
-}
-
-/// A small buffer on the stack (on the heap only for unusually many dimensions).
-#[allow(clippy::large_enum_variant)] // the large variant is the point: no allocation
-enum Scratch {
-    Stack([f64; 64], usize),
-    Heap(Vec<f64>),
-}
-
-impl Scratch {
-    fn new(len: usize) -> Self {
-        if len <= 64 {
-            Scratch::Stack([0.0; 64], len)
-        } else {
-            Scratch::Heap(vec![0.0; len])
-        }
-    }
-
-    fn get(&mut self) -> &mut [f64] {
-        match self {
-            Scratch::Stack(buf, len) => &mut buf[..*len],
-            Scratch::Heap(v) => v,
-        }
     }
 }
 
@@ -263,10 +239,19 @@ impl Model for GpModel {
         out.copy_from_slice(traj.state(t));
     }
 
-    fn predict_batch(&self, states: &[f64], controls: &[f64], out: &mut [f64]) {
+    /// The standardised input z.
+    fn workspace_len(&self, _rows: usize) -> usize {
+        self.system.n() + self.system.m()
+    }
+
+    /// z and ∂μ/∂z.
+    fn jacobians_workspace_len(&self) -> usize {
+        2 * (self.system.n() + self.system.m())
+    }
+
+    fn predict_with(&self, states: &[f64], controls: &[f64], out: &mut [f64], work: &mut [f64]) {
         let (n, m) = (self.system.n(), self.system.m());
-        let mut scratch = Scratch::new(n + m);
-        let z = scratch.get();
+        let z = scratch(work, n + m, "GP predict");
         for r in 0..states.len() / n {
             let (x, u) = (&states[r * n..(r + 1) * n], &controls[r * m..(r + 1) * m]);
             self.standardise(x, u, z);
@@ -281,17 +266,17 @@ impl Model for GpModel {
         GpModel::parameters(self)
     }
 
-    fn jacobians(
+    fn jacobians_with(
         &self,
         state: &[f64],
         control: &[f64],
         next: &mut [f64],
         a: &mut [f64],
         b: &mut [f64],
+        work: &mut [f64],
     ) {
         let (n, m) = (self.system.n(), self.system.m());
-        let mut scratch = Scratch::new(2 * (n + m));
-        let (z, grad) = scratch.get().split_at_mut(n + m);
+        let (z, grad) = scratch(work, 2 * (n + m), "GP jacobians").split_at_mut(n + m);
         self.standardise(state, control, z);
         for (j, mean) in self.means.iter().enumerate() {
             grad.fill(0.0);

@@ -483,16 +483,23 @@ struct KoopmanModel {
     ab: Vec<f64>,
     /// [A B]ᵀ row-major (its columns contiguous), for `accumulate_columns`.
     abt: Vec<f64>,
+    /// A (d × d) and B (d × m) apart, built once: they are the Jacobians.
+    a: Vec<f64>,
+    b: Vec<f64>,
 }
 
 impl KoopmanModel {
     fn new(system: System, basis: Basis, ab: DMatrix<f64>) -> Self {
-        KoopmanModel {
+        let mut model = KoopmanModel {
             system,
             basis,
             abt: to_row_major(&ab.transpose()),
             ab: to_row_major(&ab),
-        }
+            a: Vec::new(),
+            b: Vec::new(),
+        };
+        (model.a, model.b) = model.split();
+        model
     }
 
     #[inline]
@@ -529,7 +536,7 @@ impl Model for KoopmanModel {
         self.basis.eval(&traj.states[t * n..(t + 1) * n], out);
     }
 
-    fn predict_batch(&self, states: &[f64], controls: &[f64], out: &mut [f64]) {
+    fn predict_with(&self, states: &[f64], controls: &[f64], out: &mut [f64], _work: &mut [f64]) {
         let (d, m) = (self.basis.len(), self.system.m());
         for r in 0..states.len() / d {
             self.step(
@@ -541,31 +548,29 @@ impl Model for KoopmanModel {
     }
 
     fn parameters(&self) -> serde_json::Value {
-        let (a, b) = self.split();
-        serde_json::json!({ "A": a, "B": b })
+        serde_json::json!({ "A": self.a, "B": self.b })
     }
 
     fn linear_form(&self) -> Option<LinearForm> {
-        let (a, b) = self.split();
         Some(LinearForm {
-            a,
-            b,
+            a: self.a.clone(),
+            b: self.b.clone(),
             c: vec![0.0; self.basis.len()],
         })
     }
 
-    fn jacobians(
+    fn jacobians_with(
         &self,
         state: &[f64],
         control: &[f64],
         next: &mut [f64],
         a: &mut [f64],
         b: &mut [f64],
+        _work: &mut [f64],
     ) {
         self.step(state, control, next);
-        let (fa, fb) = self.split();
-        a.copy_from_slice(&fa);
-        b.copy_from_slice(&fb);
+        a.copy_from_slice(&self.a);
+        b.copy_from_slice(&self.b);
     }
 }
 

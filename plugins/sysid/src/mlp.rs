@@ -7,16 +7,14 @@
 //! `nn::train` with the reference's fixed settings (200 epochs, batch 64, Adam, SmoothL1).
 
 use crate::common::{history_state, number, text, Standardizer};
-use crate::nn::{
-    self, Activation, Architecture, Network, Scratch, SinglePrecision, SingleScratch, TrainSettings,
-};
+use crate::nn::{self, Activation, Architecture, Inference, Network, TrainSettings};
 use mpcfolio_core::data::{Dataset, System};
-use mpcfolio_core::plugin::{Model, ModelCapabilities, ModelClass, Transitions};
+use mpcfolio_core::plugin::{scratch, Model, ModelCapabilities, ModelClass, Transitions};
 use mpcfolio_core::space::{Condition, ConfigSpace, Configuration, Hyperparameter, Value};
 use mpcfolio_core::{rng, Error, Result};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
-use std::sync::{Arc, OnceLock};
+use std::sync::Arc;
 
 /// The reference's fixed number of epochs.
 pub const DEFAULT_EPOCHS: usize = 200;
@@ -339,8 +337,8 @@ struct MlpModel {
     input: Standardizer,
     output: Standardizer,
     net: Network,
-    /// The f32 weights of `predict_batch_f32`, made on its first call.
-    single: OnceLock<SinglePrecision>,
+    /// What inference needs beside the network, made once.
+    inference: Inference,
 }
 
 impl MlpModel {
@@ -360,19 +358,28 @@ impl MlpModel {
             m,
             input,
             output,
+            inference: Inference::new(&net),
             net,
-            single: OnceLock::new(),
         }
     }
 
-    /// `predict_batch` with `forward(z, rows, y)` as the network: chunks of `PREDICT_CHUNK`
-    /// rows, so a row's prediction never depends on the batch it came in.
-    fn predict_with(
+    /// Scratch of `chunked` beside the network's own: [s, u], its standardised rows and the
+    /// network's outputs for one chunk.
+    fn chunk_len(&self, rows: usize) -> usize {
+        let chunk = rows.min(PREDICT_CHUNK);
+        let inputs = self.d + self.m;
+        inputs + chunk * (inputs + self.n)
+    }
+
+    /// `predict_with` with `forward(z, rows, y, work)` as the network: chunks of
+    /// `PREDICT_CHUNK` rows, so a row's prediction never depends on the batch it came in.
+    fn chunked(
         &self,
         states: &[f64],
         controls: &[f64],
         out: &mut [f64],
-        mut forward: impl FnMut(&[f64], usize, &mut [f64]),
+        work: &mut [f64],
+        forward: impl Fn(&[f64], usize, &mut [f64], &mut [f64]),
     ) {
         let (n, m, d) = (self.n, self.m, self.d);
         let rows = states.len() / d;
@@ -382,9 +389,9 @@ impl MlpModel {
         );
         let inputs = d + m;
         let chunk = rows.min(PREDICT_CHUNK);
-        let mut raw = vec![0.0; inputs];
-        let mut z = vec![0.0; chunk * inputs];
-        let mut y = vec![0.0; chunk * n];
+        let (own, net_work) = work.split_at_mut(self.chunk_len(rows));
+        let (raw, rest) = own.split_at_mut(inputs);
+        let (z, y) = rest.split_at_mut(chunk * inputs);
         for start in (0..rows).step_by(PREDICT_CHUNK.max(1)) {
             let len = (rows - start).min(PREDICT_CHUNK);
             for r in 0..len {
@@ -392,11 +399,11 @@ impl MlpModel {
                 self.standardise(
                     &states[i * d..(i + 1) * d],
                     &controls[i * m..(i + 1) * m],
-                    &mut raw,
+                    raw,
                     &mut z[r * inputs..(r + 1) * inputs],
                 );
             }
-            forward(&z[..len * inputs], len, &mut y[..len * n]);
+            forward(&z[..len * inputs], len, &mut y[..len * n], net_work);
             for r in 0..len {
                 let i = start + r;
                 self.advance(
@@ -449,19 +456,36 @@ impl Model for MlpModel {
         history_state(traj, t, self.history, self.n, self.m, out);
     }
 
-    fn predict_batch(&self, states: &[f64], controls: &[f64], out: &mut [f64]) {
-        let mut scratch = Scratch::default();
-        self.predict_with(states, controls, out, |z, rows, y| {
-            self.net.predict(z, rows, y, &mut scratch)
+    fn workspace_len(&self, rows: usize) -> usize {
+        self.chunk_len(rows) + self.inference.workspace_len(rows.min(PREDICT_CHUNK))
+    }
+
+    fn predict_with(&self, states: &[f64], controls: &[f64], out: &mut [f64], work: &mut [f64]) {
+        let rows = states.len() / self.d;
+        let work = scratch(work, self.workspace_len(rows), "MLP predict");
+        self.chunked(states, controls, out, work, |z, rows, y, w| {
+            self.inference.predict(&self.net, z, rows, y, w)
         });
     }
 
-    fn predict_batch_f32(&self, states: &[f64], controls: &[f64], out: &mut [f64]) {
-        let single = self.single.get_or_init(|| SinglePrecision::new(&self.net));
-        let mut scratch = SingleScratch::default();
-        self.predict_with(states, controls, out, |z, rows, y| {
-            single.predict(&self.net, z, rows, y, &mut scratch)
+    fn predict_with_f32(
+        &self,
+        states: &[f64],
+        controls: &[f64],
+        out: &mut [f64],
+        work: &mut [f64],
+    ) {
+        let rows = states.len() / self.d;
+        let work = scratch(work, self.workspace_len(rows), "MLP predict_f32");
+        self.chunked(states, controls, out, work, |z, rows, y, w| {
+            self.inference.predict_f32(&self.net, z, rows, y, w)
         });
+    }
+
+    /// [s, u], its standardised form, Δx and the network's Jacobian, beside the network's own.
+    fn jacobians_workspace_len(&self) -> usize {
+        let inputs = self.d + self.m;
+        2 * inputs + self.n * (1 + inputs) + self.inference.jacobian_workspace_len(&self.net)
     }
 
     fn parameters(&self) -> serde_json::Value {
@@ -477,25 +501,25 @@ impl Model for MlpModel {
     /// Analytic: with v = [s, u], z = (v − μ_in)/σ_in and Δx = σ_out ⊙ net(z) + μ_out,
     /// ∂Δx_i/∂v_j = σ_out,i · J_ij / σ_in,j with J the network's input Jacobian; then
     /// ∂x⁺/∂x = I + ∂Δx/∂x, and the shifted history rows are selections.
-    fn jacobians(
+    fn jacobians_with(
         &self,
         state: &[f64],
         control: &[f64],
         next: &mut [f64],
         a: &mut [f64],
         b: &mut [f64],
+        work: &mut [f64],
     ) {
         let (n, m, d, k) = (self.n, self.m, self.d, self.history);
         let inputs = d + m;
-        let mut raw = vec![0.0; inputs];
-        let mut z = vec![0.0; inputs];
-        let mut y = vec![0.0; n];
-        let mut jac = vec![0.0; n * inputs];
-        let mut scratch = Scratch::default();
-        self.standardise(state, control, &mut raw, &mut z);
-        self.net.predict(&z, 1, &mut y, &mut scratch);
-        self.net.input_jacobian(&mut scratch, &mut jac);
-        self.advance(state, control, &y, next);
+        let work = scratch(work, self.jacobians_workspace_len(), "MLP jacobians");
+        let (raw, rest) = work.split_at_mut(inputs);
+        let (z, rest) = rest.split_at_mut(inputs);
+        let (y, rest) = rest.split_at_mut(n);
+        let (jac, net_work) = rest.split_at_mut(n * inputs);
+        self.standardise(state, control, raw, z);
+        self.inference.jacobian(&self.net, z, y, jac, net_work);
+        self.advance(state, control, y, next);
         a.fill(0.0);
         b.fill(0.0);
         for i in 0..n {

@@ -36,7 +36,7 @@
 use crate::common::{number, text};
 use crate::linalg::{accumulate_columns, copy, least_squares, solve_spd, NormalEquations};
 use mpcfolio_core::data::{Dataset, System, Trajectory};
-use mpcfolio_core::plugin::{Model, ModelCapabilities, ModelClass};
+use mpcfolio_core::plugin::{scratch, Model, ModelCapabilities, ModelClass};
 use mpcfolio_core::space::{Condition, ConfigSpace, Configuration, Hyperparameter};
 use mpcfolio_core::{Error, Result};
 use nalgebra::DMatrix;
@@ -627,6 +627,14 @@ impl SindyModel {
     }
 }
 
+impl SindyModel {
+    /// v = [x, u] and Θ(v) out of a caller's workspace.
+    fn buffers<'w>(&self, work: &'w mut [f64]) -> (&'w mut [f64], &'w mut [f64]) {
+        let nm = self.system.n() + self.system.m();
+        scratch(work, self.workspace_len(1), "SINDy").split_at_mut(nm)
+    }
+}
+
 impl Model for SindyModel {
     fn system(&self) -> &System {
         &self.system
@@ -641,16 +649,20 @@ impl Model for SindyModel {
         copy(out, &traj.states[t * n..(t + 1) * n]);
     }
 
-    fn predict_batch(&self, states: &[f64], controls: &[f64], out: &mut [f64]) {
+    /// v = [x, u] and Θ(v), whatever the batch.
+    fn workspace_len(&self, _rows: usize) -> usize {
+        self.system.n() + self.system.m() + self.opts.basis.len()
+    }
+
+    fn predict_with(&self, states: &[f64], controls: &[f64], out: &mut [f64], work: &mut [f64]) {
         let (n, m) = (self.system.n(), self.system.m());
-        let mut v = vec![0.0; n + m];
-        let mut theta = vec![0.0; self.opts.basis.len()];
+        let (v, theta) = self.buffers(work);
         for r in 0..states.len() / n {
             self.predict_one(
                 &states[r * n..(r + 1) * n],
                 &controls[r * m..(r + 1) * m],
-                &mut v,
-                &mut theta,
+                v,
+                theta,
                 &mut out[r * n..(r + 1) * n],
             );
         }
@@ -667,19 +679,23 @@ impl Model for SindyModel {
         })
     }
 
+    fn jacobians_workspace_len(&self) -> usize {
+        self.workspace_len(1)
+    }
+
     /// ∂x⁺/∂(x, u) = Ξ·∂Θ/∂v (discrete), or I + dt·Ξ·∂Θ/∂v and dt·Ξ·∂Θ/∂u (continuous).
-    fn jacobians(
+    fn jacobians_with(
         &self,
         state: &[f64],
         control: &[f64],
         next: &mut [f64],
         a: &mut [f64],
         b: &mut [f64],
+        work: &mut [f64],
     ) {
         let (n, m) = (self.system.n(), self.system.m());
-        let mut v = vec![0.0; n + m];
-        let mut theta = vec![0.0; self.opts.basis.len()];
-        self.predict_one(state, control, &mut v, &mut theta, next);
+        let (v, theta) = self.buffers(work);
+        self.predict_one(state, control, v, theta, next);
         copy(&mut v[..n], state);
         copy(&mut v[n..], control);
         a.fill(0.0);
@@ -690,7 +706,7 @@ impl Model for SindyModel {
             1.0
         };
         for &k in &self.active {
-            self.opts.basis.partials(k, &v, |j, d| {
+            self.opts.basis.partials(k, v, |j, d| {
                 for i in 0..n {
                     let w = self.coefficients[(i, k)];
                     if w != 0.0 {

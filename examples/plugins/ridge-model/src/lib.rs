@@ -195,7 +195,7 @@ impl Model for RidgeModel {
     fn state_at(&self, traj: &Trajectory, t: usize, out: &mut [f64]) {
         out.copy_from_slice(traj.state(t));
     }
-    fn predict_batch(&self, states: &[f64], controls: &[f64], out: &mut [f64]) {
+    fn predict_with(&self, states: &[f64], controls: &[f64], out: &mut [f64], _work: &mut [f64]) {
         let (n, m) = (self.system.n(), self.system.m());
         let LinearForm { a, b, c } = &self.form;
         for ((x, u), next) in states
@@ -216,13 +216,14 @@ impl Model for RidgeModel {
     fn linear_form(&self) -> Option<LinearForm> {
         Some(self.form.clone())
     }
-    fn jacobians(
+    fn jacobians_with(
         &self,
         state: &[f64],
         control: &[f64],
         next: &mut [f64],
         a: &mut [f64],
         b: &mut [f64],
+        _work: &mut [f64],
     ) {
         self.predict_batch(state, control, next);
         a.copy_from_slice(&self.form.a);

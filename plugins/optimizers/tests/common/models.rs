@@ -53,7 +53,7 @@ impl Model for Linear {
     fn state_at(&self, traj: &Trajectory, t: usize, out: &mut [f64]) {
         out.copy_from_slice(traj.state(t));
     }
-    fn predict_batch(&self, states: &[f64], controls: &[f64], out: &mut [f64]) {
+    fn predict_with(&self, states: &[f64], controls: &[f64], out: &mut [f64], _work: &mut [f64]) {
         let d = self.c.len();
         let m = self.b.len() / d;
         for ((z, u), y) in states
@@ -83,7 +83,15 @@ impl Model for Linear {
             c: self.c.clone(),
         })
     }
-    fn jacobians(&self, z: &[f64], u: &[f64], next: &mut [f64], a: &mut [f64], b: &mut [f64]) {
+    fn jacobians_with(
+        &self,
+        z: &[f64],
+        u: &[f64],
+        next: &mut [f64],
+        a: &mut [f64],
+        b: &mut [f64],
+        _work: &mut [f64],
+    ) {
         self.predict_batch(z, u, next);
         a.copy_from_slice(&self.a);
         b.copy_from_slice(&self.b);
@@ -114,7 +122,7 @@ impl Model for Pendulum {
     fn state_at(&self, traj: &Trajectory, t: usize, out: &mut [f64]) {
         out.copy_from_slice(traj.state(t));
     }
-    fn predict_batch(&self, states: &[f64], controls: &[f64], out: &mut [f64]) {
+    fn predict_with(&self, states: &[f64], controls: &[f64], out: &mut [f64], _work: &mut [f64]) {
         let dt = 0.05;
         for ((z, u), y) in states.chunks(2).zip(controls).zip(out.chunks_mut(2)) {
             y[0] = z[0] + dt * z[1];
@@ -124,7 +132,15 @@ impl Model for Pendulum {
     fn parameters(&self) -> serde_json::Value {
         serde_json::Value::Null
     }
-    fn jacobians(&self, z: &[f64], u: &[f64], next: &mut [f64], a: &mut [f64], b: &mut [f64]) {
+    fn jacobians_with(
+        &self,
+        z: &[f64],
+        u: &[f64],
+        next: &mut [f64],
+        a: &mut [f64],
+        b: &mut [f64],
+        _work: &mut [f64],
+    ) {
         let dt = 0.05;
         self.predict_batch(z, u, next);
         a.copy_from_slice(&[1.0, dt, dt * 9.8 * z[0].cos(), 1.0 - 0.1 * dt]);
@@ -164,8 +180,14 @@ impl<M: Model> Model for Breakable<M> {
     fn state_at(&self, traj: &Trajectory, t: usize, out: &mut [f64]) {
         self.inner.state_at(traj, t, out)
     }
-    fn predict_batch(&self, states: &[f64], controls: &[f64], out: &mut [f64]) {
-        self.inner.predict_batch(states, controls, out);
+    fn workspace_len(&self, rows: usize) -> usize {
+        self.inner.workspace_len(rows)
+    }
+    fn jacobians_workspace_len(&self) -> usize {
+        self.inner.jacobians_workspace_len()
+    }
+    fn predict_with(&self, states: &[f64], controls: &[f64], out: &mut [f64], work: &mut [f64]) {
+        self.inner.predict_with(states, controls, out, work);
         if self.is_broken() {
             out.fill(f64::NAN);
         }
@@ -173,8 +195,16 @@ impl<M: Model> Model for Breakable<M> {
     fn parameters(&self) -> serde_json::Value {
         serde_json::Value::Null
     }
-    fn jacobians(&self, z: &[f64], u: &[f64], next: &mut [f64], a: &mut [f64], b: &mut [f64]) {
-        self.inner.jacobians(z, u, next, a, b);
+    fn jacobians_with(
+        &self,
+        z: &[f64],
+        u: &[f64],
+        next: &mut [f64],
+        a: &mut [f64],
+        b: &mut [f64],
+        work: &mut [f64],
+    ) {
+        self.inner.jacobians_with(z, u, next, a, b, work);
         if self.is_broken() {
             next.fill(f64::NAN);
             a.fill(f64::NAN);

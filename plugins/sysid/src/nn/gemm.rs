@@ -1,17 +1,8 @@
-//! The one dense kernel the network needs: C = A·B (+ β·C) with strided A and B, in two
-//! builds.
-//!
-//! - [`gemm`] (inference): `matrixmultiply`, which packs A and B into cache-friendly panels and
-//!   runs AVX2/FMA or AVX-512 microkernels chosen at run time, and whose result for a row of
-//!   A does not depend on the other rows, so a prediction is the same in any batch (and MPPI's
-//!   rollouts the same for any chunking). It allocates its packing buffer on each call; that
-//!   is small next to the product itself.
-//! - [`gemm_train`] (training): the `gemm` crate, whose kernels make a 3-fold MLP cell ~12 %
-//!   faster on the (64 × 128 × 128) products of minibatch training (BENCHMARKS.md); training's
-//!   batches have fixed shapes, so it needs no row independence.
-//!
-//! Products of a few rows (single predictions, Jacobians) skip the packing, which would cost
-//! more than the product.
+//! Training's dense kernel: C = A·B (+ β·C) with strided A and B, through the `gemm` crate,
+//! whose kernels make a 3-fold MLP cell ~12 % faster than matrixmultiply's on the
+//! (64 × 128 × 128) products of minibatch training (BENCHMARKS.md); training's batches have
+//! fixed shapes, so it needs no row independence. Products of a few rows skip the crate,
+//! whose setup would cost more than the product.
 
 /// A strided view of a matrix: element (i, j) is `data[i * rs + j * cs]`.
 #[derive(Clone, Copy)]
@@ -45,36 +36,9 @@ impl<'a> View<'a> {
     }
 }
 
-/// C (m×n, row-major with row stride `ldc`) = A (m×k) · B (k×n) + β·C. With β = 0, C's old
-/// contents are never read.
-#[allow(clippy::too_many_arguments)]
-pub fn gemm(m: usize, k: usize, n: usize, a: View, b: View, beta: f64, c: &mut [f64], ldc: usize) {
-    if trivial(m, k, n, a, b, beta, c, ldc) {
-        return;
-    }
-    // SAFETY: `trivial` checked that every element the product touches is inside the slices,
-    // and C (a unique borrow) cannot alias A or B.
-    unsafe {
-        matrixmultiply::dgemm(
-            m,
-            k,
-            n,
-            1.0,
-            a.data.as_ptr(),
-            a.rs as isize,
-            a.cs as isize,
-            b.data.as_ptr(),
-            b.rs as isize,
-            b.cs as isize,
-            beta,
-            c.as_mut_ptr(),
-            ldc as isize,
-            1,
-        );
-    }
-}
-
-/// As [`gemm`], for training: faster, but a row's result may depend on the product's shape.
+/// C (m×n, row-major with row stride `ldc`) = A (m×k) · B (k×n) + β·C, for training: with
+/// β = 0, C's old contents are never read. A row's result may depend on the product's shape
+/// (inference uses `infer::rows_product`, where it does not).
 #[allow(clippy::too_many_arguments)]
 pub fn gemm_train(
     m: usize,
@@ -263,7 +227,8 @@ mod tests {
         let (ar, ac) = (View::rows(&a, k), View::transposed(&at, m));
         let (br, bc) = (View::rows(&b, n), View::transposed(&bt, k));
         for (av, bv) in [(ar, br), (ar, bc), (ac, br), (ac, bc)] {
-            for product in [gemm, gemm_train] {
+            {
+                let product = gemm_train;
                 let mut c = vec![1.0; m * n];
                 product(m, k, n, av, bv, 0.5, &mut c, n);
                 for i in 0..m {

@@ -5,15 +5,18 @@
 //! Why not an ML framework crate: none is lean, float64 end to end, fast on one thread for
 //! tiny batches and light on dependencies at once (burn and candle bring large dependency
 //! trees and f32-first kernels, tch needs libtorch). These networks are a few dense layers
-//! of at most 256 units; their cost is a handful of small GEMMs per step (`gemm`: the `gemm`
-//! crate for training, matrixmultiply for inference), so a direct implementation with
+//! of at most 256 units; their cost is a handful of small GEMMs per step (the `gemm` crate for
+//! training, `infer`'s unpacked kernels for inference), so a direct implementation with
 //! preallocated buffers beats a framework's per-operation overhead by a wide margin.
 //!
 //! Semantics follow PyTorch so that results compare with AutoMPC's: see `net` for the
 //! layers and initialisation, `train` for the loss, Adam and batching.
 
-/// `pub fn name(args) body`, compiled for the baseline target and for AVX2 (x86-64), with
-/// the AVX2 build called when the CPU has it.
+/// `pub fn name(args) body`, compiled for the baseline target and for AVX2 with FMA (x86-64),
+/// with the second build called when the CPU has both. Kernels that never call `mul_add`
+/// round the same in both builds (Rust does not fuse a·b + c on its own); those that do get
+/// a correctly rounded fused operation in both (the baseline's is a library call, slow but
+/// equal).
 macro_rules! multiversioned {
     ($(#[$m:meta])* $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $body:block) => {
         $(#[$m])*
@@ -24,13 +27,15 @@ macro_rules! multiversioned {
             fn imp($($arg: $ty),*) $body
             #[cfg(target_arch = "x86_64")]
             {
-                #[target_feature(enable = "avx2")]
+                #[target_feature(enable = "avx2,fma")]
                 #[allow(clippy::too_many_arguments)]
                 unsafe fn avx2($($arg: $ty),*) {
                     imp($($arg),*)
                 }
-                if std::arch::is_x86_feature_detected!("avx2") {
-                    // SAFETY: the CPU supports AVX2, as just checked.
+                if std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma")
+                {
+                    // SAFETY: the CPU supports AVX2 and FMA, as just checked.
                     return unsafe { avx2($($arg),*) };
                 }
             }
@@ -40,13 +45,13 @@ macro_rules! multiversioned {
 }
 
 pub mod gemm;
+pub mod infer;
 mod kernels;
 pub mod net;
-pub mod single;
 pub mod train;
 
-pub use net::{Activation, Architecture, Network, Scratch};
-pub use single::{SinglePrecision, SingleScratch};
+pub use infer::Inference;
+pub use net::{Activation, Architecture, Network};
 pub use train::{huber_loss, train, TrainReport, TrainSettings};
 
 #[cfg(test)]

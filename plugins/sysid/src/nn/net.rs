@@ -1,8 +1,7 @@
 //! The network: dense layers with an optional batch normalisation before each activation,
 //! PyTorch's default initialisation, inference on batches and analytic input Jacobians.
 
-use super::gemm::{gemm, View};
-use super::kernels;
+use super::infer::Inference;
 use rand::Rng as _;
 use serde::{Deserialize, Serialize};
 
@@ -157,14 +156,6 @@ impl Network {
             .all(|v| v.is_finite())
     }
 
-    fn hidden(&self) -> &[Layer] {
-        &self.layers[..self.layers.len() - 1]
-    }
-
-    fn output(&self) -> &Layer {
-        self.layers.last().expect("a network has an output layer")
-    }
-
     pub(crate) fn weight(&self, layer: &Layer) -> &[f64] {
         &self.params[layer.w..layer.w + layer.outputs * layer.inputs]
     }
@@ -174,104 +165,26 @@ impl Network {
     }
 
     /// Eval-mode batch normalisation as an affine map per channel, as PyTorch's CPU kernel
-    /// computes it: α = γ/√(running_var + ε), y = z·α + (β − running_mean·α).
-    pub(crate) fn eval_affine(&self, l: usize, scale: &mut Vec<f64>, shift: &mut Vec<f64>) {
+    /// computes it: α = γ/√(running_var + ε), y = z·α + (β − running_mean·α). Writes the
+    /// layer's first `outputs` entries of `scale` and `shift` (none without normalisation).
+    pub(crate) fn eval_affine(&self, l: usize, scale: &mut [f64], shift: &mut [f64]) {
         let layer = &self.layers[l];
-        scale.clear();
-        shift.clear();
         if let Some((g, b)) = layer.bn {
             for j in 0..layer.outputs {
                 let alpha = self.params[g + j] / (self.running_var[l][j] + BN_EPS).sqrt();
-                scale.push(alpha);
-                shift.push(self.params[b + j] - self.running_mean[l][j] * alpha);
+                scale[j] = alpha;
+                shift[j] = self.params[b + j] - self.running_mean[l][j] * alpha;
             }
         }
     }
 
     /// Eval-mode forward pass of `rows` inputs (rows × inputs, row-major) into `out`
-    /// (rows × outputs); the hidden activations stay in `scratch` for `input_jacobian`.
-    pub fn predict(&self, x: &[f64], rows: usize, out: &mut [f64], scratch: &mut Scratch) {
-        let hidden = self.hidden().len();
-        scratch.acts.resize_with(hidden, Vec::new);
-        for l in 0..hidden {
-            let layer = &self.layers[l];
-            let (done, rest) = scratch.acts.split_at_mut(l);
-            let input = if l == 0 { x } else { &done[l - 1][..] };
-            let z = &mut rest[0];
-            z.resize(rows * layer.outputs, 0.0);
-            gemm(
-                rows,
-                layer.inputs,
-                layer.outputs,
-                View::rows(input, layer.inputs),
-                View::transposed(self.weight(layer), layer.inputs),
-                0.0,
-                z,
-                layer.outputs,
-            );
-            self.eval_affine(l, &mut scratch.scale, &mut scratch.shift);
-            let affine = layer.bn.map(|_| (&scratch.scale[..], &scratch.shift[..]));
-            kernels::bias_activation(z, self.bias(layer), affine, self.arch.activation);
-        }
-        let layer = self.output();
-        let input = if hidden == 0 {
-            x
-        } else {
-            &scratch.acts[hidden - 1][..]
-        };
-        gemm(
-            rows,
-            layer.inputs,
-            layer.outputs,
-            View::rows(input, layer.inputs),
-            View::transposed(self.weight(layer), layer.inputs),
-            0.0,
-            out,
-            layer.outputs,
-        );
-        kernels::add_bias(&mut out[..rows * layer.outputs], self.bias(layer));
-    }
-
-    /// ∂output/∂input (outputs × inputs, row-major) at the single input of the last
-    /// `predict` call with one row, by the chain rule from the output back:
-    /// J = W_L · diag(f′_L ⊙ α_L) · W_{L−1} ⋯ diag(f′_1 ⊙ α_1) · W_1, with α the eval-mode
-    /// batch-normalisation scale (1 without it).
-    pub fn input_jacobian(&self, scratch: &mut Scratch, jac: &mut [f64]) {
-        let out = self.output();
-        let n = out.outputs;
-        let Scratch {
-            acts,
-            scale,
-            shift,
-            g,
-            tmp,
-        } = scratch;
-        g.clear();
-        g.extend_from_slice(self.weight(out));
-        for l in (0..self.hidden().len()).rev() {
-            let layer = &self.layers[l];
-            let h = layer.outputs;
-            self.eval_affine(l, scale, shift);
-            for row in g.chunks_exact_mut(h) {
-                kernels::activation_backward(&acts[l][..h], row, self.arch.activation);
-                if layer.bn.is_some() {
-                    row.iter_mut().zip(&*scale).for_each(|(v, a)| *v *= a);
-                }
-            }
-            tmp.resize(n * layer.inputs, 0.0);
-            gemm(
-                n,
-                h,
-                layer.inputs,
-                View::rows(g, h),
-                View::rows(self.weight(layer), layer.inputs),
-                0.0,
-                tmp,
-                layer.inputs,
-            );
-            std::mem::swap(g, tmp);
-        }
-        jac.copy_from_slice(&g[..n * self.arch.inputs]);
+    /// (rows × outputs), with scratch of its own: for one-off calls (a fitted model keeps an
+    /// `Inference` and a workspace instead).
+    pub fn predict(&self, x: &[f64], rows: usize, out: &mut [f64]) {
+        let inference = Inference::new(self);
+        let mut work = vec![0.0; inference.workspace_len(rows)];
+        inference.predict(self, x, rows, out, &mut work);
     }
 
     pub fn to_json(&self) -> serde_json::Value {
@@ -341,16 +254,6 @@ impl Network {
         }
         Ok(net)
     }
-}
-
-/// Buffers of the inference pass, reusable across calls.
-#[derive(Default)]
-pub struct Scratch {
-    acts: Vec<Vec<f64>>,
-    scale: Vec<f64>,
-    shift: Vec<f64>,
-    g: Vec<f64>,
-    tmp: Vec<f64>,
 }
 
 /// The saved form mirrors PyTorch's `state_dict`: weights are outputs × inputs, row-major.

@@ -83,19 +83,21 @@ fn mlp_network_jacobian_matches_finite_differences() {
             };
             train(&mut net, &x, &y, &settings, &mut rng);
             let point = normal(&mut rng, 3, 1.0);
-            let mut scratch = Scratch::default();
-            let mut out = vec![0.0; 2];
-            net.predict(&point, 1, &mut out, &mut scratch);
-            let mut jac = vec![0.0; 2 * 3];
-            net.input_jacobian(&mut scratch, &mut jac);
+            let inference = Inference::new(&net);
+            let mut work = vec![0.0; inference.jacobian_workspace_len(&net)];
+            let (mut out, mut jac) = (vec![0.0; 2], vec![0.0; 2 * 3]);
+            inference.jacobian(&net, &point, &mut out, &mut jac, &mut work);
+            let mut plain = vec![0.0; 2];
+            net.predict(&point, 1, &mut plain);
+            assert_eq!(out, plain, "the Jacobian's output is the prediction");
             for j in 0..3 {
                 let h = 1e-6;
                 let (mut p, mut m) = (point.clone(), point.clone());
                 p[j] += h;
                 m[j] -= h;
                 let (mut op, mut om) = (vec![0.0; 2], vec![0.0; 2]);
-                net.predict(&p, 1, &mut op, &mut scratch);
-                net.predict(&m, 1, &mut om, &mut scratch);
+                net.predict(&p, 1, &mut op);
+                net.predict(&m, 1, &mut om);
                 for i in 0..2 {
                     let fd = (op[i] - om[i]) / (2.0 * h);
                     assert!(
@@ -119,7 +121,7 @@ fn mlp_training_forward_equals_inference_without_batchnorm() {
     ws.y.copy_from_slice(&normal(&mut rng, rows * 2, 1.0));
     let loss = ws.loss_and_grad(&net, rows);
     let mut out = vec![0.0; rows * 2];
-    net.predict(&ws.x, rows, &mut out, &mut Scratch::default());
+    net.predict(&ws.x, rows, &mut out);
     assert!((huber_loss(&out, &ws.y) - loss).abs() < 1e-14);
 }
 
@@ -141,8 +143,7 @@ fn mlp_learns_a_smooth_function() {
     };
     let mut net = Network::new(&a, &mut rng);
     let mut out = vec![0.0; rows];
-    let mut scratch = Scratch::default();
-    net.predict(&x, rows, &mut out, &mut scratch);
+    net.predict(&x, rows, &mut out);
     let before = huber_loss(&out, &y);
     let settings = TrainSettings {
         epochs: 150,
@@ -153,7 +154,7 @@ fn mlp_learns_a_smooth_function() {
     assert_eq!(report.epoch_loss.len(), 150);
     assert_eq!(report.steps, 150 * 10);
     assert!(report.epoch_loss[149] < 0.1 * report.epoch_loss[0]);
-    net.predict(&x, rows, &mut out, &mut scratch);
+    net.predict(&x, rows, &mut out);
     let mse = out
         .iter()
         .zip(&y)
