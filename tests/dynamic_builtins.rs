@@ -93,8 +93,8 @@ fn model_class_dynamic_equals_static() {
         .with("batchnorm", "false")
         .with("history", 2);
     let config = fixed.space().canonical(&config).unwrap();
-    let a = dynamic.fit(&data, &config, 3).unwrap();
-    let b = fixed.fit(&data, &config, 3).unwrap();
+    let a = dynamic.fit_checked(&data, &config, 3).unwrap();
+    let b = fixed.fit_checked(&data, &config, 3).unwrap();
     assert_eq!(a.parameters(), b.parameters());
     assert_eq!(
         predictions(a.as_ref(), &data),
@@ -102,7 +102,7 @@ fn model_class_dynamic_equals_static() {
     );
     // A model saved by one loads in the other.
     let c = dynamic
-        .load(data.system(), &config, &b.parameters())
+        .load_checked(data.system(), &config, &b.parameters())
         .unwrap();
     assert_eq!(
         predictions(c.as_ref(), &data),
@@ -119,7 +119,7 @@ fn optimizer_dynamic_equals_static() {
         statics
             .model_class("ARX")
             .unwrap()
-            .fit(&data, &Configuration::new().with("history", 2), 0)
+            .fit_checked(&data, &Configuration::new().with("history", 2), 0)
             .unwrap(),
     );
     let bench = statics.benchmark("cartpole-swingup").unwrap();
@@ -155,7 +155,7 @@ fn optimizer_dynamic_equals_static() {
                 )
                 .unwrap();
                 let mut controller = o
-                    .build(&o.space().default_configuration(), model.clone(), ocp, 9)
+                    .build_checked(&o.space().default_configuration(), model.clone(), ocp, 9)
                     .unwrap();
                 let mut plant = ModelPlant::new(model.as_ref());
                 let episode = Episode {

@@ -198,7 +198,7 @@ fn bad_plugins_are_short_errors_naming_the_file_and_the_host_goes_on() {
         (p(&missing), "no such plugin directory"),
         (p(&junk), "not a plugin"),
         ("libno_root_module", "exports no abi_stable root module"),
-        ("libother_version", "plugin interface 2.0.0"),
+        ("libother_version", "plugin interface 3.0.0"),
         ("libother_layout", "layout differs"),
         ("libbad_values", "nan-task"),
         (p(&clash), "registered by both"),

@@ -126,11 +126,13 @@ fn main() {
         let dynamic = loaded_class("mpcfolio_sysid_dynamic", class);
         let config = config.unwrap_or_else(|| fixed.space().default_configuration());
         let config = fixed.space().canonical(&config).unwrap();
-        let a = fixed.fit(&data, &config, 0).unwrap();
-        let b = dynamic.fit(&data, &config, 0).unwrap();
+        let a = fixed.fit_checked(&data, &config, 0).unwrap();
+        let b = dynamic.fit_checked(&data, &config, 0).unwrap();
         // The same machine code behind the FFI objects: the boundary's cost alone, without the
         // code-layout differences between two compilations of the class.
-        let c = through_ffi(fixed.clone()).fit(&data, &config, 0).unwrap();
+        let c = through_ffi(fixed.clone())
+            .fit_checked(&data, &config, 0)
+            .unwrap();
         let label = match class {
             "MLP" => format!("MLP {} hidden", config["hidden_size_1"]),
             _ => class.to_string(),
@@ -148,13 +150,15 @@ fn main() {
     let dynamic = loaded_class("mpcfolio_example_ridge", "Ridge");
     let fixed = mpcfolio_example_ridge::Ridge;
     let config = fixed.space().default_configuration();
-    let a = fixed.fit(&data, &config, 0).unwrap();
-    let b = dynamic.fit(&data, &config, 0).unwrap();
+    let a = fixed.fit_checked(&data, &config, 0).unwrap();
+    let b = dynamic.fit_checked(&data, &config, 0).unwrap();
     report(
         "Ridge (template), cdylib",
         compare(a.as_ref(), b.as_ref(), &data, reps),
     );
-    let c = through_ffi(Arc::new(fixed)).fit(&data, &config, 0).unwrap();
+    let c = through_ffi(Arc::new(fixed))
+        .fit_checked(&data, &config, 0)
+        .unwrap();
     report(
         "Ridge (template), in-process FFI",
         compare(a.as_ref(), c.as_ref(), &data, reps),

@@ -15,7 +15,7 @@ use mpcfolio_core::plugin::{
     StepStatus,
 };
 use mpcfolio_core::rng::Rng;
-use mpcfolio_core::space::{ConfigSpace, Configuration, Domain, Hyperparameter, Value};
+use mpcfolio_core::space::{ConfigSpace, Domain, Hyperparameter, ValidConfig, Value};
 use mpcfolio_core::tune::control_tuner::{
     control_space, control_space_with, evaluate_control, sanitise_names, split_config,
     tune_control, ControlJob, ControlTrialRecord, ControlTuningSpec, GoalRange, Init, Mode,
@@ -186,7 +186,7 @@ impl ModelClass for Lin {
             ..Default::default()
         }
     }
-    fn fit(&self, train: &Dataset, config: &Configuration, _seed: u64) -> Result<Box<dyn Model>> {
+    fn fit(&self, train: &Dataset, config: &ValidConfig, _seed: u64) -> Result<Box<dyn Model>> {
         let ridge = config["ridge"].as_f64().unwrap();
         let mut g = [[0.0; 3]; 3];
         let mut h = [[0.0; 3]; 2];
@@ -215,7 +215,7 @@ impl ModelClass for Lin {
     fn load(
         &self,
         system: &System,
-        _config: &Configuration,
+        _config: &ValidConfig,
         p: &serde_json::Value,
     ) -> Result<Box<dyn Model>> {
         let rows: [[f64; 3]; 2] = serde_json::from_value(p.clone()).unwrap();
@@ -276,7 +276,7 @@ impl ModelClass for Scaled {
     fn capabilities(&self) -> ModelCapabilities {
         ModelCapabilities::default()
     }
-    fn fit(&self, train: &Dataset, config: &Configuration, _seed: u64) -> Result<Box<dyn Model>> {
+    fn fit(&self, train: &Dataset, config: &ValidConfig, _seed: u64) -> Result<Box<dyn Model>> {
         if config["fail"].as_str() == Some("yes") {
             return Err(Error::invalid("Scaled", "fail", "asked to fail"));
         }
@@ -288,7 +288,7 @@ impl ModelClass for Scaled {
     fn load(
         &self,
         system: &System,
-        _config: &Configuration,
+        _config: &ValidConfig,
         p: &serde_json::Value,
     ) -> Result<Box<dyn Model>> {
         Ok(Box::new(ScaledModel {
@@ -345,7 +345,7 @@ impl OptimizerClass for Pd {
     }
     fn build(
         &self,
-        config: &Configuration,
+        config: &ValidConfig,
         _model: Arc<dyn Model>,
         ocp: Ocp,
         _seed: u64,
@@ -385,7 +385,7 @@ impl OptimizerClass for LinGain {
     }
     fn build(
         &self,
-        config: &Configuration,
+        config: &ValidConfig,
         model: Arc<dyn Model>,
         ocp: Ocp,
         _seed: u64,
@@ -432,7 +432,7 @@ impl OptimizerClass for NanOpt {
     }
     fn build(
         &self,
-        _config: &Configuration,
+        _config: &ValidConfig,
         _model: Arc<dyn Model>,
         _ocp: Ocp,
         _seed: u64,

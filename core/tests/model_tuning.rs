@@ -4,7 +4,7 @@
 use mpcfolio_core::bo::optimizer::{InitialDesign, Status};
 use mpcfolio_core::data::{write_npz, Dataset, Provenance, System, Trajectory};
 use mpcfolio_core::plugin::{Model, ModelCapabilities, ModelClass, Registry, Source};
-use mpcfolio_core::space::{ConfigSpace, Configuration, Hyperparameter};
+use mpcfolio_core::space::{ConfigSpace, Configuration, Hyperparameter, ValidConfig};
 use mpcfolio_core::tune::evaluate::Protocol;
 use mpcfolio_core::tune::model_tuner::{tune_models, ModelTuningSpec, TrialRecord};
 use mpcfolio_core::tune::worker::{DataRef, Executor, InProcess, Job, Outcome, WorkerPool};
@@ -61,7 +61,7 @@ impl ModelClass for Ridge {
     fn capabilities(&self) -> ModelCapabilities {
         ModelCapabilities::default()
     }
-    fn fit(&self, train: &Dataset, config: &Configuration, _seed: u64) -> Result<Box<dyn Model>> {
+    fn fit(&self, train: &Dataset, config: &ValidConfig, _seed: u64) -> Result<Box<dyn Model>> {
         if config["fail"].as_str() == Some("yes") {
             return Err(Error::invalid("Ridge", "fail", "asked to fail"));
         }
@@ -88,7 +88,7 @@ impl ModelClass for Ridge {
     fn load(
         &self,
         system: &System,
-        _config: &Configuration,
+        _config: &ValidConfig,
         p: &serde_json::Value,
     ) -> Result<Box<dyn Model>> {
         Ok(Box::new(RidgeModel {
@@ -426,15 +426,15 @@ impl ModelClass for Tiny {
     fn capabilities(&self) -> ModelCapabilities {
         ModelCapabilities::default()
     }
-    fn fit(&self, train: &Dataset, config: &Configuration, seed: u64) -> Result<Box<dyn Model>> {
+    fn fit(&self, train: &Dataset, config: &ValidConfig, seed: u64) -> Result<Box<dyn Model>> {
         let ridge = 10f64.powi(config["ridge_exponent"].as_i64().unwrap() as i32);
         let c = Configuration::new().with("ridge", ridge).with("fail", "no");
-        Ridge.fit(train, &c, seed)
+        Ridge.fit(train, &Ridge.space().check(&c)?, seed)
     }
     fn load(
         &self,
         system: &System,
-        config: &Configuration,
+        config: &ValidConfig,
         p: &serde_json::Value,
     ) -> Result<Box<dyn Model>> {
         Ridge.load(system, config, p)

@@ -4,7 +4,7 @@ use crate::ffi::{FfiDataset, FfiResult, FfiRng};
 use abi_stable::std_types::{RErr, ROk, RString, RVec};
 use mpcfolio_core::data::{Dataset, Provenance, System, Trajectory};
 use mpcfolio_core::rng::Rng;
-use mpcfolio_core::space::{ConfigSpace, Configuration};
+use mpcfolio_core::space::{ConfigSpace, Configuration, ValidConfig};
 use rand_chacha::rand_core::SeedableRng;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
@@ -52,6 +52,13 @@ pub fn config_from_text(space: &ConfigSpace, text: &str) -> Result<Configuration
     space
         .configuration_from_json(&json)
         .map_err(|e| e.to_string())
+}
+
+/// A configuration from JSON text, checked against its space (a plugin's entry points take
+/// only checked ones).
+pub fn checked_config(space: &ConfigSpace, text: &str) -> Result<ValidConfig, String> {
+    let config = config_from_text(space, text)?;
+    space.check(&config).map_err(|e| e.to_string())
 }
 
 /// A configuration from JSON text, with the hyperparameters it leaves out at their defaults

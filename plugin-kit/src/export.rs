@@ -64,7 +64,7 @@ impl FfiModelClass for ExportModelClass {
     fn fit(&self, data: &FfiDataset, config: RStr<'_>, seed: u64) -> FfiResult<FfiModelBox> {
         guard("fit", || {
             let data = dataset_from_ffi(data)?;
-            let config = config_from_text(&self.0.space(), config.as_str())?;
+            let config = checked_config(&self.0.space(), config.as_str())?;
             let model = self.0.fit(&data, &config, seed).map_err(err)?;
             Ok(export_model(Arc::from(model)))
         })
@@ -78,7 +78,7 @@ impl FfiModelClass for ExportModelClass {
     ) -> FfiResult<FfiModelBox> {
         guard("load", || {
             let system = from_json("system", &parse_json("system", system.as_str())?)?;
-            let config = config_from_text(&self.0.space(), config.as_str())?;
+            let config = checked_config(&self.0.space(), config.as_str())?;
             let parameters = parse_json("parameters", parameters.as_str())?;
             let model = self.0.load(&system, &config, &parameters).map_err(err)?;
             Ok(export_model(Arc::from(model)))
@@ -361,7 +361,7 @@ impl FfiOptimizerClass for ExportOptimizer {
         seed: u64,
     ) -> FfiResult<FfiControllerBox> {
         guard("build", || {
-            let config = config_from_text(&self.class.space(), config.as_str())?;
+            let config = checked_config(&self.class.space(), config.as_str())?;
             let model =
                 crate::import::DynModel::new(model, self.origin.clone(), "model").map_err(err)?;
             let ocp = crate::import::import_ocp(ocp, &self.origin).map_err(err)?;

@@ -17,7 +17,7 @@ use mpcfolio_core::plugin::{
     StepStatus,
 };
 use mpcfolio_core::rng::Rng;
-use mpcfolio_core::space::{ConfigSpace, Configuration};
+use mpcfolio_core::space::{ConfigSpace, Configuration, ValidConfig};
 use mpcfolio_core::{Error, Result};
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -190,7 +190,7 @@ impl ModelClass for DynModelClass {
         self.capabilities
     }
 
-    fn fit(&self, train: &Dataset, config: &Configuration, seed: u64) -> Result<Box<dyn Model>> {
+    fn fit(&self, train: &Dataset, config: &ValidConfig, seed: u64) -> Result<Box<dyn Model>> {
         let data = dataset_to_ffi(train).map_err(|e| self.origin.error("fit", e))?;
         let config = config_text(config);
         let ffi = self.origin.call(
@@ -203,7 +203,7 @@ impl ModelClass for DynModelClass {
     fn load(
         &self,
         system: &System,
-        config: &Configuration,
+        config: &ValidConfig,
         parameters: &serde_json::Value,
     ) -> Result<Box<dyn Model>> {
         let system_text =
@@ -576,7 +576,7 @@ impl OptimizerClass for DynOptimizer {
 
     fn build(
         &self,
-        config: &Configuration,
+        config: &ValidConfig,
         model: Arc<dyn Model>,
         ocp: Ocp,
         seed: u64,

@@ -331,7 +331,7 @@ impl ControllerFile {
                 config.insert(hp.name(), hp.default_value());
             }
         }
-        let config = space.canonical(&config).map_err(|e| e.in_file(file_path))?;
+        let config = space.check(&config).map_err(|e| e.in_file(file_path))?;
         let needs = optimizer.needs();
         if needs.linear_model && model.linear_form().is_none() {
             return Err(Error::invalid(

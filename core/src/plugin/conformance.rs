@@ -49,11 +49,11 @@ pub fn check_model_class(
     let system = data.system();
     let (n, m) = (system.n(), system.m());
     for config in &all {
-        space
-            .validate(config)
+        let checked = space
+            .check(config)
             .map_err(|e| fail(class, config, format!("invalid configuration: {e}")))?;
         let model = class
-            .fit(data, config, 7)
+            .fit(data, &checked, 7)
             .map_err(|e| fail(class, config, format!("fit failed: {e}")))?;
         let d = model.state_dim();
         if d < n || model.history() == 0 {
@@ -116,7 +116,7 @@ pub fn check_model_class(
         }
         // Determinism under a seed.
         let again = class
-            .fit(data, config, 7)
+            .fit(data, &checked, 7)
             .map_err(|e| fail(class, config, format!("refit failed: {e}")))?;
         if predictions(again.as_ref(), &states, &controls, rows) != first {
             return Err(fail(
@@ -131,7 +131,7 @@ pub fn check_model_class(
         let parsed: serde_json::Value =
             serde_json::from_str(&text).map_err(|e| fail(class, config, e.to_string()))?;
         let loaded = class
-            .load(system, config, &parsed)
+            .load(system, &checked, &parsed)
             .map_err(|e| fail(class, config, format!("load failed: {e}")))?;
         if predictions(loaded.as_ref(), &states, &controls, rows) != first {
             return Err(fail(
@@ -239,7 +239,7 @@ pub fn check_closed_loop(
     use crate::control::{Ocp, Task, TaskScore};
     use std::sync::Arc;
 
-    let config = class.space().default_configuration();
+    let config = class.space().default_valid();
     let what = |e: String| {
         format!(
             "closed loop of model class `{}` with optimizer `{}`: {e}",
@@ -282,12 +282,7 @@ pub fn check_closed_loop(
         let ocp = Ocp::new(Arc::new(cost.clone()), bounds.clone(), None, system.dt)
             .map_err(|e| what(e.to_string()))?;
         let mut controller = optimizer
-            .build(
-                &optimizer.space().default_configuration(),
-                model.clone(),
-                ocp,
-                7,
-            )
+            .build(&optimizer.space().default_valid(), model.clone(), ocp, 7)
             .map_err(|e| what(format!("build failed: {e}")))?;
         let mut plant = ModelPlant::new(model.as_ref());
         let episode = Episode {

@@ -5,7 +5,7 @@
 //! append more. Rolling out a model with recorded controls is `s_{t+1} = f(s_t, u_t)`.
 
 use crate::data::{Dataset, System, Trajectory};
-use crate::space::{ConfigSpace, Configuration};
+use crate::space::{ConfigSpace, Configuration, ValidConfig};
 use crate::{Error, Result};
 
 /// What a model class can offer beyond prediction.
@@ -27,16 +27,36 @@ pub trait ModelClass: Send + Sync {
     /// The class's own configuration space, with the reference's ranges and defaults.
     fn space(&self) -> ConfigSpace;
     fn capabilities(&self) -> ModelCapabilities;
-    /// Fits a model to `train` under a valid configuration of `space()`. Deterministic given
+    /// Fits a model to `train` under a configuration `space()` checked. Deterministic given
     /// `seed`. An `Err` here is a failed trial (e.g. too little data for the history asked).
-    fn fit(&self, train: &Dataset, config: &Configuration, seed: u64) -> Result<Box<dyn Model>>;
+    fn fit(&self, train: &Dataset, config: &ValidConfig, seed: u64) -> Result<Box<dyn Model>>;
     /// Rebuilds a model from what `Model::parameters` returned.
     fn load(
         &self,
         system: &System,
-        config: &Configuration,
+        config: &ValidConfig,
         parameters: &serde_json::Value,
     ) -> Result<Box<dyn Model>>;
+
+    /// `fit` for a configuration not yet checked: checks it against `space()` first.
+    fn fit_checked(
+        &self,
+        train: &Dataset,
+        config: &Configuration,
+        seed: u64,
+    ) -> Result<Box<dyn Model>> {
+        self.fit(train, &self.space().check(config)?, seed)
+    }
+
+    /// `load` for a configuration not yet checked.
+    fn load_checked(
+        &self,
+        system: &System,
+        config: &Configuration,
+        parameters: &serde_json::Value,
+    ) -> Result<Box<dyn Model>> {
+        self.load(system, &self.space().check(config)?, parameters)
+    }
 }
 
 /// x⁺ = A·s + B·u + c over the model state s (row-major A: d×d, B: d×m).

@@ -3,7 +3,7 @@
 
 use crate::control::Ocp;
 use crate::plugin::Model;
-use crate::space::{ConfigSpace, Configuration};
+use crate::space::{ConfigSpace, Configuration, ValidConfig};
 use crate::Result;
 use std::sync::Arc;
 
@@ -26,14 +26,26 @@ pub trait OptimizerClass: Send + Sync {
     fn description(&self) -> &str;
     fn space(&self) -> ConfigSpace;
     fn needs(&self) -> OptimizerNeeds;
-    /// A controller for `ocp` on `model`; `seed` drives any sampling.
+    /// A controller for `ocp` on `model` under a configuration `space()` checked; `seed`
+    /// drives any sampling.
     fn build(
+        &self,
+        config: &ValidConfig,
+        model: Arc<dyn Model>,
+        ocp: Ocp,
+        seed: u64,
+    ) -> Result<Box<dyn Controller>>;
+
+    /// `build` for a configuration not yet checked: checks it against `space()` first.
+    fn build_checked(
         &self,
         config: &Configuration,
         model: Arc<dyn Model>,
         ocp: Ocp,
         seed: u64,
-    ) -> Result<Box<dyn Controller>>;
+    ) -> Result<Box<dyn Controller>> {
+        self.build(&self.space().check(config)?, model, ocp, seed)
+    }
 }
 
 /// How a control was obtained.

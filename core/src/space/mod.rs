@@ -50,6 +50,7 @@ pub mod json;
 mod neighbours;
 #[cfg(test)]
 mod tests;
+mod valid;
 mod value;
 
 use std::collections::HashMap;
@@ -60,6 +61,7 @@ pub use condition::{Condition, ConditionExpr, Forbidden};
 pub use configspace_json::CONFIGSPACE_RELEASE;
 pub use hyperparameter::{ColumnKind, Domain, Hyperparameter};
 pub use neighbours::NeighbourhoodOptions;
+pub use valid::ValidConfig;
 pub use value::{Configuration, Value};
 
 use crate::rng::Rng;

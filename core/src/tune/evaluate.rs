@@ -126,9 +126,10 @@ pub fn evaluate(
     horizon: usize,
     seed: u64,
 ) -> Result<Evaluation> {
+    let config = class.space().check(config)?;
     let mut fold_scores = Vec::new();
     for fold in splits(protocol, data.trajectories().len())? {
-        let model = class.fit(&data.subset(&fold.train), config, seed)?;
+        let model = class.fit(&data.subset(&fold.train), &config, seed)?;
         fold_scores.push(rmse(model.as_ref(), &data.subset(&fold.test), horizon)?.total);
     }
     Ok(Evaluation {

@@ -89,12 +89,12 @@ impl ModelFile {
                 ),
             ));
         }
-        class
+        let config = class
             .space()
-            .validate(&self.config)
+            .check(&self.config)
             .map_err(|e| e.in_file(path))?;
         class
-            .load(&self.system, &self.config, &self.parameters)
+            .load(&self.system, &config, &self.parameters)
             .map_err(|e| e.in_file(path))
     }
 }

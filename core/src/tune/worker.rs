@@ -217,6 +217,7 @@ pub fn run_job_measured(
                     ..
                 } => {
                     let model_class = registry.model_class(class)?;
+                    let config = &model_class.space().check(config)?;
                     let model = model_class.fit(&data, config, *seed)?;
                     write_model(
                         model_class.as_ref(),
@@ -247,6 +248,7 @@ pub fn run_job_measured(
                     }
                     let subset = data.subset(trajectories);
                     let model_class = registry.model_class(class)?;
+                    let config = &model_class.space().check(config)?;
                     let model = model_class.fit(&subset, config, *seed)?;
                     let hash = subset.content_hash();
                     write_model(

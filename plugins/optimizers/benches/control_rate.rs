@@ -124,7 +124,7 @@ fn row(
     }
     let ocp = Ocp::new(Arc::new(paper_cost()), vec![(-20.0, 20.0)], None, 0.05).unwrap();
     let built = Instant::now();
-    let mut c = class.build(&cfg, model.clone(), ocp, 0).unwrap();
+    let mut c = class.build_checked(&cfg, model.clone(), ocp, 0).unwrap();
     let build_ms = built.elapsed().as_secs_f64() * 1e3;
     let sim = bench.simulator().unwrap();
     let mut plant = SimulatorPlant::new(sim.system().clone(), sim.session().unwrap());
@@ -236,7 +236,7 @@ fn main() {
         let class = mpcfolio_sysid::mlp::MlpClass::mlp().with_epochs(epochs);
         let started = Instant::now();
         let mlp = class
-            .fit(&data, &class.space().default_configuration(), 0)
+            .fit_checked(&data, &class.space().default_configuration(), 0)
             .unwrap();
         println!(
             "MLP (2 × 128 relu) fitted on {trajs} × 200 steps, {epochs} epochs, in {:.1} s",

@@ -15,7 +15,7 @@ use mpcfolio_core::plugin::{
     ControlStep, Controller, Model, OptimizerClass, OptimizerNeeds, SolveStatus,
 };
 use mpcfolio_core::rng::{self, Rng};
-use mpcfolio_core::space::{ConfigSpace, Configuration, Hyperparameter};
+use mpcfolio_core::space::{ConfigSpace, Hyperparameter, ValidConfig};
 use mpcfolio_core::Result;
 use rand_distr::{Distribution, StandardNormal};
 use std::sync::Arc;
@@ -34,13 +34,13 @@ pub struct CemSettings {
 }
 
 impl CemSettings {
-    pub fn from_configuration(config: &Configuration) -> Result<Self> {
+    pub fn from_configuration(config: &ValidConfig) -> Result<Self> {
         Ok(CemSettings {
-            horizon: common::int(config, "horizon", 5, 30)?,
-            population: common::int(config, "population", 50, 1000)?,
-            elites: common::float(config, "elites", 0.05, 0.5)?,
-            iterations: common::int(config, "iterations", 1, 10)?,
-            init_std: common::float(config, "init_std", 0.05, 1.0)?,
+            horizon: config.count("horizon")?,
+            population: config.count("population")?,
+            elites: config.float("elites")?,
+            iterations: config.count("iterations")?,
+            init_std: config.float("init_std")?,
         })
     }
 
@@ -74,7 +74,7 @@ impl OptimizerClass for Cem {
     }
     fn build(
         &self,
-        config: &Configuration,
+        config: &ValidConfig,
         model: Arc<dyn Model>,
         ocp: Ocp,
         seed: u64,

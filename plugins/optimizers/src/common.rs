@@ -4,68 +4,8 @@
 use mpcfolio_core::control::cost::{Cost, CostDerivatives, QuadraticCost};
 use mpcfolio_core::control::Ocp;
 use mpcfolio_core::plugin::Model;
-use mpcfolio_core::space::{Configuration, Value};
 use mpcfolio_core::{Error, Result};
 use std::sync::Arc;
-
-/// A whole number in `lo..=hi` (an int, or a float with no fraction).
-pub(crate) fn int(config: &Configuration, name: &str, lo: i64, hi: i64) -> Result<usize> {
-    let v = config
-        .get(name)
-        .ok_or_else(|| Error::invalid("configuration", name, "missing"))?;
-    let x = v.as_f64().ok_or_else(|| {
-        Error::invalid(
-            "configuration",
-            name,
-            format!("expected a whole number, got a {}", v.type_name()),
-        )
-    })?;
-    if x.fract() != 0.0 || x < lo as f64 || x > hi as f64 {
-        return Err(Error::invalid(
-            "configuration",
-            name,
-            format!("expected a whole number in [{lo}, {hi}], got {x}"),
-        ));
-    }
-    Ok(x as usize)
-}
-
-/// A number in `[lo, hi]`.
-pub(crate) fn float(config: &Configuration, name: &str, lo: f64, hi: f64) -> Result<f64> {
-    let v = config
-        .get(name)
-        .ok_or_else(|| Error::invalid("configuration", name, "missing"))?;
-    let x = v.as_f64().ok_or_else(|| {
-        Error::invalid(
-            "configuration",
-            name,
-            format!("expected a number, got a {}", v.type_name()),
-        )
-    })?;
-    if !(lo..=hi).contains(&x) {
-        return Err(Error::invalid(
-            "configuration",
-            name,
-            format!("expected a number in [{lo}, {hi}], got {x}"),
-        ));
-    }
-    Ok(x)
-}
-
-/// A flag given as a bool or as the strings "true"/"false" (ConfigSpace categoricals).
-pub(crate) fn flag(config: &Configuration, name: &str) -> Result<bool> {
-    match config.get(name) {
-        Some(Value::Bool(b)) => Ok(*b),
-        Some(Value::Str(s)) if &**s == "true" => Ok(true),
-        Some(Value::Str(s)) if &**s == "false" => Ok(false),
-        Some(other) => Err(Error::invalid(
-            "configuration",
-            name,
-            format!("expected true or false, got {other}"),
-        )),
-        None => Err(Error::invalid("configuration", name, "missing")),
-    }
-}
 
 /// Dimensions of a planning problem: n observed states, m controls, d model-state entries.
 #[derive(Clone, Copy, Debug)]

@@ -66,7 +66,7 @@ use mpcfolio_core::control::Ocp;
 use mpcfolio_core::plugin::{
     ControlStep, Controller, Model, OptimizerClass, OptimizerNeeds, SolveStatus, Workspace,
 };
-use mpcfolio_core::space::{ConfigSpace, Configuration, Hyperparameter};
+use mpcfolio_core::space::{ConfigSpace, Hyperparameter, ValidConfig};
 use mpcfolio_core::{Error, Result};
 use nalgebra::DMatrix;
 use std::sync::Arc;
@@ -86,10 +86,10 @@ pub struct DtSettings {
 }
 
 impl DtSettings {
-    pub fn from_configuration(config: &Configuration) -> Result<Self> {
+    pub fn from_configuration(config: &ValidConfig) -> Result<Self> {
         Ok(DtSettings {
-            horizon: common::int(config, "horizon", 1, 30)?,
-            iterations: common::int(config, "iterations", 1, 20)?,
+            horizon: config.count("horizon")?,
+            iterations: config.count("iterations")?,
         })
     }
 }
@@ -120,7 +120,7 @@ impl OptimizerClass for DirectTranscription {
     }
     fn build(
         &self,
-        config: &Configuration,
+        config: &ValidConfig,
         model: Arc<dyn Model>,
         ocp: Ocp,
         _seed: u64,

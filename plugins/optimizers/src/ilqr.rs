@@ -44,7 +44,7 @@ use mpcfolio_core::control::Ocp;
 use mpcfolio_core::plugin::{
     ControlStep, Controller, Model, OptimizerClass, OptimizerNeeds, SolveStatus, Workspace,
 };
-use mpcfolio_core::space::{ConfigSpace, Configuration, Hyperparameter};
+use mpcfolio_core::space::{ConfigSpace, Hyperparameter, ValidConfig};
 use mpcfolio_core::{Error, Result};
 use std::sync::Arc;
 
@@ -81,11 +81,11 @@ impl IlqrSettings {
         }
     }
 
-    pub fn from_configuration(config: &Configuration) -> Result<Self> {
+    pub fn from_configuration(config: &ValidConfig) -> Result<Self> {
         Ok(IlqrSettings::new(
-            common::int(config, "horizon", 5, 25)?,
-            common::int(config, "max_iter", 10, 50)?,
-            common::int(config, "frequency", 1, 5)?,
+            config.count("horizon")?,
+            config.count("max_iter")?,
+            config.count("frequency")?,
         ))
     }
 }
@@ -116,7 +116,7 @@ impl OptimizerClass for Ilqr {
     }
     fn build(
         &self,
-        config: &Configuration,
+        config: &ValidConfig,
         model: Arc<dyn Model>,
         ocp: Ocp,
         _seed: u64,

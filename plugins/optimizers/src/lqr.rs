@@ -25,7 +25,7 @@ use mpcfolio_core::control::Ocp;
 use mpcfolio_core::plugin::{
     ControlStep, Controller, Model, OptimizerClass, OptimizerNeeds, SolveStatus,
 };
-use mpcfolio_core::space::{Condition, ConfigSpace, Configuration, Hyperparameter};
+use mpcfolio_core::space::{Condition, ConfigSpace, Hyperparameter, ValidConfig};
 use mpcfolio_core::{Error, Result};
 use nalgebra::DMatrix;
 use std::sync::Arc;
@@ -42,9 +42,9 @@ pub enum Horizon {
 }
 
 impl Horizon {
-    pub fn from_configuration(config: &Configuration) -> Result<Self> {
-        Ok(if common::flag(config, "finite_horizon")? {
-            Horizon::Finite(common::int(config, "horizon", 1, 1000)?)
+    pub fn from_configuration(config: &ValidConfig) -> Result<Self> {
+        Ok(if config.flag("finite_horizon")? {
+            Horizon::Finite(config.count("horizon")?)
         } else {
             Horizon::Infinite
         })
@@ -89,7 +89,7 @@ impl OptimizerClass for Lqr {
     }
     fn build(
         &self,
-        config: &Configuration,
+        config: &ValidConfig,
         model: Arc<dyn Model>,
         ocp: Ocp,
         _seed: u64,

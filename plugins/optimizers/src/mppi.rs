@@ -24,7 +24,7 @@ use mpcfolio_core::plugin::{
     ControlStep, Controller, Model, OptimizerClass, OptimizerNeeds, SolveStatus,
 };
 use mpcfolio_core::rng::{self, Rng};
-use mpcfolio_core::space::{ConfigSpace, Configuration, Hyperparameter};
+use mpcfolio_core::space::{ConfigSpace, Hyperparameter, ValidConfig};
 use mpcfolio_core::Result;
 use rand_distr::{Distribution, StandardNormal};
 use std::sync::Arc;
@@ -42,12 +42,12 @@ pub struct MppiSettings {
 }
 
 impl MppiSettings {
-    pub fn from_configuration(config: &Configuration) -> Result<Self> {
+    pub fn from_configuration(config: &ValidConfig) -> Result<Self> {
         Ok(MppiSettings {
-            horizon: common::int(config, "horizon", 5, 30)?,
-            sigma: common::float(config, "sigma", 1e-4, 2.0)?,
-            lambda: common::float(config, "lambda", 0.1, 2.0)?,
-            num_path: common::int(config, "num_path", 100, 1000)?,
+            horizon: config.count("horizon")?,
+            sigma: config.float("sigma")?,
+            lambda: config.float("lambda")?,
+            num_path: config.count("num_path")?,
         })
     }
 }
@@ -76,7 +76,7 @@ impl OptimizerClass for Mppi {
     }
     fn build(
         &self,
-        config: &Configuration,
+        config: &ValidConfig,
         model: Arc<dyn Model>,
         ocp: Ocp,
         seed: u64,

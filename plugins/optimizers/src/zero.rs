@@ -5,7 +5,7 @@ use mpcfolio_core::control::Ocp;
 use mpcfolio_core::plugin::{
     ControlStep, Controller, Model, OptimizerClass, OptimizerNeeds, SolveStatus,
 };
-use mpcfolio_core::space::{ConfigSpace, Configuration};
+use mpcfolio_core::space::{ConfigSpace, ValidConfig};
 use mpcfolio_core::Result;
 use std::sync::Arc;
 
@@ -31,7 +31,7 @@ impl OptimizerClass for Zero {
     }
     fn build(
         &self,
-        _config: &Configuration,
+        _config: &ValidConfig,
         model: Arc<dyn Model>,
         ocp: Ocp,
         _seed: u64,

@@ -159,7 +159,7 @@ fn lqr_steps_do_not_allocate() {
     let ocp = Ocp::new(Arc::new(cost), vec![(-4.0, 4.0)], None, 0.05).unwrap();
     let lqr = mpcfolio_optimizers::lqr::Lqr;
     let mut c = lqr
-        .build(
+        .build_checked(
             &lqr.space().default_configuration(),
             Arc::new(common::models::Linear::double_integrator(0.05, [0.0, 0.1])),
             ocp,
@@ -202,7 +202,9 @@ fn control_steps_do_not_allocate() {
             for (k, v) in changes {
                 cfg.insert(k, v);
             }
-            let mut c = class.build(&cfg, model.clone(), ocp.clone(), 0).unwrap();
+            let mut c = class
+                .build_checked(&cfg, model.clone(), ocp.clone(), 0)
+                .unwrap();
             let n = steady_state_allocations(c.as_mut(), model.as_ref(), &[2.5, 0.0]);
             assert_eq!(
                 n,
@@ -238,7 +240,7 @@ fn control_steps_with_fitted_models_do_not_allocate() {
         .iter()
         .map(|class| {
             let config = class.space().default_configuration();
-            Arc::from(class.fit(&data, &config, 0).unwrap())
+            Arc::from(class.fit_checked(&data, &config, 0).unwrap())
         })
         .collect();
     let _serial = serial();
@@ -259,7 +261,7 @@ fn control_steps_with_fitted_models_do_not_allocate() {
         for optimizer in &optimizers {
             let cfg = optimizer.space().default_configuration();
             let mut c = optimizer
-                .build(&cfg, model.clone(), ocp.clone(), 0)
+                .build_checked(&cfg, model.clone(), ocp.clone(), 0)
                 .unwrap();
             let n = steady_state_allocations(c.as_mut(), model.as_ref(), &[0.0, 0.3, 0.0, 0.0]);
             assert_eq!(

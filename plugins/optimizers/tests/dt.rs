@@ -30,7 +30,9 @@ fn dt_controller(h: i64, iterations: i64, ocp: Ocp) -> Box<dyn Controller> {
             ("iterations", Value::Int(iterations)),
         ],
     );
-    DirectTranscription.build(&cfg, model, ocp, 0).unwrap()
+    DirectTranscription
+        .build_checked(&cfg, model, ocp, 0)
+        .unwrap()
 }
 
 /// A closed loop on the model itself from z_0; the states visited (including z_0) and the
@@ -81,7 +83,7 @@ fn first_control_matches_finite_horizon_lqr() {
     // The LQR controller itself agrees, through the optimizer interface.
     let cfg = config(&Lqr, &[("horizon", Value::Int(10))]);
     let mut l = Lqr
-        .build(&cfg, Arc::new(model), problem(unbounded.clone(), None), 0)
+        .build_checked(&cfg, Arc::new(model), problem(unbounded.clone(), None), 0)
         .unwrap();
     let mut c = dt_controller(10, 5, problem(unbounded, None));
     let (mut ul, mut ud) = ([0.0], [0.0]);
@@ -99,7 +101,7 @@ fn enforces_a_velocity_bound_that_lqr_violates() {
     let model: Arc<dyn Model> = Arc::new(Linear::double_integrator(DT, [0.0, 0.0]));
     let cfg = config(&Lqr, &[("horizon", Value::Int(10))]);
     let mut l = Lqr
-        .build(&cfg, model, problem(bounds.clone(), None), 0)
+        .build_checked(&cfg, model, problem(bounds.clone(), None), 0)
         .unwrap();
     let (lz, _) = closed_loop(l.as_mut(), z0, 80);
     let lqr_vmax = lz.iter().map(|z| z[1]).fold(f64::MIN, f64::max);
@@ -195,7 +197,7 @@ fn cartpole_swing_up_attempt() {
             ],
         );
         let mut c = DirectTranscription
-            .build(&cfg, model.clone(), cartpole_ocp(paper_cost()), 0)
+            .build_checked(&cfg, model.clone(), cartpole_ocp(paper_cost()), 0)
             .unwrap();
         let r = run_cartpole(&bench, model.as_ref(), c.as_mut());
         println!(

@@ -31,7 +31,9 @@ fn matches_finite_horizon_lqr_on_a_linear_quadratic_problem() {
     let ocp = Ocp::new(Arc::new(cost), vec![(-1e6, 1e6)], None, dt).unwrap();
     let h = 20;
     let lqr_cfg = config(&Lqr, &[("horizon", Value::Int(h as i64))]);
-    let mut lqr = Lqr.build(&lqr_cfg, model.clone(), ocp.clone(), 0).unwrap();
+    let mut lqr = Lqr
+        .build_checked(&lqr_cfg, model.clone(), ocp.clone(), 0)
+        .unwrap();
     let mut ilqr = IlqrController::new(settings(h, 20, 1), model, ocp).unwrap();
     for z in [[0.0, 0.0], [2.0, -1.0], [-3.0, 0.5]] {
         ilqr.reset();
@@ -179,7 +181,7 @@ fn refuses_non_differentiable_costs() {
     };
     let ocp = Ocp::new(Arc::new(cost), vec![(-1.0, 1.0)], None, 0.05).unwrap();
     let err = Ilqr
-        .build(&config(&Ilqr, &[]), model, ocp, 0)
+        .build_checked(&config(&Ilqr, &[]), model, ocp, 0)
         .err()
         .unwrap()
         .to_string();
@@ -194,7 +196,7 @@ fn closed_loop_on_the_true_cartpole_stays_in_bounds() {
     let model = true_model(&bench);
     let ocp = Ocp::new(Arc::new(paper_cost()), vec![(-4.0, 7.0)], None, 0.05).unwrap();
     let mut c: Box<dyn Controller> = Ilqr
-        .build(&config(&Ilqr, &[]), model.clone(), ocp, 0)
+        .build_checked(&config(&Ilqr, &[]), model.clone(), ocp, 0)
         .unwrap();
     let r = run_cartpole(&bench, model.as_ref(), c.as_mut());
     assert_eq!(r.steps(), 200);

@@ -52,7 +52,9 @@ fn scalar_dare_matches_the_closed_form() {
     assert!(sol.gain[1].abs() < 1e-12, "no offset without goal or drift");
     // The controller applies u = −K z.
     let cfg = config(&Lqr, &[("finite_horizon", Value::from("false"))]);
-    let mut c = Lqr.build(&cfg, Arc::new(model), problem, 0).unwrap();
+    let mut c = Lqr
+        .build_checked(&cfg, Arc::new(model), problem, 0)
+        .unwrap();
     let mut u = [0.0];
     assert_eq!(c.control(&[2.0], &mut u).status, SolveStatus::Solved);
     assert!((u[0] + 2.0 * k).abs() < 1e-9);
@@ -179,7 +181,7 @@ fn converges_to_the_goal_against_a_drift() {
         );
         let model_arc: Arc<dyn Model> =
             Arc::new(Linear::double_integrator(dt, [-0.5 * dt * dt * g, -dt * g]));
-        let mut c = Lqr.build(&cfg, model_arc, problem, 0).unwrap();
+        let mut c = Lqr.build_checked(&cfg, model_arc, problem, 0).unwrap();
         let (z, us) = closed_loop(&model, c.as_mut(), 400);
         assert!((z[0] - goal[0]).abs() < 1e-4, "finite {finite}: {z:?}");
         assert!(z[1].abs() < 1e-4, "finite {finite}: {z:?}");
@@ -196,7 +198,7 @@ fn refuses_nonlinear_models_and_non_quadratic_costs() {
     let model = true_model(&bench);
     let cfg = config(&Lqr, &[]);
     let err = Lqr
-        .build(&cfg, model, cartpole_ocp(paper_cost()), 0)
+        .build_checked(&cfg, model, cartpole_ocp(paper_cost()), 0)
         .err()
         .expect("no linear form")
         .to_string();
@@ -212,7 +214,7 @@ fn refuses_nonlinear_models_and_non_quadratic_costs() {
     };
     let problem = Ocp::new(Arc::new(threshold), vec![(-1.0, 1.0)], None, 0.05).unwrap();
     let err = Lqr
-        .build(&cfg, linear, problem, 0)
+        .build_checked(&cfg, linear, problem, 0)
         .err()
         .unwrap()
         .to_string();

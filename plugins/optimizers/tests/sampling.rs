@@ -230,7 +230,9 @@ fn sampling_works_with_a_threshold_cost() {
         (&Cem, vec![]),
     ] {
         let cfg = config(class, &changes);
-        let mut c = class.build(&cfg, model.clone(), ocp.clone(), 0).unwrap();
+        let mut c = class
+            .build_checked(&cfg, model.clone(), ocp.clone(), 0)
+            .unwrap();
         let us = episode(c.as_mut(), model.as_ref(), &[0.5, 0.0], 60);
         let mut z = vec![0.5, 0.0];
         let mut next = z.clone();
@@ -248,7 +250,7 @@ fn sampling_works_with_a_threshold_cost() {
 fn zero_applies_zero_clamped() {
     let model: Arc<dyn Model> = Arc::new(Pendulum::new());
     let mut c = Zero
-        .build(
+        .build_checked(
             &Zero.space().default_configuration(),
             model.clone(),
             pendulum_ocp(-1.0, 1.0),
@@ -262,7 +264,7 @@ fn zero_applies_zero_clamped() {
         (SolveStatus::Solved, 0, 0.0)
     );
     let mut c = Zero
-        .build(
+        .build_checked(
             &Zero.space().default_configuration(),
             model,
             pendulum_ocp(0.5, 1.0),
@@ -315,7 +317,7 @@ fn registry_holds_every_optimizer_with_the_reference_spaces() {
         assert!(source.to_string().contains("mpcfolio-optimizers"));
         // Every default configuration builds on the cart-pole's true dynamics, except LQR.
         let bench = cartpole();
-        let built = o.build(
+        let built = o.build_checked(
             &o.space().default_configuration(),
             true_model(&bench),
             cartpole_ocp(paper_cost()),
@@ -331,7 +333,7 @@ fn bad_configurations_are_named() {
     let mut cfg = Mppi.space().default_configuration();
     cfg.insert("num_path", 5);
     let err = Mppi
-        .build(&cfg, model.clone(), pendulum_ocp(-1.0, 1.0), 0)
+        .build_checked(&cfg, model.clone(), pendulum_ocp(-1.0, 1.0), 0)
         .err()
         .unwrap()
         .to_string();
@@ -339,7 +341,7 @@ fn bad_configurations_are_named() {
     let mut cfg = Cem.space().default_configuration();
     cfg.remove("elites");
     let err = Cem
-        .build(&cfg, model, pendulum_ocp(-1.0, 1.0), 0)
+        .build_checked(&cfg, model, pendulum_ocp(-1.0, 1.0), 0)
         .err()
         .unwrap()
         .to_string();

@@ -29,7 +29,7 @@ fn run(class: &dyn OptimizerClass, changes: &[(&str, Value)], seed: u64) -> Roll
     let model = true_model(&bench);
     let cfg = config(class, changes);
     let mut c = class
-        .build(&cfg, model.clone(), cartpole_ocp(paper_cost()), seed)
+        .build_checked(&cfg, model.clone(), cartpole_ocp(paper_cost()), seed)
         .unwrap();
     let r = run_cartpole(&bench, model.as_ref(), c.as_mut());
     assert_eq!(r.termination, Termination::Steps);
@@ -136,12 +136,12 @@ fn ilqr_swings_up_planning_with_a_trained_mlp() {
     let class = mpcfolio_sysid::mlp::MlpClass::mlp().with_epochs(50);
     let model: Arc<dyn Model> = Arc::from(
         class
-            .fit(&data, &class.space().default_configuration(), 0)
+            .fit_checked(&data, &class.space().default_configuration(), 0)
             .unwrap(),
     );
     let cfg = config(&Ilqr, &[("horizon", Value::Int(25))]);
     let mut c = Ilqr
-        .build(&cfg, model.clone(), cartpole_ocp(paper_cost()), 0)
+        .build_checked(&cfg, model.clone(), cartpole_ocp(paper_cost()), 0)
         .unwrap();
     let r = run_cartpole(&bench, model.as_ref(), c.as_mut());
     println!(

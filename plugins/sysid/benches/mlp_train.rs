@@ -265,7 +265,9 @@ fn main() {
         let class = MlpClass::mlp().with_epochs(full_epochs);
         let config = class.space().default_configuration();
         let t = Instant::now();
-        let model = class.fit(&data, &config, 0).expect("the default MLP fits");
+        let model = class
+            .fit_checked(&data, &config, 0)
+            .expect("the default MLP fits");
         let full = t.elapsed().as_secs_f64();
         println!(
             "full default fit (MlpClass::fit, {} epochs, data preparation included): {full:.2} s",

@@ -18,7 +18,7 @@ use crate::common::{number, to_row_major};
 use crate::linalg::{accumulate_columns, copy, least_squares, NormalEquations};
 use mpcfolio_core::data::{Dataset, System, Trajectory};
 use mpcfolio_core::plugin::{LinearForm, Model, ModelCapabilities, ModelClass};
-use mpcfolio_core::space::{ConfigSpace, Configuration, Hyperparameter};
+use mpcfolio_core::space::{ConfigSpace, Hyperparameter, ValidConfig};
 use mpcfolio_core::{Error, Result};
 use nalgebra::DMatrix;
 use std::sync::Arc;
@@ -29,7 +29,7 @@ pub fn classes() -> Vec<Arc<dyn ModelClass>> {
 
 pub struct Arx;
 
-fn history(config: &Configuration) -> Result<usize> {
+fn history(config: &ValidConfig) -> Result<usize> {
     let k = number(config, "history")?;
     if k.fract() != 0.0 || !(1.0..=1000.0).contains(&k) {
         return Err(Error::invalid(
@@ -69,7 +69,7 @@ impl ModelClass for Arx {
         }
     }
 
-    fn fit(&self, train: &Dataset, config: &Configuration, _seed: u64) -> Result<Box<dyn Model>> {
+    fn fit(&self, train: &Dataset, config: &ValidConfig, _seed: u64) -> Result<Box<dyn Model>> {
         let k = history(config)?;
         let system = train.system();
         let (n, m) = (system.n(), system.m());
@@ -107,7 +107,7 @@ impl ModelClass for Arx {
     fn load(
         &self,
         system: &System,
-        config: &Configuration,
+        config: &ValidConfig,
         parameters: &serde_json::Value,
     ) -> Result<Box<dyn Model>> {
         let k = history(config)?;
@@ -283,6 +283,7 @@ pub(crate) mod tests {
     use super::*;
     use crate::common::cartpole;
     use mpcfolio_core::plugin::conformance::check_model_class;
+    use mpcfolio_core::space::Configuration;
 
     pub(crate) fn double_integrator(trajectories: usize, steps: usize) -> Dataset {
         use mpcfolio_benchmarks::generate::{generate, GenerateSpec};
@@ -339,7 +340,7 @@ pub(crate) mod tests {
             let start = std::time::Instant::now();
             let (mut sq, mut count) = (0.0, 0usize);
             for (train, test) in &sets {
-                let model = class.fit(train, config, 0).unwrap();
+                let model = class.fit_checked(train, config, 0).unwrap();
                 let (d, k) = (model.state_dim(), model.history());
                 assert!(d <= d_max, "state dimension {d} exceeds the timing buffers");
                 let mut rows = 0;
@@ -473,7 +474,7 @@ pub(crate) mod tests {
     fn arx_recovers_a_linear_system_exactly() {
         let data = double_integrator(8, 60);
         for k in [1, 4, 10] {
-            let model = Arx.fit(&data, &with_history(k), 0).unwrap();
+            let model = Arx.fit_checked(&data, &with_history(k), 0).unwrap();
             let d = model.state_dim();
             let mut worst = 0.0f64;
             for traj in data.trajectories() {
@@ -497,7 +498,7 @@ pub(crate) mod tests {
             assert!(worst < 1e-9, "history {k}: worst one-step error {worst}");
         }
         // History 1 recovers the Euler matrices themselves.
-        let model = Arx.fit(&data, &with_history(1), 0).unwrap();
+        let model = Arx.fit_checked(&data, &with_history(1), 0).unwrap();
         let form = model.linear_form().unwrap();
         let expect_a = [1.0, 0.05, 0.0, 1.0];
         let expect_b = [0.0, 0.05];
@@ -513,13 +514,13 @@ pub(crate) mod tests {
     #[test]
     fn arx_history_longer_than_trajectories_is_an_error() {
         let data = cartpole(3, 5, 1);
-        let err = Arx.fit(&data, &with_history(10), 0).err().unwrap();
+        let err = Arx.fit_checked(&data, &with_history(10), 0).err().unwrap();
         let text = err.to_string();
         assert!(
             text.contains("history") && text.contains("at least 11 rows"),
             "{text}"
         );
         // 5 rows are enough for a history of 4.
-        assert!(Arx.fit(&data, &with_history(4), 0).is_ok());
+        assert!(Arx.fit_checked(&data, &with_history(4), 0).is_ok());
     }
 }

@@ -4,6 +4,7 @@
 
 use mpcfolio_core::data::{Dataset, Trajectory};
 use mpcfolio_core::plugin::{padded_row, Transitions};
+use mpcfolio_core::space::ValidConfig;
 use mpcfolio_core::{Error, Result};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
@@ -104,18 +105,12 @@ pub fn from_row_major(rows: usize, cols: usize, data: &[f64], what: &str) -> Res
 }
 
 /// A config value as f64 (ints and floats), or an error naming the hyperparameter.
-pub fn number(config: &mpcfolio_core::space::Configuration, name: &str) -> Result<f64> {
-    config
-        .get(name)
-        .and_then(|v| v.as_f64())
-        .ok_or_else(|| Error::invalid("configuration", name, "missing or not a number"))
+pub fn number(config: &ValidConfig, name: &str) -> Result<f64> {
+    config.float(name)
 }
 
-pub fn text<'a>(config: &'a mpcfolio_core::space::Configuration, name: &str) -> Result<&'a str> {
-    config
-        .get(name)
-        .and_then(|v| v.as_str())
-        .ok_or_else(|| Error::invalid("configuration", name, "missing or not a string"))
+pub fn text<'a>(config: &'a ValidConfig, name: &str) -> Result<&'a str> {
+    config.choice(name)
 }
 
 /// Test data: cart-pole trajectories from the benchmark generator.

@@ -36,7 +36,7 @@ use crate::linalg::{
 use crate::sindy::{basis_options, Basis};
 use mpcfolio_core::data::{Dataset, System, Trajectory};
 use mpcfolio_core::plugin::{LinearForm, Model, ModelCapabilities, ModelClass};
-use mpcfolio_core::space::{Condition, ConfigSpace, Configuration, Hyperparameter};
+use mpcfolio_core::space::{Condition, ConfigSpace, Hyperparameter, ValidConfig};
 use mpcfolio_core::{Error, Result};
 use nalgebra::DMatrix;
 use std::sync::Arc;
@@ -60,20 +60,11 @@ enum Method {
     Stable,
 }
 
-fn options(system: &System, config: &Configuration) -> Result<(Method, Basis)> {
+fn options(system: &System, config: &ValidConfig) -> Result<(Method, Basis)> {
     let method = match text(config, "method")? {
         "lstsq" => Method::Lstsq,
-        "lasso" => {
-            let alpha = number(config, "lasso_alpha")?;
-            if !(alpha >= 0.0 && alpha.is_finite()) {
-                return Err(Error::invalid(
-                    "configuration",
-                    "lasso_alpha",
-                    format!("must be a finite number ≥ 0, got {alpha}"),
-                ));
-            }
-            Method::Lasso(alpha)
-        }
+        // The space bounds lasso_alpha; a checked configuration needs no second look.
+        "lasso" => Method::Lasso(number(config, "lasso_alpha")?),
         "stable" => Method::Stable,
         other => {
             return Err(Error::invalid(
@@ -132,7 +123,7 @@ impl ModelClass for Koopman {
         }
     }
 
-    fn fit(&self, train: &Dataset, config: &Configuration, _seed: u64) -> Result<Box<dyn Model>> {
+    fn fit(&self, train: &Dataset, config: &ValidConfig, _seed: u64) -> Result<Box<dyn Model>> {
         let system = train.system();
         let (method, basis) = options(system, config)?;
         let (n, m, d) = (system.n(), system.m(), basis.len());
@@ -195,7 +186,7 @@ impl ModelClass for Koopman {
     fn load(
         &self,
         system: &System,
-        config: &Configuration,
+        config: &ValidConfig,
         parameters: &serde_json::Value,
     ) -> Result<Box<dyn Model>> {
         let (_, basis) = options(system, config)?;
@@ -582,6 +573,7 @@ mod tests {
     use crate::linalg::spectral_radius;
     use mpcfolio_core::data::{Provenance, Trajectory};
     use mpcfolio_core::plugin::conformance::check_model_class;
+    use mpcfolio_core::space::Configuration;
 
     fn config(pairs: &[(&str, &str)], ints: &[(&str, i64)], alpha: Option<f64>) -> Configuration {
         let mut c = Koopman.space().default_configuration();
@@ -700,9 +692,11 @@ mod tests {
     #[test]
     fn koopman_lstsq_identity_equals_arx_history_1_on_linear_data() {
         let data = double_integrator(6, 50);
-        let koop = Koopman.fit(&data, &config(&[], &[], None), 0).unwrap();
+        let koop = Koopman
+            .fit_checked(&data, &config(&[], &[], None), 0)
+            .unwrap();
         let arx = Arx
-            .fit(&data, &Configuration::new().with("history", 1i64), 0)
+            .fit_checked(&data, &Configuration::new().with("history", 1i64), 0)
             .unwrap();
         let (fk, fa) = (koop.linear_form().unwrap(), arx.linear_form().unwrap());
         for (x, y) in fk.a.iter().zip(&fa.a).chain(fk.b.iter().zip(&fa.b)) {
@@ -719,14 +713,16 @@ mod tests {
     fn koopman_lasso_huge_alpha_gives_zero_and_tiny_alpha_least_squares() {
         let data = cartpole(10, 40, 4);
         let zero = Koopman
-            .fit(&data, &config(&[("method", "lasso")], &[], Some(1e2)), 0)
+            .fit_checked(&data, &config(&[("method", "lasso")], &[], Some(1e2)), 0)
             .unwrap();
         let form = zero.linear_form().unwrap();
         assert!(form.a.iter().chain(&form.b).all(|&v| v == 0.0), "{form:?}");
         let tiny = Koopman
-            .fit(&data, &config(&[("method", "lasso")], &[], Some(1e-10)), 0)
+            .fit_checked(&data, &config(&[("method", "lasso")], &[], Some(1e-10)), 0)
             .unwrap();
-        let ls = Koopman.fit(&data, &config(&[], &[], None), 0).unwrap();
+        let ls = Koopman
+            .fit_checked(&data, &config(&[], &[], None), 0)
+            .unwrap();
         let (ft, fl) = (tiny.linear_form().unwrap(), ls.linear_form().unwrap());
         for (x, y) in ft.a.iter().zip(&fl.a) {
             assert!((x - y).abs() < 1e-3, "{x} vs {y}");
@@ -755,17 +751,25 @@ mod tests {
     #[test]
     fn koopman_stable_has_spectral_radius_below_one_on_unstable_data() {
         let data = unstable_data();
-        let ls = Koopman.fit(&data, &config(&[], &[], None), 0).unwrap();
+        let ls = Koopman
+            .fit_checked(&data, &config(&[], &[], None), 0)
+            .unwrap();
         let rho_ls = spectral_radius(&DMatrix::from_row_slice(2, 2, &ls.linear_form().unwrap().a));
         assert!(
             (rho_ls - 1.1).abs() < 1e-6,
             "least squares recovers ρ = 1.1: {rho_ls}"
         );
-        for extra in [vec![], vec![("poly_basis", "true")]] {
+        for (extra, poly) in [
+            (vec![], None),
+            (
+                vec![("poly_basis", "true"), ("poly_cross_terms", "false")],
+                Some(3),
+            ),
+        ] {
             let mut pairs = vec![("method", "stable")];
             pairs.extend(extra);
             let model = Koopman
-                .fit(&data, &config(&pairs, &lifted(Some(3), None), None), 0)
+                .fit_checked(&data, &config(&pairs, &lifted(poly, None), None), 0)
                 .unwrap();
             let d = model.state_dim();
             let a = DMatrix::from_row_slice(d, d, &model.linear_form().unwrap().a);

@@ -6,11 +6,11 @@
 //! k−1 controls before u_t, so it predicts x_{t+1} from that history and u_t. Training is
 //! `nn::train` with the reference's fixed settings (200 epochs, batch 64, Adam, SmoothL1).
 
-use crate::common::{history_state, number, text, Standardizer};
+use crate::common::{history_state, Standardizer};
 use crate::nn::{self, Activation, Architecture, Inference, Network, TrainSettings};
 use mpcfolio_core::data::{Dataset, System};
 use mpcfolio_core::plugin::{scratch, Model, ModelCapabilities, ModelClass, Transitions};
-use mpcfolio_core::space::{Condition, ConfigSpace, Configuration, Hyperparameter, Value};
+use mpcfolio_core::space::{Condition, ConfigSpace, Hyperparameter, ValidConfig};
 use mpcfolio_core::{rng, Error, Result};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
@@ -76,47 +76,26 @@ fn bad(field: &str, message: impl Into<String>) -> Error {
 }
 
 impl MlpConfig {
-    pub fn from_configuration(config: &Configuration, autoregressive: bool) -> Result<Self> {
-        let layers: usize = text(config, "n_hidden_layers")?
-            .parse()
-            .ok()
-            .filter(|l| (1..=4).contains(l))
-            .ok_or_else(|| bad("n_hidden_layers", "not one of \"1\"..\"4\""))?;
-        let positive_int = |name: &str| -> Result<usize> {
-            let v = number(config, name)?;
-            if v >= 1.0 && v.fract() == 0.0 && v <= 1e6 {
-                Ok(v as usize)
-            } else {
-                Err(bad(name, format!("{v} is not a positive integer")))
-            }
-        };
+    /// The typed hyperparameters of a configuration `space(autoregressive)` checked (its
+    /// ranges and choices are declared there only).
+    pub fn from_configuration(config: &ValidConfig, autoregressive: bool) -> Result<Self> {
+        let layers: usize = config.parsed("n_hidden_layers")?;
         let hidden = (1..=layers)
-            .map(|k| positive_int(&format!("hidden_size_{k}")))
+            .map(|k| config.count(&format!("hidden_size_{k}")))
             .collect::<Result<Vec<_>>>()?;
-        let name = text(config, "nonlintype")?;
+        let name = config.choice("nonlintype")?;
         let activation = Activation::parse(name)
             .ok_or_else(|| bad("nonlintype", format!("unknown nonlinearity `{name}`")))?;
-        let lr = number(config, "lr")?;
-        if !(lr.is_finite() && lr > 0.0) {
-            return Err(bad("lr", format!("{lr} is not a positive learning rate")));
-        }
-        let batchnorm = match config.get("batchnorm") {
-            Some(Value::Bool(b)) => *b,
-            Some(Value::Str(s)) if &**s == "true" => true,
-            Some(Value::Str(s)) if &**s == "false" => false,
-            _ => return Err(bad("batchnorm", "missing or not \"true\"/\"false\"")),
-        };
-        let history = if autoregressive {
-            positive_int("history")?
-        } else {
-            1
-        };
         Ok(MlpConfig {
             hidden,
             activation,
-            lr,
-            batchnorm,
-            history,
+            lr: config.float("lr")?,
+            batchnorm: config.flag("batchnorm")?,
+            history: if autoregressive {
+                config.count("history")?
+            } else {
+                1
+            },
         })
     }
 }
@@ -243,7 +222,7 @@ impl ModelClass for MlpClass {
         }
     }
 
-    fn fit(&self, train: &Dataset, config: &Configuration, seed: u64) -> Result<Box<dyn Model>> {
+    fn fit(&self, train: &Dataset, config: &ValidConfig, seed: u64) -> Result<Box<dyn Model>> {
         let cfg = MlpConfig::from_configuration(config, self.autoregressive)?;
         let data = training_data(train, cfg.history)?;
         let failed = |message: &str| Error::invalid(self.name(), "training", message);
@@ -281,7 +260,7 @@ impl ModelClass for MlpClass {
     fn load(
         &self,
         system: &System,
-        config: &Configuration,
+        config: &ValidConfig,
         parameters: &serde_json::Value,
     ) -> Result<Box<dyn Model>> {
         let cfg = MlpConfig::from_configuration(config, self.autoregressive)?;
@@ -552,6 +531,7 @@ mod tests {
     use super::*;
     use crate::common::cartpole;
     use mpcfolio_core::plugin::conformance::check_model_class;
+    use mpcfolio_core::space::{Configuration, Value};
 
     fn config(class: &MlpClass, changes: &[(&str, Value)]) -> Configuration {
         let mut c = class.space().default_configuration();
@@ -698,7 +678,9 @@ mod tests {
                 ("n_hidden_layers", s("3")),
             ],
         ] {
-            let model = class.fit(&data, &config(&class, &changes), 0).unwrap();
+            let model = class
+                .fit_checked(&data, &config(&class, &changes), 0)
+                .unwrap();
             let (d, m, rows) = (model.state_dim(), 1, 600);
             let states: Vec<f64> = (0..rows * d).map(|i| (i as f64 * 0.37).sin()).collect();
             let controls: Vec<f64> = (0..rows * m).map(|i| 5.0 * (i as f64).cos()).collect();
@@ -762,7 +744,7 @@ mod tests {
         for class in [MlpClass::mlp(), MlpClass::armlp()] {
             let class = class.with_epochs(100);
             let model = class
-                .fit(&train, &class.space().default_configuration(), 0)
+                .fit_checked(&train, &class.space().default_configuration(), 0)
                 .unwrap();
             let rmse = one_step_rmse(model.as_ref(), &test);
             assert!(
@@ -778,14 +760,19 @@ mod tests {
         let data = cartpole(4, 20, 1);
         let class = MlpClass::mlp().with_epochs(1);
         let default = class.space().default_configuration();
-        let model = class.fit(&data, &default, 1).unwrap();
+        let model = class.fit_checked(&data, &default, 1).unwrap();
         let params = model.parameters();
         let other = config(&class, &[("nonlintype", s("tanh"))]);
-        let err = class.load(data.system(), &other, &params).err().unwrap();
+        let err = class
+            .load_checked(data.system(), &other, &params)
+            .err()
+            .unwrap();
         assert!(err.to_string().contains("does not match"), "{err}");
-        class.load(data.system(), &default, &params).unwrap();
+        class
+            .load_checked(data.system(), &default, &params)
+            .unwrap();
         assert!(class
-            .load(data.system(), &default, &serde_json::json!({}))
+            .load_checked(data.system(), &default, &serde_json::json!({}))
             .is_err());
     }
 
@@ -794,7 +781,12 @@ mod tests {
         let data = cartpole(4, 20, 1);
         let class = MlpClass::mlp().with_epochs(2);
         let default = class.space().default_configuration();
-        let p = |seed| class.fit(&data, &default, seed).unwrap().parameters();
+        let p = |seed| {
+            class
+                .fit_checked(&data, &default, seed)
+                .unwrap()
+                .parameters()
+        };
         assert_eq!(p(5), p(5));
         assert_ne!(p(5), p(6));
     }
@@ -807,7 +799,7 @@ mod tests {
             &class,
             &[("lr", Value::Float(1.0)), ("batchnorm", s("true"))],
         );
-        if let Ok(model) = class.fit(&data, &c, 0) {
+        if let Ok(model) = class.fit_checked(&data, &c, 0) {
             let traj = &data.trajectories()[0];
             let mut s = vec![0.0; 4];
             model.state_at(traj, 0, &mut s);

@@ -37,7 +37,7 @@ use crate::common::{number, text};
 use crate::linalg::{accumulate_columns, copy, least_squares, solve_spd, NormalEquations};
 use mpcfolio_core::data::{Dataset, System, Trajectory};
 use mpcfolio_core::plugin::{scratch, Model, ModelCapabilities, ModelClass};
-use mpcfolio_core::space::{Condition, ConfigSpace, Configuration, Hyperparameter};
+use mpcfolio_core::space::{Condition, ConfigSpace, Hyperparameter, ValidConfig};
 use mpcfolio_core::{Error, Result};
 use nalgebra::DMatrix;
 use std::sync::Arc;
@@ -278,7 +278,7 @@ fn monomials(inputs: usize, pos: usize, start: usize, idx: &mut [usize], out: &m
 }
 
 /// A "true"/"false" categorical as a bool.
-pub(crate) fn flag(config: &Configuration, name: &str) -> Result<bool> {
+pub(crate) fn flag(config: &ValidConfig, name: &str) -> Result<bool> {
     match text(config, name)? {
         "true" => Ok(true),
         "false" => Ok(false),
@@ -291,7 +291,7 @@ pub(crate) fn flag(config: &Configuration, name: &str) -> Result<bool> {
 }
 
 /// A whole number ≥ 1 from the configuration.
-pub(crate) fn count(config: &Configuration, name: &str) -> Result<u32> {
+pub(crate) fn count(config: &ValidConfig, name: &str) -> Result<u32> {
     let v = number(config, name)?;
     if v.fract() != 0.0 || !(1.0..=64.0).contains(&v) {
         return Err(Error::invalid(
@@ -308,7 +308,7 @@ pub(crate) type PolyOption = Option<(u32, bool)>;
 
 /// The polynomial and trig options shared by SINDy and Koopman: (polynomial, trig frequency).
 pub(crate) fn basis_options(
-    config: &Configuration,
+    config: &ValidConfig,
     allow_cross: bool,
 ) -> Result<(PolyOption, Option<u32>)> {
     let poly = if flag(config, "poly_basis")? {
@@ -337,7 +337,7 @@ struct Options {
     basis: Basis,
 }
 
-fn options(system: &System, config: &Configuration) -> Result<Options> {
+fn options(system: &System, config: &ValidConfig) -> Result<Options> {
     let continuous = match text(config, "time_mode")? {
         "discrete" => false,
         "continuous" => true,
@@ -413,7 +413,7 @@ impl ModelClass for Sindy {
         }
     }
 
-    fn fit(&self, train: &Dataset, config: &Configuration, _seed: u64) -> Result<Box<dyn Model>> {
+    fn fit(&self, train: &Dataset, config: &ValidConfig, _seed: u64) -> Result<Box<dyn Model>> {
         let system = train.system();
         let opts = options(system, config)?;
         let (n, m) = (system.n(), system.m());
@@ -458,7 +458,7 @@ impl ModelClass for Sindy {
     fn load(
         &self,
         system: &System,
-        config: &Configuration,
+        config: &ValidConfig,
         parameters: &serde_json::Value,
     ) -> Result<Box<dyn Model>> {
         let opts = options(system, config)?;
@@ -732,6 +732,7 @@ mod tests {
     use super::*;
     use crate::common::cartpole;
     use mpcfolio_core::plugin::conformance::check_model_class;
+    use mpcfolio_core::space::Configuration;
 
     fn config(pairs: &[(&str, &str)], numbers: &[(&str, f64)]) -> Configuration {
         let space = Sindy.space();
@@ -897,7 +898,7 @@ mod tests {
             &[("time_mode", "continuous"), ("poly_basis", "true")],
             &[("poly_degree", 3.0)],
         );
-        let model = Sindy.fit(&data, &cfg, 0).unwrap();
+        let model = Sindy.fit_checked(&data, &cfg, 0).unwrap();
         let params = model.parameters();
         let terms: Vec<String> = serde_json::from_value(params["terms"].clone()).unwrap();
         let coef: Vec<f64> = serde_json::from_value(params["coefficients"].clone()).unwrap();
@@ -923,7 +924,7 @@ mod tests {
     #[test]
     fn sindy_discrete_is_exact_on_linear_data() {
         let data = double_integrator(5, 40);
-        let model = Sindy.fit(&data, &config(&[], &[]), 0).unwrap();
+        let model = Sindy.fit_checked(&data, &config(&[], &[]), 0).unwrap();
         let traj = &data.trajectories()[2];
         let mut next = [0.0; 2];
         model.predict_batch(traj.state(7), traj.control(7), &mut next);
@@ -933,16 +934,18 @@ mod tests {
     }
 
     #[test]
-    fn sindy_huge_threshold_predicts_zero_and_load_rejects_other_library() {
+    fn sindy_threshold_above_every_coefficient_drops_every_term_and_load_rejects_other_library() {
+        // The space caps the threshold at 10, so STLSQ itself is asked: Ξ = G⁻¹C has
+        // entries up to 3, and a threshold of 1e6 leaves none.
+        let g = DMatrix::from_row_slice(2, 2, &[2.0, 0.5, 0.5, 1.0]);
+        let c = DMatrix::from_row_slice(2, 1, &[3.0, -1.0]);
+        assert!(stlsq(&g, &c, 1e-9).iter().any(|v| *v != 0.0));
+        assert!(stlsq(&g, &c, 1e6).iter().all(|v| *v == 0.0));
         let data = cartpole(5, 30, 2);
-        let cfg = config(&[], &[("threshold", 1e6)]);
-        let model = Sindy.fit(&data, &cfg, 0).unwrap();
-        let mut out = [1.0; 4];
-        model.predict_batch(&[0.1, 0.2, 0.3, 0.4], &[0.5], &mut out);
-        assert_eq!(out, [0.0; 4]);
+        let model = Sindy.fit_checked(&data, &config(&[], &[]), 0).unwrap();
         let other = config(&[("poly_basis", "true")], &[("poly_degree", 2.0)]);
         let err = Sindy
-            .load(data.system(), &other, &model.parameters())
+            .load_checked(data.system(), &other, &model.parameters())
             .err()
             .unwrap();
         assert!(err.to_string().contains("terms"), "{err}");

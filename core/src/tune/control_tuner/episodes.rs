@@ -143,7 +143,11 @@ pub fn evaluate_control(
                 Ok(c) => c,
                 Err(e) => return failed(Status::Invalid, e.to_string(), Some(measured)),
             };
-            match class.fit(sysid, own, job.seed) {
+            match class
+                .space()
+                .check(own)
+                .and_then(|own| class.fit(sysid, &own, job.seed))
+            {
                 Ok(m) => Arc::from(m),
                 Err(e) => {
                     return failed(
@@ -178,7 +182,7 @@ pub fn evaluate_control(
         Ok(o) => o,
         Err(e) => return failed(Status::Invalid, e.to_string(), Some(measured)),
     };
-    let optimizer_config = match optimizer.space().canonical(&choice.optimizer_config) {
+    let optimizer_config = match optimizer.space().check(&choice.optimizer_config) {
         Ok(c) => c,
         Err(e) => return failed(Status::Invalid, e.to_string(), Some(measured)),
     };

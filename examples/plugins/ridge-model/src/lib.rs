@@ -5,7 +5,7 @@
 
 use mpcfolio_core::data::{Dataset, System, Trajectory};
 use mpcfolio_core::plugin::{LinearForm, Model, ModelCapabilities, ModelClass, Transitions};
-use mpcfolio_core::space::{ConfigSpace, Configuration, Hyperparameter};
+use mpcfolio_core::space::{ConfigSpace, Hyperparameter, ValidConfig};
 use mpcfolio_core::{Error, Result};
 use std::sync::Arc;
 
@@ -44,7 +44,7 @@ impl ModelClass for Ridge {
         }
     }
 
-    fn fit(&self, train: &Dataset, config: &Configuration, _seed: u64) -> Result<Box<dyn Model>> {
+    fn fit(&self, train: &Dataset, config: &ValidConfig, _seed: u64) -> Result<Box<dyn Model>> {
         let alpha = config
             .get("alpha")
             .and_then(|v| v.as_f64())
@@ -108,7 +108,7 @@ impl ModelClass for Ridge {
     fn load(
         &self,
         system: &System,
-        _config: &Configuration,
+        _config: &ValidConfig,
         parameters: &serde_json::Value,
     ) -> Result<Box<dyn Model>> {
         let (n, m) = (system.n(), system.m());

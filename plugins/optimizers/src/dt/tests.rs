@@ -2,7 +2,7 @@ use super::*;
 
 #[test]
 fn space_defaults() {
-    let c = DirectTranscription.space().default_configuration();
+    let c = DirectTranscription.space().default_valid();
     let s = DtSettings::from_configuration(&c).unwrap();
     assert_eq!(
         s,

@@ -31,7 +31,7 @@ use super::{GpModel, KernelMean, Training};
 use crate::common::{text, Pairs};
 use mpcfolio_core::data::{Dataset, System};
 use mpcfolio_core::plugin::{Model, ModelCapabilities, ModelClass};
-use mpcfolio_core::space::{ConfigSpace, Configuration, Hyperparameter};
+use mpcfolio_core::space::{ConfigSpace, Hyperparameter, ValidConfig};
 use mpcfolio_core::{Error, Result};
 use nalgebra::DMatrix;
 use serde_json::json;
@@ -86,7 +86,7 @@ impl ModelClass for ExactGp {
         }
     }
 
-    fn fit(&self, train: &Dataset, config: &Configuration, _seed: u64) -> Result<Box<dyn Model>> {
+    fn fit(&self, train: &Dataset, config: &ValidConfig, _seed: u64) -> Result<Box<dyn Model>> {
         let kind = KernelKind::parse(text(config, "kernel")?)?;
         let pairs = Pairs::new(train)?;
         let rows = pairs.x.nrows();
@@ -133,7 +133,7 @@ impl ModelClass for ExactGp {
     fn load(
         &self,
         system: &System,
-        _config: &Configuration,
+        _config: &ValidConfig,
         parameters: &serde_json::Value,
     ) -> Result<Box<dyn Model>> {
         Ok(Box::new(GpModel::load("GP", system, parameters)?))

@@ -36,7 +36,7 @@ use super::{GpModel, KernelMean, Training};
 use crate::common::{number, Pairs};
 use mpcfolio_core::data::{Dataset, System};
 use mpcfolio_core::plugin::{Model, ModelCapabilities, ModelClass};
-use mpcfolio_core::space::{ConfigSpace, Configuration, Hyperparameter};
+use mpcfolio_core::space::{ConfigSpace, Hyperparameter, ValidConfig};
 use mpcfolio_core::{rng, Error, Result};
 use nalgebra::{DMatrix, DVector};
 use rand::seq::SliceRandom;
@@ -84,7 +84,7 @@ impl ModelClass for ApproximateGp {
         }
     }
 
-    fn fit(&self, train: &Dataset, config: &Configuration, seed: u64) -> Result<Box<dyn Model>> {
+    fn fit(&self, train: &Dataset, config: &ValidConfig, seed: u64) -> Result<Box<dyn Model>> {
         let settings = Settings {
             inducing: number(config, "induce_count")? as usize,
             learning_rate: number(config, "learning_rate")?,
@@ -124,7 +124,7 @@ impl ModelClass for ApproximateGp {
     fn load(
         &self,
         system: &System,
-        _config: &Configuration,
+        _config: &ValidConfig,
         parameters: &serde_json::Value,
     ) -> Result<Box<dyn Model>> {
         Ok(Box::new(GpModel::load(

@@ -81,7 +81,7 @@ fn exact_and_mean_errors(kind: KernelKind, train: &Dataset, test: &Dataset) -> (
         .map(|r| pairs.next[(r, 0)] - pairs.x[(r, 0)])
         .sum::<f64>()
         / pairs.x.nrows() as f64;
-    let model = ExactGp.fit(train, &kernel_config(kind), 0).unwrap();
+    let model = ExactGp.fit_checked(train, &kernel_config(kind), 0).unwrap();
     let (pred, truth) = predict_all(model.as_ref(), test);
     let test_pairs = Pairs::new(test).unwrap();
     let baseline: Vec<f64> = (0..test_pairs.x.nrows())
@@ -165,7 +165,7 @@ fn gp_exact_refuses_more_rows_than_the_limit() {
     let rows = 20 * 109;
     assert!(rows > MAX_ROWS);
     let err = ExactGp
-        .fit(&data, &kernel_config(KernelKind::Rbf), 0)
+        .fit_checked(&data, &kernel_config(KernelKind::Rbf), 0)
         .err()
         .expect("too many rows");
     let message = err.to_string();
@@ -255,7 +255,7 @@ fn gp_svgp_with_many_inducing_points_approaches_the_exact_gp() {
     let train = smooth_dataset(60, 6);
     let test = smooth_dataset(200, 7);
     let exact = ExactGp
-        .fit(&train, &kernel_config(KernelKind::Rbf), 0)
+        .fit_checked(&train, &kernel_config(KernelKind::Rbf), 0)
         .unwrap();
     let data = Training::new(&Pairs::new(&train).unwrap());
     let settings = Settings {
@@ -343,7 +343,7 @@ fn gp_timing_exact_1000_and_2000_rows() {
         let rows = Pairs::new(&data).unwrap().x.nrows();
         let (start, cpu) = (Instant::now(), thread_cpu_seconds());
         let model = ExactGp
-            .fit(&data, &kernel_config(KernelKind::Rbf), 0)
+            .fit_checked(&data, &kernel_config(KernelKind::Rbf), 0)
             .unwrap();
         eprintln!(
             "exact GP (rbf) on {rows} rows: {:.2} s wall, {:.2} s CPU; {}",
@@ -363,7 +363,7 @@ fn gp_timing_approximate_default_cartpole() {
     let rows = Pairs::new(&train).unwrap().x.nrows();
     let config = ApproximateGp.space().default_configuration();
     let (start, cpu) = (Instant::now(), thread_cpu_seconds());
-    let model = ApproximateGp.fit(&train, &config, 0).unwrap();
+    let model = ApproximateGp.fit_checked(&train, &config, 0).unwrap();
     eprintln!(
         "ApproximateGP default on {rows} rows: {:.2} s wall, {:.2} s CPU; {}",
         start.elapsed().as_secs_f64(),
@@ -375,7 +375,7 @@ fn gp_timing_approximate_default_cartpole() {
         .with("induce_count", 200i64)
         .with("learning_rate", 0.1);
     let cpu = thread_cpu_seconds();
-    ApproximateGp.fit(&train, &config, 0).unwrap();
+    ApproximateGp.fit_checked(&train, &config, 0).unwrap();
     eprintln!(
         "ApproximateGP induce_count 200: {:.2} s CPU",
         thread_cpu_seconds() - cpu
@@ -389,7 +389,7 @@ fn gp_approximate_survives_extreme_learning_rates() {
         let config = Configuration::new()
             .with("induce_count", 50i64)
             .with("learning_rate", lr);
-        match ApproximateGp.fit(&data, &config, 3) {
+        match ApproximateGp.fit_checked(&data, &config, 3) {
             Ok(model) => {
                 let (pred, _) = predict_all(model.as_ref(), &data);
                 assert!(pred.iter().all(|v| v.is_finite()), "lr {lr}");
@@ -426,7 +426,7 @@ fn gp_peer_export_cartpole() {
     }
     for seed in 0..4 {
         let model = ApproximateGp
-            .fit(&train, &ApproximateGp.space().default_configuration(), seed)
+            .fit_checked(&train, &ApproximateGp.space().default_configuration(), seed)
             .unwrap();
         let (pred, truth) = predict_all(model.as_ref(), &test);
         let n = 4;
