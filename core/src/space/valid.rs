@@ -144,7 +144,10 @@ mod tests {
         assert_eq!(valid.float("horizon").unwrap(), 20.0);
         // Reading a name the space does not have says so.
         let err = valid.choice("kernel").unwrap_err().to_string();
-        assert!(err.contains("kernel") && err.contains("another space"), "{err}");
+        assert!(
+            err.contains("kernel") && err.contains("another space"),
+            "{err}"
+        );
         assert!(valid.int("lr").is_err());
     }
 }
