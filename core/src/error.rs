@@ -74,8 +74,9 @@ impl Error {
 
     /// The error with its field named as the host's user knows it: a field equal to a key of
     /// `names` (or starting with it and a space, as `tunable_goal theta`) gets its value, e.g.
-    /// `iterations` → `--iters`. Core names its own fields; the host translates. An error
-    /// about a file (its context a path) keeps the file's own field names.
+    /// `iterations` → `--iters`, and so does a key the message mentions in backticks. Core
+    /// names its own fields; the host translates. An error about a file (its context a path)
+    /// keeps the file's own field names.
     pub fn with_names(self, names: &[(&str, &str)]) -> Self {
         match &self {
             Error::Invalid { context, .. }
@@ -106,6 +107,10 @@ impl Error {
                             .map(|rest| format!("{to}{rest}"))
                     }
                 });
+                // An option the message mentions by name (`allow_failed`) reads as the host's.
+                let message = names
+                    .iter()
+                    .fold(message, |m, (from, to)| m.replace(&format!("`{from}`"), to));
                 Error::Invalid {
                     context,
                     field: renamed.unwrap_or(field),

@@ -73,7 +73,8 @@ pub fn run(cmd: PortfolioCommand) -> Result<()> {
                 CsvOptions {
                     allow_failed: a.allow_failed,
                 },
-            )?;
+            )
+            .map_err(|e| e.with_names_in_files(&[("allow_failed", "--allow-failed")]))?;
             if let Some(configs) = &a.configs {
                 matrix
                     .attach_configs(PerformanceMatrix::read_configs(configs)?)

@@ -259,7 +259,7 @@ impl PerformanceMatrix {
                         at(),
                         format!(
                             "{shown} marks a failed or missing score; allow failed cells \
-                             (CLI: --allow-failed) to impute it with the row's worst score"
+                             (`allow_failed`) to impute it with the row's worst score"
                         ),
                     ));
                 }
@@ -588,7 +588,7 @@ mod tests {
         assert!(e.contains("line 2"), "{e}");
         let e = err("dataset,a,b\nd1,1,nan\n");
         assert!(
-            e.contains("column `b`") && e.contains("--allow-failed"),
+            e.contains("column `b`") && e.contains("`allow_failed`"),
             "{e}"
         );
         let e = err("dataset,a,b\nd1,1,\n");
