@@ -16,6 +16,6 @@ pub mod urdf;
 pub use mjcf::{geom_names, rewrite_mjcf, MjcfEdits};
 pub use urdf::{
     actuated_joints, check_geometry_supported, children_of, joint_order, parse_urdf, read_urdf,
-    root_link, scale_links, validate, write_urdf,
+    root_link, scale_links, validate, validate_tree, write_urdf,
 };
 pub use urdf_rs;

@@ -92,6 +92,14 @@ pub fn validate(source_name: &str, robot: &Robot) -> Result<()> {
     check(source_name, robot, |link| !is_absent(&link.inertial))
 }
 
+/// The tree part of [`validate`] alone, for a simulator with its own rules for the parts:
+/// names non-empty and unique, every joint's parent and child links present, at most one
+/// parent joint per link, no cycle, one root link. After it, [`joint_order`] lists every
+/// joint once and [`root_link`] is the root.
+pub fn validate_tree(source_name: &str, robot: &Robot) -> Result<()> {
+    checks::check_tree(source_name, robot)
+}
+
 /// Reject geometries our simulator cannot load: every visual and collision geometry must be a
 /// box, cylinder, sphere or capsule. The error names the link and the first mesh file. Separate
 /// from [`validate`] so that a URDF with meshes can still be read, rescaled and written.

@@ -9,6 +9,13 @@ pub(super) fn check(
     robot: &Robot,
     has_inertial: impl Fn(&Link) -> bool,
 ) -> Result<()> {
+    check_tree(source_name, robot)?;
+    check_parts(source_name, robot, has_inertial)
+}
+
+/// [`validate_tree`]: names non-empty and unique, every joint's links present, one parent
+/// joint per link, no cycle, one root.
+pub(super) fn check_tree(source_name: &str, robot: &Robot) -> Result<()> {
     let bad = |field: String, message: String| fail(source_name, field, message);
     if robot.links.is_empty() {
         return bad("robot".into(), "the robot has no links".into());
@@ -121,7 +128,16 @@ pub(super) fn check(
             ),
         );
     }
+    Ok(())
+}
 
+/// The rest of [`validate`]: inertials, origins, geometries and joint limits.
+fn check_parts(
+    source_name: &str,
+    robot: &Robot,
+    has_inertial: impl Fn(&Link) -> bool,
+) -> Result<()> {
+    let bad = |field: String, message: String| fail(source_name, field, message);
     // Links: inertials, origins, geometries.
     for link in &robot.links {
         let field = format!("link {:?}", link.name);

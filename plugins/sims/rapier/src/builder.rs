@@ -3,6 +3,7 @@
 
 use crate::session::RapierSession;
 use crate::{LinkForces, RapierOptions};
+use ::nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 use mpcfolio_core::data::System;
 use mpcfolio_core::plugin::{SimSession, Simulator};
 use mpcfolio_core::{Error, Result};
@@ -62,29 +63,14 @@ pub(crate) struct FloatingBase {
     pub body: RigidBodyHandle,
 }
 
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-/// v rotated by the unit quaternion (w, x, y, z): v + 2w(u×v) + 2u×(u×v), u = (x, y, z).
-fn rotate(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
-    let u = [q[1], q[2], q[3]];
-    let t = cross(u, v).map(|c| 2.0 * c);
-    let ut = cross(u, t);
-    [0, 1, 2].map(|k| v[k] + q[0] * t[k] + ut[k])
-}
-
-/// (w, x, y, z) scaled to unit length; the identity for a zero quaternion.
-pub(crate) fn unit_quaternion(q: &[f64]) -> [f64; 4] {
-    let norm = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+/// (w, x, y, z) as a unit quaternion; the identity for a zero or non-finite one.
+pub(crate) fn unit_quaternion(q: &[f64]) -> UnitQuaternion<f64> {
+    let q = Quaternion::new(q[0], q[1], q[2], q[3]);
+    let norm = q.norm();
     if norm > 0.0 && norm.is_finite() {
-        [q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm]
+        UnitQuaternion::new_unchecked(q / norm)
     } else {
-        [1.0, 0.0, 0.0, 0.0]
+        UnitQuaternion::identity()
     }
 }
 
@@ -93,12 +79,12 @@ impl FloatingBase {
     /// velocity) of a base pose [x, y, z, qw, qx, qy, qz] and twist [v_origin; ω].
     pub fn to_rapier(&self, pose: &[f64], twist: &[f64]) -> (Pose, [Real; 6]) {
         let q = unit_quaternion(&pose[3..7]);
-        let c = rotate(q, self.com);
-        let w = [twist[3], twist[4], twist[5]];
-        let wc = cross(w, c);
+        let c = q * Vector3::from(self.com);
+        let w = Vector3::new(twist[3], twist[4], twist[5]);
+        let wc = w.cross(&c);
         let position = [0, 1, 2].map(|k| pose[k] + c[k]);
         let rotation =
-            Rotation::from_xyzw(q[1] as Real, q[2] as Real, q[3] as Real, q[0] as Real).normalize();
+            Rotation::from_xyzw(q.i as Real, q.j as Real, q.k as Real, q.w as Real).normalize();
         let mut velocity = [0.0; 6];
         for k in 0..3 {
             velocity[k] = (twist[k] + wc[k]) as Real;
@@ -122,15 +108,15 @@ impl FloatingBase {
             rotation.y as f64,
             rotation.z as f64,
         ]);
-        let c = rotate(q, self.com);
-        let w = [0, 1, 2].map(|k| velocity[3 + k] as f64);
-        let wc = cross(w, c);
+        let c = q * Vector3::from(self.com);
+        let w = Vector3::from_fn(|k, _| velocity[3 + k] as f64);
+        let wc = w.cross(&c);
         for k in 0..3 {
             pose[k] = coords[k] as f64 - c[k];
             twist[k] = velocity[k] as f64 - wc[k];
             twist[3 + k] = w[k];
         }
-        pose[3..7].copy_from_slice(&q);
+        pose[3..7].copy_from_slice(&[q.w, q.i, q.j, q.k]);
     }
 }
 
@@ -161,29 +147,15 @@ pub struct RapierSimulator {
     pub(crate) floating: Option<FloatingBase>,
 }
 
-/// f64 rotation matrix of a URDF `rpy` (fixed axes x, y, z: R = Rz(yaw)·Ry(pitch)·Rx(roll)).
-fn rpy_matrix(rpy: [f64; 3]) -> [[f64; 3]; 3] {
-    let (sr, cr) = rpy[0].sin_cos();
-    let (sp, cp) = rpy[1].sin_cos();
-    let (sy, cy) = rpy[2].sin_cos();
-    [
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr],
-    ]
+/// A URDF `rpy` (fixed axes x, y, z: R = Rz(yaw)·Ry(pitch)·Rx(roll), nalgebra's Euler
+/// convention).
+fn rpy_rotation(rpy: [f64; 3]) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2])
 }
 
 fn rpy_quat(rpy: [f64; 3]) -> Rotation {
-    let (sr, cr) = (rpy[0] / 2.0).sin_cos();
-    let (sp, cp) = (rpy[1] / 2.0).sin_cos();
-    let (sy, cy) = (rpy[2] / 2.0).sin_cos();
-    Rotation::from_xyzw(
-        (sr * cp * cy - cr * sp * sy) as Real,
-        (cr * sp * cy + sr * cp * sy) as Real,
-        (cr * cp * sy - sr * sp * cy) as Real,
-        (cr * cp * cy + sr * sp * sy) as Real,
-    )
-    .normalize()
+    let q = rpy_rotation(rpy);
+    Rotation::from_xyzw(q.i as Real, q.j as Real, q.k as Real, q.w as Real).normalize()
 }
 
 pub(crate) fn vector(v: [f64; 3]) -> Vector {
@@ -203,44 +175,17 @@ fn finite3(v: [f64; 3]) -> bool {
 }
 
 /// The URDF inertia tensor as a symmetric matrix in its own (inertial origin) frame.
-fn inertia_matrix(i: &urdf_rs::Inertia) -> [[f64; 3]; 3] {
-    [
-        [i.ixx, i.ixy, i.ixz],
-        [i.ixy, i.iyy, i.iyz],
-        [i.ixz, i.iyz, i.izz],
-    ]
+fn inertia_matrix(i: &urdf_rs::Inertia) -> Matrix3<f64> {
+    Matrix3::new(
+        i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz,
+    )
 }
 
-/// R·I·Rᵀ.
-fn rotate_inertia(r: &[[f64; 3]; 3], i: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
-    let mut ri = [[0.0; 3]; 3];
-    for a in 0..3 {
-        for b in 0..3 {
-            ri[a][b] = (0..3).map(|k| r[a][k] * i[k][b]).sum();
-        }
-    }
-    let mut out = [[0.0; 3]; 3];
-    for a in 0..3 {
-        for b in 0..3 {
-            out[a][b] = (0..3).map(|k| ri[a][k] * r[b][k]).sum();
-        }
-    }
-    out
-}
-
-/// Positive semi-definite, by all principal minors (with a tolerance for rounding).
-fn is_psd(m: &[[f64; 3]; 3]) -> bool {
-    let scale = m[0][0].abs() + m[1][1].abs() + m[2][2].abs();
-    let tol = 1e-9 * scale.max(f64::MIN_POSITIVE);
-    let minor = |a: usize, b: usize| m[a][a] * m[b][b] - m[a][b] * m[b][a];
-    let det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
-        - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
-        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
-    (0..3).all(|a| m[a][a] >= -tol)
-        && minor(0, 1) >= -tol * scale
-        && minor(0, 2) >= -tol * scale
-        && minor(1, 2) >= -tol * scale
-        && det >= -tol * scale * scale
+/// Positive semi-definite: the smallest eigenvalue at least −1e-9 of the trace's scale
+/// (a tolerance for rounding).
+fn is_psd(m: &Matrix3<f64>) -> bool {
+    let scale = m.diagonal().abs().sum().max(f64::MIN_POSITIVE);
+    m.symmetric_eigenvalues().min() >= -1e-9 * scale
 }
 
 /// The collider shapes of one link (in the link frame), or an error naming link and file.
@@ -318,333 +263,19 @@ impl RapierSimulator {
     ) -> Result<RapierSimulator> {
         validate_options(name, &options)?;
 
-        // --- The link tree. ---
-        let mut link_index = HashMap::new();
-        for (i, link) in robot.links.iter().enumerate() {
-            if link_index.insert(link.name.as_str(), i).is_some() {
-                return Err(Error::invalid(
-                    source,
-                    format!("link `{}`", link.name),
-                    "appears twice",
-                ));
-            }
-        }
-        if robot.links.is_empty() {
-            return Err(Error::invalid(source, "robot", "has no links"));
-        }
-        let mut parent_joint: Vec<Option<usize>> = vec![None; robot.links.len()];
-        let mut children: Vec<Vec<usize>> = vec![Vec::new(); robot.links.len()];
-        let mut joint_names = HashMap::new();
-        for (j, joint) in robot.joints.iter().enumerate() {
-            let field = || format!("joint `{}`", joint.name);
-            if joint_names.insert(joint.name.as_str(), j).is_some() {
-                return Err(Error::invalid(source, field(), "appears twice"));
-            }
-            let parent = *link_index.get(joint.parent.link.as_str()).ok_or_else(|| {
-                Error::invalid(
-                    source,
-                    field(),
-                    format!("parent link `{}` does not exist", joint.parent.link),
-                )
-            })?;
-            let child = *link_index.get(joint.child.link.as_str()).ok_or_else(|| {
-                Error::invalid(
-                    source,
-                    field(),
-                    format!("child link `{}` does not exist", joint.child.link),
-                )
-            })?;
-            if let Some(other) = parent_joint[child] {
-                return Err(Error::invalid(
-                    source,
-                    field(),
-                    format!(
-                        "link `{}` is already the child of joint `{}`",
-                        joint.child.link, robot.joints[other].name
-                    ),
-                ));
-            }
-            parent_joint[child] = Some(j);
-            children[parent].push(j);
-            match joint.joint_type {
-                urdf_rs::JointType::Revolute
-                | urdf_rs::JointType::Continuous
-                | urdf_rs::JointType::Prismatic
-                | urdf_rs::JointType::Fixed => {}
-                ref other => {
-                    return Err(Error::invalid(
-                        source,
-                        field(),
-                        format!(
-                            "{other:?} joints are not supported (revolute, continuous, prismatic \
-                             and fixed are)"
-                        ),
-                    ))
-                }
-            }
-            if !finite3(joint.origin.xyz.0) || !finite3(joint.origin.rpy.0) {
-                return Err(Error::invalid(source, field(), "non-finite origin"));
-            }
-        }
-        let roots: Vec<usize> = (0..robot.links.len())
-            .filter(|&l| parent_joint[l].is_none())
-            .collect();
-        let root = match roots.as_slice() {
-            [root] => *root,
-            [] => return Err(Error::invalid(source, "robot", "the joints form a loop")),
-            many => {
-                let names: Vec<&str> = many.iter().map(|&l| robot.links[l].name.as_str()).collect();
-                return Err(Error::invalid(
-                    source,
-                    "robot",
-                    format!(
-                        "several root links ({}): the links must form one tree",
-                        names.join(", ")
-                    ),
-                ));
-            }
-        };
-        // Joints from the root to the leaves (a parent's joint before its children's).
-        let mut order = Vec::with_capacity(robot.joints.len());
-        let mut queue = std::collections::VecDeque::from([root]);
-        while let Some(link) = queue.pop_front() {
-            for &j in &children[link] {
-                order.push(j);
-                queue.push_back(link_index[robot.joints[j].child.link.as_str()]);
-            }
-        }
-        if order.len() != robot.joints.len() {
-            return Err(Error::invalid(
-                source,
-                "robot",
-                "some joints are not reachable from the root link (a loop)",
-            ));
-        }
-
-        // --- Inertials. ---
-        let mut masses = vec![0.0; robot.links.len()];
-        for (l, link) in robot.links.iter().enumerate() {
-            let field = || format!("link `{}` <inertial>", link.name);
-            let inertial = &link.inertial;
-            let m = inertial.mass.value;
-            if !(m.is_finite() && m >= 0.0) {
-                return Err(Error::invalid(
-                    source,
-                    field(),
-                    format!("mass must be a finite number >= 0, got {m}"),
-                ));
-            }
-            let i = inertia_matrix(&inertial.inertia);
-            if !i.iter().flatten().all(|v| v.is_finite())
-                || !finite3(inertial.origin.xyz.0)
-                || !finite3(inertial.origin.rpy.0)
-            {
-                return Err(Error::invalid(
-                    source,
-                    field(),
-                    "non-finite inertia or origin",
-                ));
-            }
-            if !is_psd(&i) {
-                return Err(Error::invalid(
-                    source,
-                    field(),
-                    "the inertia tensor is not positive semi-definite",
-                ));
-            }
-            masses[l] = m;
-        }
-        // Mass carried by each link's subtree: a moving joint must carry some.
-        let mut subtree = masses.clone();
-        for &j in order.iter().rev() {
-            let joint = &robot.joints[j];
-            let child = link_index[joint.child.link.as_str()];
-            let parent = link_index[joint.parent.link.as_str()];
-            subtree[parent] += subtree[child];
-        }
-
-        // --- Moving joints, state order and controls. ---
-        let moving: Vec<usize> = (0..robot.joints.len())
-            .filter(|&j| robot.joints[j].joint_type != urdf_rs::JointType::Fixed)
-            .collect();
-        let moving_names = || {
-            moving
-                .iter()
-                .map(|&j| robot.joints[j].name.as_str())
-                .collect::<Vec<_>>()
-                .join(", ")
-        };
-        let mut state_order: Vec<usize> = Vec::with_capacity(moving.len());
-        for control in &options.controls {
-            let j = joint_names
-                .get(control.as_str())
-                .copied()
-                .filter(|j| moving.contains(j))
-                .ok_or_else(|| {
-                    Error::invalid(
-                        source,
-                        format!("control `{control}`"),
-                        format!(
-                            "not a moving (non-fixed) joint of the robot; its moving joints: {}",
-                            moving_names()
-                        ),
-                    )
-                })?;
-            if state_order.contains(&j) {
-                return Err(Error::invalid(
-                    source,
-                    format!("control `{control}`"),
-                    "appears twice",
-                ));
-            }
-            state_order.push(j);
-        }
-        let others: Vec<usize> = moving
-            .iter()
-            .copied()
-            .filter(|j| !state_order.contains(j))
-            .collect();
-        state_order.extend(others);
+        let tree = checks::link_tree(source, robot)?;
+        let (masses, subtree) = checks::link_masses(source, robot, &tree)?;
+        let (moving, state_order) =
+            checks::state_order(source, robot, &tree, &options, &masses, &subtree)?;
         let floating = options.floating_base;
-        if state_order.is_empty() && !floating {
-            return Err(Error::invalid(
-                source,
-                "robot",
-                "has no moving joints (revolute, continuous or prismatic) and no floating base",
-            ));
-        }
-        if floating {
-            // The free root must carry mass: its own, or that of links welded to it.
-            let mut welded = masses[root];
-            let mut stack = vec![root];
-            while let Some(l) = stack.pop() {
-                for &j in &children[l] {
-                    if robot.joints[j].joint_type == urdf_rs::JointType::Fixed {
-                        let child = link_index[robot.joints[j].child.link.as_str()];
-                        welded += masses[child];
-                        stack.push(child);
-                    }
-                }
-            }
-            if welded <= 0.0 {
-                return Err(Error::invalid(
-                    source,
-                    format!("root link `{}` <inertial>", robot.links[root].name),
-                    "a floating base needs mass on its root link (or on links fixed to it)",
-                ));
-            }
-        }
-        for &j in &state_order {
-            let joint = &robot.joints[j];
-            let child = link_index[joint.child.link.as_str()];
-            if subtree[child] <= 0.0 {
-                return Err(Error::invalid(
-                    source,
-                    format!("joint `{}`", joint.name),
-                    format!(
-                        "moves link `{}` and its descendants, which have no mass",
-                        joint.child.link
-                    ),
-                ));
-            }
-            let axis = joint.axis.xyz.0;
-            if !finite3(axis) || axis.iter().all(|&a| a == 0.0) {
-                return Err(Error::invalid(
-                    source,
-                    format!("joint `{}` <axis>", joint.name),
-                    format!("must be a finite non-zero vector, got {axis:?}"),
-                ));
-            }
-            if let Some(d) = &joint.dynamics {
-                if !(d.damping.is_finite() && d.damping >= 0.0) {
-                    return Err(Error::invalid(
-                        source,
-                        format!("joint `{}` <dynamics damping>", joint.name),
-                        format!("must be a finite number >= 0, got {}", d.damping),
-                    ));
-                }
-            }
-        }
-        let bounds = match &options.control_bounds {
-            Some(bounds) => {
-                if bounds.len() != options.controls.len() {
-                    return Err(Error::invalid(
-                        name,
-                        "control_bounds",
-                        format!(
-                            "{} bounds for {} controls",
-                            bounds.len(),
-                            options.controls.len()
-                        ),
-                    ));
-                }
-                for (control, &(lo, hi)) in options.controls.iter().zip(bounds) {
-                    if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
-                        return Err(Error::invalid(
-                            name,
-                            format!("control_bounds of `{control}`"),
-                            format!("need finite lower <= upper, got ({lo}, {hi})"),
-                        ));
-                    }
-                }
-                bounds.clone()
-            }
-            None => state_order[..options.controls.len()]
-                .iter()
-                .map(|&j| {
-                    let joint = &robot.joints[j];
-                    let effort = joint.limit.effort;
-                    if effort.is_finite() && effort > 0.0 {
-                        Ok((-effort, effort))
-                    } else {
-                        Err(Error::invalid(
-                            source,
-                            format!("joint `{}`", joint.name),
-                            "is a control but has no <limit effort>, and no control_bounds \
-                             were given",
-                        ))
-                    }
-                })
-                .collect::<Result<Vec<_>>>()?,
-        };
-        let mut springs: HashMap<usize, (f64, f64)> = HashMap::new();
-        for spring in &options.joint_springs {
-            let field = || format!("joint spring `{}`", spring.joint);
-            let j = joint_names
-                .get(spring.joint.as_str())
-                .copied()
-                .filter(|j| moving.contains(j))
-                .ok_or_else(|| {
-                    Error::invalid(
-                        name,
-                        field(),
-                        format!(
-                            "not a moving (non-fixed) joint of {source}; its moving joints: {}",
-                            moving_names()
-                        ),
-                    )
-                })?;
-            if !(spring.stiffness.is_finite()
-                && spring.stiffness >= 0.0
-                && spring.damping.is_finite()
-                && spring.damping >= 0.0)
-            {
-                return Err(Error::invalid(
-                    name,
-                    field(),
-                    format!(
-                        "stiffness and damping must be finite numbers >= 0, got {} and {}",
-                        spring.stiffness, spring.damping
-                    ),
-                ));
-            }
-            if springs
-                .insert(j, (spring.stiffness, spring.damping))
-                .is_some()
-            {
-                return Err(Error::invalid(name, field(), "appears twice"));
-            }
-        }
+        let bounds = checks::control_bounds(name, source, robot, &options, &state_order)?;
+        let springs = checks::joint_springs(name, source, robot, &tree, &options, &moving)?;
+        let LinkTree {
+            link_index,
+            root,
+            order,
+            ..
+        } = tree;
 
         // --- Colliders (checked even without a ground, so a file fails the same way). ---
         let shapes = robot
@@ -941,15 +572,16 @@ fn link_body(
     shift: Pose,
 ) -> RigidBodyBuilder {
     let inertial = &link.inertial;
-    let r = rpy_matrix(inertial.origin.rpy.0);
-    let i = rotate_inertia(&r, &inertia_matrix(&inertial.inertia));
+    let r = rpy_rotation(inertial.origin.rpy.0).to_rotation_matrix();
+    let i = r.matrix() * inertia_matrix(&inertial.inertia) * r.matrix().transpose();
     let mut builder = body
         .can_sleep(false)
         .linear_damping(0.0)
         .angular_damping(0.0)
         .pose(pose);
-    if inertial.mass.value > 0.0 || i.iter().flatten().any(|&v| v != 0.0) {
-        let matrix = Matrix::from_cols_array_2d(&i.map(|row| row.map(|v| v as Real)));
+    if inertial.mass.value > 0.0 || i.iter().any(|&v| v != 0.0) {
+        let columns: [[Real; 3]; 3] = [0, 1, 2].map(|c| [0, 1, 2].map(|r| i[(r, c)] as Real));
+        let matrix = Matrix::from_cols_array_2d(&columns);
         builder = builder.additional_mass_properties(MassProperties::with_inertia_matrix(
             shift * vector(inertial.origin.xyz.0),
             inertial.mass.value as Real,
@@ -1117,6 +749,9 @@ impl Simulator for RapierSimulator {
         Ok(Box::new(self.rapier_session()))
     }
 }
+
+mod checks;
+use checks::LinkTree;
 
 #[cfg(test)]
 mod tests;

@@ -458,6 +458,46 @@ fn build_error(urdf: &str, options: RapierOptions) -> String {
 }
 
 #[test]
+fn tree_errors_are_those_of_the_urdf_checks() {
+    // A cycle, a second parent and a missing link: the builder's tree check is the URDF
+    // crate's, word for word.
+    let link = |n: &str| {
+        format!(
+            r#"<link name="{n}"><inertial><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link>"#
+        )
+    };
+    let joint = |n: &str, p: &str, c: &str| {
+        format!(
+            r#"<joint name="{n}" type="revolute"><parent link="{p}"/><child link="{c}"/><axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="5" velocity="5"/></joint>"#
+        )
+    };
+    let robot = |parts: Vec<String>| format!("<robot name=\"t\">{}</robot>", parts.concat());
+    let cases = [
+        robot(vec![
+            link("a"),
+            link("b"),
+            joint("j1", "a", "b"),
+            joint("j2", "b", "a"),
+        ]),
+        robot(vec![
+            link("a"),
+            link("b"),
+            link("c"),
+            joint("j1", "a", "c"),
+            joint("j2", "b", "c"),
+        ]),
+        robot(vec![link("a"), joint("j1", "a", "nowhere")]),
+    ];
+    for text in cases {
+        let err = build_error(&text, options(0.01, 5));
+        let expected = mpcfolio_urdf::validate_tree("robot.urdf", &parse(&text))
+            .unwrap_err()
+            .to_string();
+        assert_eq!(err, expected);
+    }
+}
+
+#[test]
 fn bad_controls_and_meshes_are_errors() {
     let urdf = chain_urdf(&[Rod::uniform(1.0, 0.5); 2], false);
     let err = build_error(
