@@ -326,44 +326,9 @@ impl RapierSimulator {
                 poses[child],
                 shifts[child],
             ));
-            // The joint frame's x axis is the URDF axis, on both sides, so Rapier's joint
-            // coordinate is the URDF joint position with the URDF sign.
-            let basis = Pose::from_rotation(Rotation::from_rotation_arc(
-                Vector::X,
-                vector(joint.axis.xyz.0).normalize(),
-            ));
-            let (locked, axis) = match joint.joint_type {
-                urdf_rs::JointType::Fixed => (JointAxesMask::LOCKED_FIXED_AXES, None),
-                urdf_rs::JointType::Prismatic => {
-                    (JointAxesMask::LOCKED_PRISMATIC_AXES, Some(JointAxis::LinX))
-                }
-                _ => (JointAxesMask::LOCKED_REVOLUTE_AXES, Some(JointAxis::AngX)),
-            };
-            let mut builder = GenericJointBuilder::new(locked)
-                .local_frame1(origin * basis)
-                .local_frame2(basis)
-                .contacts_enabled(false);
-            let limit = &joint.limit;
-            if let Some(axis) = axis {
-                let limited = matches!(
-                    joint.joint_type,
-                    urdf_rs::JointType::Revolute | urdf_rs::JointType::Prismatic
-                );
-                if limited && limit.lower.is_finite() && limit.upper.is_finite() {
-                    if limit.lower < limit.upper {
-                        builder = builder.limits(axis, [limit.lower as Real, limit.upper as Real]);
-                    } else if limit.lower > limit.upper {
-                        return Err(Error::invalid(
-                            source,
-                            format!("joint `{}` <limit>", joint.name),
-                            format!("lower {} > upper {}", limit.lower, limit.upper),
-                        ));
-                    }
-                    // lower == upper (urdf-rs's default for an omitted <limit>): no limit.
-                }
-            }
+            let joint_built = multibody_joint(source, joint, origin)?;
             multibodies
-                .insert(handles[parent], handles[child], builder.build(), false)
+                .insert(handles[parent], handles[child], joint_built, false)
                 .ok_or_else(|| {
                     Error::invalid(
                         source,
@@ -389,28 +354,14 @@ impl RapierSimulator {
         }
         let has_colliders = options.ground.is_some();
         if let Some(height) = options.ground {
-            for (l, shapes) in shapes.into_iter().enumerate() {
-                for (shape, local) in shapes {
-                    colliders.insert_with_parent(
-                        ColliderBuilder::new(shape)
-                            .position(shifts[l] * local)
-                            .density(0.0)
-                            .friction(options.ground_friction as Real),
-                        handles[l],
-                        &mut bodies,
-                    );
-                }
-            }
-            let ground = bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(
-                0.0,
-                0.0,
-                height as Real,
-            )));
-            colliders.insert_with_parent(
-                ColliderBuilder::new(SharedShape::halfspace(Vector::Z))
-                    .friction(options.ground_friction as Real),
-                ground,
+            add_ground(
+                height,
+                options.ground_friction,
+                shapes,
+                &shifts,
+                &handles,
                 &mut bodies,
+                &mut colliders,
             );
         }
 
@@ -560,6 +511,78 @@ impl RapierSimulator {
             floating,
         })
     }
+}
+
+/// Each link's collider shapes on its body, and a ground half-space at `height`.
+fn add_ground(
+    height: f64,
+    friction: f64,
+    shapes: Vec<Vec<(SharedShape, Pose)>>,
+    shifts: &[Pose],
+    handles: &[RigidBodyHandle],
+    bodies: &mut RigidBodySet,
+    colliders: &mut ColliderSet,
+) {
+    for (l, shapes) in shapes.into_iter().enumerate() {
+        for (shape, local) in shapes {
+            colliders.insert_with_parent(
+                ColliderBuilder::new(shape)
+                    .position(shifts[l] * local)
+                    .density(0.0)
+                    .friction(friction as Real),
+                handles[l],
+                bodies,
+            );
+        }
+    }
+    let ground =
+        bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(0.0, 0.0, height as Real)));
+    colliders.insert_with_parent(
+        ColliderBuilder::new(SharedShape::halfspace(Vector::Z)).friction(friction as Real),
+        ground,
+        bodies,
+    );
+}
+
+/// The Rapier joint of a URDF joint at `origin` (in the parent's body frame), with its limits.
+fn multibody_joint(source: &str, joint: &urdf_rs::Joint, origin: Pose) -> Result<GenericJoint> {
+    // The joint frame's x axis is the URDF axis, on both sides, so Rapier's joint
+    // coordinate is the URDF joint position with the URDF sign.
+    let basis = Pose::from_rotation(Rotation::from_rotation_arc(
+        Vector::X,
+        vector(joint.axis.xyz.0).normalize(),
+    ));
+    let (locked, axis) = match joint.joint_type {
+        urdf_rs::JointType::Fixed => (JointAxesMask::LOCKED_FIXED_AXES, None),
+        urdf_rs::JointType::Prismatic => {
+            (JointAxesMask::LOCKED_PRISMATIC_AXES, Some(JointAxis::LinX))
+        }
+        _ => (JointAxesMask::LOCKED_REVOLUTE_AXES, Some(JointAxis::AngX)),
+    };
+    let mut builder = GenericJointBuilder::new(locked)
+        .local_frame1(origin * basis)
+        .local_frame2(basis)
+        .contacts_enabled(false);
+    let limit = &joint.limit;
+    if let Some(axis) = axis {
+        let limited = matches!(
+            joint.joint_type,
+            urdf_rs::JointType::Revolute | urdf_rs::JointType::Prismatic
+        );
+        if limited && limit.lower.is_finite() && limit.upper.is_finite() {
+            if limit.lower < limit.upper {
+                builder = builder.limits(axis, [limit.lower as Real, limit.upper as Real]);
+            } else if limit.lower > limit.upper {
+                return Err(Error::invalid(
+                    source,
+                    format!("joint `{}` <limit>", joint.name),
+                    format!("lower {} > upper {}", limit.lower, limit.upper),
+                ));
+            }
+            // lower == upper (urdf-rs's default for an omitted <limit>): no limit.
+        }
+    }
+    Ok(builder.build())
 }
 
 /// A link's Rapier body with the URDF mass, centre of mass and full inertia tensor (rotated
