@@ -45,6 +45,7 @@
 mod builder;
 mod condition;
 mod configspace_json;
+mod declare;
 mod hyperparameter;
 pub mod json;
 mod neighbours;
@@ -59,6 +60,7 @@ use std::sync::Arc;
 pub use builder::SpaceBuilder;
 pub use condition::{Condition, ConditionExpr, Forbidden};
 pub use configspace_json::CONFIGSPACE_RELEASE;
+pub use declare::FromValid;
 pub use hyperparameter::{ColumnKind, Domain, Hyperparameter};
 pub use neighbours::NeighbourhoodOptions;
 pub use valid::ValidConfig;

@@ -15,35 +15,28 @@ use mpcfolio_core::plugin::{
     ControlStep, Controller, Model, OptimizerClass, OptimizerNeeds, SolveStatus,
 };
 use mpcfolio_core::rng::{self, Rng};
-use mpcfolio_core::space::{ConfigSpace, Hyperparameter, ValidConfig};
+use mpcfolio_core::space::{ConfigSpace, ValidConfig};
 use mpcfolio_core::Result;
 use rand_distr::{Distribution, StandardNormal};
 use std::sync::Arc;
 
 pub struct Cem;
 
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct CemSettings {
-    pub horizon: usize,
-    pub population: usize,
-    /// Fraction of the population kept as elites.
-    pub elites: f64,
-    pub iterations: usize,
-    /// Initial std as a fraction of each control's range hi − lo.
-    pub init_std: f64,
+mpcfolio_core::hyperparameters! {
+    /// CEM's settings, as read from a configuration.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    pub struct CemSettings {
+        horizon: usize = int(5, 30).default(20),
+        population: usize = int(50, 1000).default(200),
+        /// Fraction of the population kept as elites.
+        elites: f64 = float(0.05, 0.5).default(0.1),
+        iterations: usize = int(1, 10).default(4),
+        /// Initial std as a fraction of each control's range hi − lo.
+        init_std: f64 = float(0.05, 1.0).default(0.5),
+    }
 }
 
 impl CemSettings {
-    pub fn from_configuration(config: &ValidConfig) -> Result<Self> {
-        Ok(CemSettings {
-            horizon: config.count("horizon")?,
-            population: config.count("population")?,
-            elites: config.float("elites")?,
-            iterations: config.count("iterations")?,
-            init_std: config.float("init_std")?,
-        })
-    }
-
     fn elite_count(&self) -> usize {
         ((self.elites * self.population as f64).ceil() as usize).clamp(2, self.population)
     }
@@ -61,13 +54,7 @@ impl OptimizerClass for Cem {
          sampled rollouts; any cost"
     }
     fn space(&self) -> ConfigSpace {
-        let mut b = ConfigSpace::builder();
-        b.add(Hyperparameter::int("horizon", 5, 30).default(20))
-            .add(Hyperparameter::int("population", 50, 1000).default(200))
-            .add(Hyperparameter::float("elites", 0.05, 0.5).default(0.1))
-            .add(Hyperparameter::int("iterations", 1, 10).default(4))
-            .add(Hyperparameter::float("init_std", 0.05, 1.0).default(0.5));
-        b.build().expect("the CEM space is valid")
+        CemSettings::space()
     }
     fn needs(&self) -> OptimizerNeeds {
         OptimizerNeeds::default()

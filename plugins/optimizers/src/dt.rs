@@ -66,7 +66,7 @@ use mpcfolio_core::control::Ocp;
 use mpcfolio_core::plugin::{
     ControlStep, Controller, Model, OptimizerClass, OptimizerNeeds, SolveStatus, Workspace,
 };
-use mpcfolio_core::space::{ConfigSpace, Hyperparameter, ValidConfig};
+use mpcfolio_core::space::{ConfigSpace, ValidConfig};
 use mpcfolio_core::{Error, Result};
 use nalgebra::DMatrix;
 use std::sync::Arc;
@@ -78,19 +78,13 @@ const UNBOUNDED_RADIUS: f64 = 1e3;
 
 pub struct DirectTranscription;
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct DtSettings {
-    pub horizon: usize,
-    /// SQP iterations (QPs) per control step, at most.
-    pub iterations: usize,
-}
-
-impl DtSettings {
-    pub fn from_configuration(config: &ValidConfig) -> Result<Self> {
-        Ok(DtSettings {
-            horizon: config.count("horizon")?,
-            iterations: config.count("iterations")?,
-        })
+mpcfolio_core::hyperparameters! {
+    /// Direct transcription's settings, as read from a configuration.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub struct DtSettings {
+        horizon: usize = int(1, 30).default(10),
+        /// SQP iterations (QPs) per control step, at most.
+        iterations: usize = int(1, 20).default(5),
     }
 }
 
@@ -106,10 +100,7 @@ impl OptimizerClass for DirectTranscription {
          and state bounds, warm-started from the shifted previous solution"
     }
     fn space(&self) -> ConfigSpace {
-        let mut b = ConfigSpace::builder();
-        b.add(Hyperparameter::int("horizon", 1, 30).default(10))
-            .add(Hyperparameter::int("iterations", 1, 20).default(5));
-        b.build().expect("the direct-transcription space is valid")
+        DtSettings::space()
     }
     fn needs(&self) -> OptimizerNeeds {
         OptimizerNeeds {

@@ -44,7 +44,7 @@ use mpcfolio_core::control::Ocp;
 use mpcfolio_core::plugin::{
     ControlStep, Controller, Model, OptimizerClass, OptimizerNeeds, SolveStatus, Workspace,
 };
-use mpcfolio_core::space::{ConfigSpace, Hyperparameter, ValidConfig};
+use mpcfolio_core::space::{ConfigSpace, ValidConfig};
 use mpcfolio_core::{Error, Result};
 use std::sync::Arc;
 
@@ -59,6 +59,18 @@ const DELTA0: f64 = 1.6;
 const LINE_SEARCH_STEPS: usize = 11;
 
 pub struct Ilqr;
+
+mpcfolio_core::hyperparameters! {
+    /// iLQR's space: what `IlqrSettings` reads from a configuration.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    pub struct IlqrHyperparameters {
+        horizon: usize = int(5, 25).default(20),
+        /// A cap: a solve stops earlier when it converges.
+        max_iter: usize = int(10, 50).default(20),
+        /// Re-solve every `frequency` steps.
+        frequency: usize = int(1, 5).default(1),
+    }
+}
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IlqrSettings {
@@ -82,11 +94,8 @@ impl IlqrSettings {
     }
 
     pub fn from_configuration(config: &ValidConfig) -> Result<Self> {
-        Ok(IlqrSettings::new(
-            config.count("horizon")?,
-            config.count("max_iter")?,
-            config.count("frequency")?,
-        ))
+        let h = IlqrHyperparameters::from_configuration(config)?;
+        Ok(IlqrSettings::new(h.horizon, h.max_iter, h.frequency))
     }
 }
 
@@ -102,11 +111,7 @@ impl OptimizerClass for Ilqr {
          a backtracking line search, warm-started from the shifted previous plan"
     }
     fn space(&self) -> ConfigSpace {
-        let mut b = ConfigSpace::builder();
-        b.add(Hyperparameter::int("horizon", 5, 25).default(20))
-            .add(Hyperparameter::int("max_iter", 10, 50).default(20))
-            .add(Hyperparameter::int("frequency", 1, 5).default(1));
-        b.build().expect("the iLQR space is valid")
+        IlqrHyperparameters::space()
     }
     fn needs(&self) -> OptimizerNeeds {
         OptimizerNeeds {

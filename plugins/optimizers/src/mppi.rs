@@ -24,31 +24,22 @@ use mpcfolio_core::plugin::{
     ControlStep, Controller, Model, OptimizerClass, OptimizerNeeds, SolveStatus,
 };
 use mpcfolio_core::rng::{self, Rng};
-use mpcfolio_core::space::{ConfigSpace, Hyperparameter, ValidConfig};
+use mpcfolio_core::space::{ConfigSpace, ValidConfig};
 use mpcfolio_core::Result;
 use rand_distr::{Distribution, StandardNormal};
 use std::sync::Arc;
 
 pub struct Mppi;
 
-/// MPPI's settings, as read from a configuration.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct MppiSettings {
-    pub horizon: usize,
-    /// Noise standard deviation in units of each control's half-width.
-    pub sigma: f64,
-    pub lambda: f64,
-    pub num_path: usize,
-}
-
-impl MppiSettings {
-    pub fn from_configuration(config: &ValidConfig) -> Result<Self> {
-        Ok(MppiSettings {
-            horizon: config.count("horizon")?,
-            sigma: config.float("sigma")?,
-            lambda: config.float("lambda")?,
-            num_path: config.count("num_path")?,
-        })
+mpcfolio_core::hyperparameters! {
+    /// MPPI's settings, as read from a configuration.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    pub struct MppiSettings {
+        horizon: usize = int(5, 30).default(20),
+        /// Noise standard deviation in units of each control's half-width.
+        sigma: f64 = float(1e-4, 2.0).log().default(1.0),
+        lambda: f64 = float(0.1, 2.0).default(1.0),
+        num_path: usize = int(100, 1000).default(200),
     }
 }
 
@@ -64,12 +55,7 @@ impl OptimizerClass for Mppi {
          control sequences, averaged with weights exp(−cost/λ); any cost"
     }
     fn space(&self) -> ConfigSpace {
-        let mut b = ConfigSpace::builder();
-        b.add(Hyperparameter::int("horizon", 5, 30).default(20))
-            .add(Hyperparameter::float("sigma", 1e-4, 2.0).log().default(1.0))
-            .add(Hyperparameter::float("lambda", 0.1, 2.0).default(1.0))
-            .add(Hyperparameter::int("num_path", 100, 1000).default(200));
-        b.build().expect("the MPPI space is valid")
+        MppiSettings::space()
     }
     fn needs(&self) -> OptimizerNeeds {
         OptimizerNeeds::default()
