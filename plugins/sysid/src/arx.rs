@@ -14,11 +14,11 @@
 //! combination of x_{t−1} and u_{t−1}). The reference uses `numpy.linalg.lstsq` (minimum
 //! norm); both give the same predictions on the data's span.
 
-use crate::common::{number, to_row_major};
+use crate::common::to_row_major;
 use crate::linalg::{accumulate_columns, copy, least_squares, NormalEquations};
 use mpcfolio_core::data::{Dataset, System, Trajectory};
 use mpcfolio_core::plugin::{LinearForm, Model, ModelCapabilities, ModelClass};
-use mpcfolio_core::space::{ConfigSpace, Hyperparameter, ValidConfig};
+use mpcfolio_core::space::{ConfigSpace, ValidConfig};
 use mpcfolio_core::{Error, Result};
 use nalgebra::DMatrix;
 use std::sync::Arc;
@@ -29,16 +29,16 @@ pub fn classes() -> Vec<Arc<dyn ModelClass>> {
 
 pub struct Arx;
 
-fn history(config: &ValidConfig) -> Result<usize> {
-    let k = number(config, "history")?;
-    if k.fract() != 0.0 || !(1.0..=1000.0).contains(&k) {
-        return Err(Error::invalid(
-            "configuration",
-            "history",
-            format!("expected a whole number ≥ 1, got {k}"),
-        ));
+mpcfolio_core::hyperparameters! {
+    /// ARX's hyperparameters: the rows of history in the model state.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub struct ArxSettings {
+        history: usize = int(1, 10).default(4),
     }
-    Ok(k as usize)
+}
+
+fn history(config: &ValidConfig) -> Result<usize> {
+    Ok(ArxSettings::from_configuration(config)?.history)
 }
 
 impl ModelClass for Arx {
@@ -56,9 +56,7 @@ impl ModelClass for Arx {
     }
 
     fn space(&self) -> ConfigSpace {
-        let mut b = ConfigSpace::builder();
-        b.add(Hyperparameter::int("history", 1, 10).default(4));
-        b.build().expect("the ARX space is valid")
+        ArxSettings::space()
     }
 
     fn capabilities(&self) -> ModelCapabilities {

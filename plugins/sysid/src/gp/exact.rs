@@ -28,10 +28,10 @@ use super::linalg::{
     spd_inverse_lower_into,
 };
 use super::{GpModel, KernelMean, Training};
-use crate::common::{text, Pairs};
+use crate::common::Pairs;
 use mpcfolio_core::data::{Dataset, System};
 use mpcfolio_core::plugin::{Model, ModelCapabilities, ModelClass};
-use mpcfolio_core::space::{ConfigSpace, Hyperparameter, ValidConfig};
+use mpcfolio_core::space::{ConfigSpace, ValidConfig};
 use mpcfolio_core::{Error, Result};
 use nalgebra::DMatrix;
 use serde_json::json;
@@ -52,6 +52,14 @@ const NOISE_FLOOR: f64 = 1e-4;
 
 pub struct ExactGp;
 
+mpcfolio_core::hyperparameters! {
+    /// The exact GP's hyperparameters: its kernel.
+    #[derive(Clone, Debug, PartialEq)]
+    pub struct ExactGpHyperparameters {
+        kernel: String = categorical(KernelKind::ALL.map(KernelKind::name)).default("rbf"),
+    }
+}
+
 impl ModelClass for ExactGp {
     fn name(&self) -> &str {
         "GP"
@@ -69,13 +77,7 @@ impl ModelClass for ExactGp {
     }
 
     fn space(&self) -> ConfigSpace {
-        ConfigSpace::builder()
-            .add(
-                Hyperparameter::categorical("kernel", KernelKind::ALL.map(KernelKind::name))
-                    .default("rbf"),
-            )
-            .build()
-            .expect("the GP space is valid")
+        ExactGpHyperparameters::space()
     }
 
     fn capabilities(&self) -> ModelCapabilities {
@@ -87,7 +89,7 @@ impl ModelClass for ExactGp {
     }
 
     fn fit(&self, train: &Dataset, config: &ValidConfig, _seed: u64) -> Result<Box<dyn Model>> {
-        let kind = KernelKind::parse(text(config, "kernel")?)?;
+        let kind = KernelKind::parse(&ExactGpHyperparameters::from_configuration(config)?.kernel)?;
         let pairs = Pairs::new(train)?;
         let rows = pairs.x.nrows();
         if rows > MAX_ROWS {

@@ -33,10 +33,10 @@
 use super::kernel::{Kernel, KernelKind};
 use super::linalg::{cholesky_in_place, inverse_lower, solve_lower_transpose};
 use super::{GpModel, KernelMean, Training};
-use crate::common::{number, Pairs};
+use crate::common::Pairs;
 use mpcfolio_core::data::{Dataset, System};
 use mpcfolio_core::plugin::{Model, ModelCapabilities, ModelClass};
-use mpcfolio_core::space::{ConfigSpace, Hyperparameter, ValidConfig};
+use mpcfolio_core::space::{ConfigSpace, ValidConfig};
 use mpcfolio_core::{rng, Error, Result};
 use nalgebra::{DMatrix, DVector};
 use rand::seq::SliceRandom;
@@ -51,6 +51,15 @@ const NOISE_FLOOR: f64 = 1e-4;
 const JITTER: f64 = 1e-6;
 
 pub struct ApproximateGp;
+
+mpcfolio_core::hyperparameters! {
+    /// The approximate GP's hyperparameters (the reference's `ApproximateGP`).
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    pub struct SvgpHyperparameters {
+        induce_count: usize = int(50, 200).default(100),
+        learning_rate: f64 = float(1e-5, 10.0).default(0.1),
+    }
+}
 
 impl ModelClass for ApproximateGp {
     fn name(&self) -> &str {
@@ -69,11 +78,7 @@ impl ModelClass for ApproximateGp {
     }
 
     fn space(&self) -> ConfigSpace {
-        ConfigSpace::builder()
-            .add(Hyperparameter::int("induce_count", 50, 200).default(100))
-            .add(Hyperparameter::float("learning_rate", 1e-5, 10.0).default(0.1))
-            .build()
-            .expect("the ApproximateGP space is valid")
+        SvgpHyperparameters::space()
     }
 
     fn capabilities(&self) -> ModelCapabilities {
@@ -85,9 +90,10 @@ impl ModelClass for ApproximateGp {
     }
 
     fn fit(&self, train: &Dataset, config: &ValidConfig, seed: u64) -> Result<Box<dyn Model>> {
+        let h = SvgpHyperparameters::from_configuration(config)?;
         let settings = Settings {
-            inducing: number(config, "induce_count")? as usize,
-            learning_rate: number(config, "learning_rate")?,
+            inducing: h.induce_count,
+            learning_rate: h.learning_rate,
             epochs: EPOCHS,
             batch: BATCH_SIZE,
         };
