@@ -40,6 +40,17 @@ impl FromValid for String {
     }
 }
 
+/// A conditional hyperparameter: `None` while its condition does not hold (a checked
+/// configuration then leaves it out).
+impl<T: FromValid> FromValid for Option<T> {
+    fn read(config: &ValidConfig, name: &str) -> Result<Self> {
+        match config.get(name) {
+            None => Ok(None),
+            Some(_) => T::read(config, name).map(Some),
+        }
+    }
+}
+
 /// Declares a flat space once, as a settings struct whose fields are its hyperparameters:
 ///
 /// ```
@@ -50,15 +61,25 @@ impl FromValid for String {
 ///         horizon: usize = int(5, 30).default(20),
 ///         /// Noise in units of each control's half-width.
 ///         sigma: f64 = float(1e-4, 2.0).log().default(1.0),
+///         warm_start: bool = categorical(["true", "false"]).default("true"),
+///         /// Only for a warm start.
+///         shift: Option<usize> = int(0, 5).default(1) if warm_start in ["true"],
 ///     }
 /// }
 /// let space = PlannerSettings::space();
 /// let settings = PlannerSettings::from_configuration(&space.default_valid()).unwrap();
-/// assert_eq!(settings, PlannerSettings { horizon: 20, sigma: 1.0 });
+/// let expected = PlannerSettings { horizon: 20, sigma: 1.0, warm_start: true, shift: Some(1) };
+/// assert_eq!(settings, expected);
+/// let mut cold = space.default_configuration().with("warm_start", "false");
+/// cold.remove("shift");
+/// let cold = PlannerSettings::from_configuration(&space.check(&cold).unwrap()).unwrap();
+/// assert_eq!(cold.shift, None);
 /// ```
 ///
 /// Each `field: type = kind(args)…` is `Hyperparameter::kind("field", args)…` in the space
-/// and the field read by [`FromValid`] (usize, i64, f64, bool, String).
+/// and the field read by [`FromValid`] (usize, i64, f64, bool, String). A trailing
+/// `if parent in [values]` makes it active only when `parent` takes one of `values`
+/// (`Condition::is_in`); its type is then an `Option`.
 #[macro_export]
 macro_rules! hyperparameters {
     (
@@ -68,6 +89,7 @@ macro_rules! hyperparameters {
                 $(#[$field_meta:meta])*
                 $field:ident : $ty:ty = $kind:ident ( $($arg:expr),* $(,)? )
                     $( . $method:ident ( $($method_arg:expr),* ) )*
+                    $( if $parent:ident in [ $($value:expr),* $(,)? ] )?
             ),* $(,)?
         }
     ) => {
@@ -86,6 +108,13 @@ macro_rules! hyperparameters {
                             $( . $method ( $($method_arg),* ) )*
                     );
                 )*
+                $($(
+                    b.condition($crate::space::Condition::is_in(
+                        stringify!($field),
+                        stringify!($parent),
+                        [$($value),*],
+                    ));
+                )?)*
                 b.build()
                     .expect(concat!("the space of ", stringify!($name), " is valid"))
             }

@@ -25,7 +25,7 @@ use mpcfolio_core::control::Ocp;
 use mpcfolio_core::plugin::{
     ControlStep, Controller, Model, OptimizerClass, OptimizerNeeds, SolveStatus,
 };
-use mpcfolio_core::space::{Condition, ConfigSpace, Hyperparameter, ValidConfig};
+use mpcfolio_core::space::{ConfigSpace, ValidConfig};
 use mpcfolio_core::{Error, Result};
 use nalgebra::DMatrix;
 use std::sync::Arc;
@@ -41,12 +41,28 @@ pub enum Horizon {
     Infinite,
 }
 
+mpcfolio_core::hyperparameters! {
+    /// LQR's space: a finite horizon (and its length) or the infinite-horizon recursion.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub struct LqrHyperparameters {
+        finite_horizon: bool = categorical(["true", "false"]).default("true"),
+        horizon: Option<usize> = int(1, 1000).default(10) if finite_horizon in ["true"],
+    }
+}
+
 impl Horizon {
     pub fn from_configuration(config: &ValidConfig) -> Result<Self> {
-        Ok(if config.flag("finite_horizon")? {
-            Horizon::Finite(config.count("horizon")?)
-        } else {
-            Horizon::Infinite
+        let h = LqrHyperparameters::from_configuration(config)?;
+        Ok(match (h.finite_horizon, h.horizon) {
+            (true, Some(steps)) => Horizon::Finite(steps),
+            (true, None) => {
+                return Err(Error::invalid(
+                    "configuration",
+                    "horizon",
+                    "is missing with finite_horizon true",
+                ))
+            }
+            (false, _) => Horizon::Infinite,
         })
     }
 }
@@ -74,11 +90,7 @@ impl OptimizerClass for Lqr {
          Riccati recursion or the infinite-horizon DARE, gains computed once"
     }
     fn space(&self) -> ConfigSpace {
-        let mut b = ConfigSpace::builder();
-        b.add(Hyperparameter::categorical("finite_horizon", ["true", "false"]).default("true"))
-            .add(Hyperparameter::int("horizon", 1, 1000).default(10))
-            .condition(Condition::is_in("horizon", "finite_horizon", ["true"]));
-        b.build().expect("the LQR space is valid")
+        LqrHyperparameters::space()
     }
     fn needs(&self) -> OptimizerNeeds {
         OptimizerNeeds {
