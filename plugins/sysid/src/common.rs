@@ -4,7 +4,6 @@
 
 use mpcfolio_core::data::{Dataset, Trajectory};
 use mpcfolio_core::plugin::{padded_row, Transitions};
-use mpcfolio_core::space::ValidConfig;
 use mpcfolio_core::{Error, Result};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
@@ -105,14 +104,6 @@ pub fn from_row_major(rows: usize, cols: usize, data: &[f64], what: &str) -> Res
 }
 
 /// A config value as f64 (ints and floats), or an error naming the hyperparameter.
-pub fn number(config: &ValidConfig, name: &str) -> Result<f64> {
-    config.float(name)
-}
-
-pub fn text<'a>(config: &'a ValidConfig, name: &str) -> Result<&'a str> {
-    config.choice(name)
-}
-
 /// Test data: cart-pole trajectories from the benchmark generator.
 #[cfg(test)]
 pub fn cartpole(trajectories: usize, steps: usize, seed: u64) -> Dataset {

@@ -28,7 +28,7 @@
 //! Model state = z; `state_at` lifts x_t. The predicted next state's lifted coordinates are
 //! A·z + B·u, not ψ of the predicted x (the reference does the same), so a rollout stays linear.
 
-use crate::common::{number, text, to_row_major};
+use crate::common::to_row_major;
 use crate::linalg::{
     accumulate_columns, columns_times, copy, lasso_gram, least_squares, orthogonal_factor, polar,
     project_psd, NormalEquations,
@@ -61,10 +61,10 @@ enum Method {
 }
 
 fn options(system: &System, config: &ValidConfig) -> Result<(Method, Basis)> {
-    let method = match text(config, "method")? {
+    let method = match config.choice("method")? {
         "lstsq" => Method::Lstsq,
         // The space bounds lasso_alpha; a checked configuration needs no second look.
-        "lasso" => Method::Lasso(number(config, "lasso_alpha")?),
+        "lasso" => Method::Lasso(config.float("lasso_alpha")?),
         "stable" => Method::Stable,
         other => {
             return Err(Error::invalid(

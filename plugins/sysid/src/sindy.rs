@@ -33,7 +33,6 @@
 //! The fit accumulates only ΘᵀΘ, ΘᵀY (one pass, no stored design matrix); every STLSQ step
 //! works on sub-blocks of that p×p Gram matrix.
 
-use crate::common::{number, text};
 use crate::linalg::{accumulate_columns, copy, least_squares, solve_spd, NormalEquations};
 use mpcfolio_core::data::{Dataset, System, Trajectory};
 use mpcfolio_core::plugin::{scratch, Model, ModelCapabilities, ModelClass};
@@ -277,32 +276,6 @@ fn monomials(inputs: usize, pos: usize, start: usize, idx: &mut [usize], out: &m
     }
 }
 
-/// A "true"/"false" categorical as a bool.
-pub(crate) fn flag(config: &ValidConfig, name: &str) -> Result<bool> {
-    match text(config, name)? {
-        "true" => Ok(true),
-        "false" => Ok(false),
-        other => Err(Error::invalid(
-            "configuration",
-            name,
-            format!("expected \"true\" or \"false\", got {other:?}"),
-        )),
-    }
-}
-
-/// A whole number ≥ 1 from the configuration.
-pub(crate) fn count(config: &ValidConfig, name: &str) -> Result<u32> {
-    let v = number(config, name)?;
-    if v.fract() != 0.0 || !(1.0..=64.0).contains(&v) {
-        return Err(Error::invalid(
-            "configuration",
-            name,
-            format!("expected a whole number in [1, 64], got {v}"),
-        ));
-    }
-    Ok(v as u32)
-}
-
 /// Polynomial basis: (degree, cross terms), if on.
 pub(crate) type PolyOption = Option<(u32, bool)>;
 
@@ -311,16 +284,17 @@ pub(crate) fn basis_options(
     config: &ValidConfig,
     allow_cross: bool,
 ) -> Result<(PolyOption, Option<u32>)> {
-    let poly = if flag(config, "poly_basis")? {
+    // Degrees and frequencies are small ints of the space (at most 8).
+    let poly = if config.flag("poly_basis")? {
         let cross = allow_cross && config.get("poly_cross_terms").is_some() && {
-            flag(config, "poly_cross_terms")?
+            config.flag("poly_cross_terms")?
         };
-        Some((count(config, "poly_degree")?, cross))
+        Some((config.count("poly_degree")? as u32, cross))
     } else {
         None
     };
-    let trig = if flag(config, "trig_basis")? {
-        Some(count(config, "trig_freq")?)
+    let trig = if config.flag("trig_basis")? {
+        Some(config.count("trig_freq")? as u32)
     } else {
         None
     };
@@ -338,7 +312,7 @@ struct Options {
 }
 
 fn options(system: &System, config: &ValidConfig) -> Result<Options> {
-    let continuous = match text(config, "time_mode")? {
+    let continuous = match config.choice("time_mode")? {
         "discrete" => false,
         "continuous" => true,
         other => {
@@ -349,14 +323,8 @@ fn options(system: &System, config: &ValidConfig) -> Result<Options> {
             ))
         }
     };
-    let threshold = number(config, "threshold")?;
-    if !(threshold >= 0.0 && threshold.is_finite()) {
-        return Err(Error::invalid(
-            "configuration",
-            "threshold",
-            format!("must be a finite number ≥ 0, got {threshold}"),
-        ));
-    }
+    // The space bounds the threshold; a checked configuration needs no second look.
+    let threshold = config.float("threshold")?;
     let (poly, trig) = basis_options(config, true)?;
     Ok(Options {
         continuous,

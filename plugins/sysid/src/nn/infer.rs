@@ -24,6 +24,28 @@ struct Weights {
     w32: Vec<f32>,
 }
 
+impl Weights {
+    /// out (rows × outputs) = x (rows × inputs) · Wᵀ.
+    fn product(&self, rows: usize, inputs: usize, outputs: usize, x: &[f64], out: &mut [f64]) {
+        let multiply = if self.transposed {
+            rows_product_f64
+        } else {
+            dots_product_f64
+        };
+        multiply(rows, inputs, outputs, x, &self.w, out);
+    }
+
+    /// `product` in f32.
+    fn product_f32(&self, rows: usize, inputs: usize, outputs: usize, x: &[f32], out: &mut [f32]) {
+        let multiply = if self.transposed {
+            rows_product_f32
+        } else {
+            dots_product_f32
+        };
+        multiply(rows, inputs, outputs, x, &self.w32, out);
+    }
+}
+
 /// Per layer its weights and, for hidden layers with batch normalisation, the eval-mode
 /// affine map (scale, shift).
 #[derive(Clone, Debug)]
@@ -112,13 +134,7 @@ impl Inference {
             } else {
                 &mut rest[..rows * layer.outputs]
             };
-            let Weights { transposed, w, .. } = &self.weights[l];
-            let product = if *transposed {
-                rows_product_f64
-            } else {
-                dots_product_f64
-            };
-            product(rows, layer.inputs, layer.outputs, input, w, z);
+            self.weights[l].product(rows, layer.inputs, layer.outputs, input, z);
             self.finish(net, l, z);
             start += rows * layer.outputs;
         }
@@ -145,20 +161,11 @@ impl Inference {
         }
         for (l, layer) in net.layers.iter().enumerate() {
             let (i, o) = (rows * layer.inputs, rows * layer.outputs);
-            let Weights {
-                transposed, w32, ..
-            } = &self.weights[l];
-            let multiply = if *transposed {
-                rows_product_f32
-            } else {
-                dots_product_f32
-            };
-            multiply(
+            self.weights[l].product_f32(
                 rows,
                 layer.inputs,
                 layer.outputs,
                 &input[..i],
-                w32,
                 &mut product[..o],
             );
             let z = if l == last {
