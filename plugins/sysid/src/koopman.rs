@@ -36,7 +36,7 @@ use crate::linalg::{
 use crate::sindy::{basis_options, Basis};
 use mpcfolio_core::data::{Dataset, System, Trajectory};
 use mpcfolio_core::plugin::{LinearForm, Model, ModelCapabilities, ModelClass};
-use mpcfolio_core::space::{Condition, ConfigSpace, Hyperparameter, ValidConfig};
+use mpcfolio_core::space::{ConfigSpace, ValidConfig};
 use mpcfolio_core::{Error, Result};
 use nalgebra::DMatrix;
 use std::sync::Arc;
@@ -60,21 +60,40 @@ enum Method {
     Stable,
 }
 
+mpcfolio_core::hyperparameters! {
+    /// AutoMPC's Koopman space (`Koopman:` rows of bench/peers/README.md).
+    #[derive(Clone, Debug, PartialEq)]
+    pub struct KoopmanHyperparameters {
+        method: String = categorical(["lstsq", "lasso", "stable"]).default("lstsq"),
+        /// Bounded by the space, so a checked configuration needs no second look.
+        lasso_alpha: Option<f64> = float(1e-10, 1e2).log().default(1.0) if method in ["lasso"],
+        poly_basis: bool = categorical(["true", "false"]).default("false"),
+        poly_degree: Option<usize> = int(2, 8).default(3) if poly_basis in ["true"],
+        poly_cross_terms: Option<bool> = categorical(["false"]).default("false")
+            if poly_basis in ["true"],
+        trig_basis: bool = categorical(["true", "false"]).default("false"),
+        trig_freq: Option<usize> = int(1, 8).default(1) if trig_basis in ["true"],
+        trig_interaction: Option<bool> = categorical(["false"]).default("false")
+            if trig_basis in ["true"],
+    }
+}
+
 fn options(system: &System, config: &ValidConfig) -> Result<(Method, Basis)> {
-    let method = match config.choice("method")? {
-        "lstsq" => Method::Lstsq,
-        // The space bounds lasso_alpha; a checked configuration needs no second look.
-        "lasso" => Method::Lasso(config.float("lasso_alpha")?),
-        "stable" => Method::Stable,
-        other => {
+    let h = KoopmanHyperparameters::from_configuration(config)?;
+    let method = match (h.method.as_str(), h.lasso_alpha) {
+        ("lstsq", _) => Method::Lstsq,
+        ("lasso", Some(alpha)) => Method::Lasso(alpha),
+        ("stable", _) => Method::Stable,
+        (other, _) => {
             return Err(Error::invalid(
                 "configuration",
                 "method",
-                format!("expected lstsq, lasso or stable, got {other:?}"),
+                format!("expected lstsq, lasso (with lasso_alpha) or stable, got {other:?}"),
             ))
         }
     };
-    let (poly, trig) = basis_options(config, false)?;
+    // Only "false" is offered for cross terms (the module notes say why).
+    let (poly, trig) = basis_options(h.poly_degree, false, h.trig_freq);
     Ok((method, Basis::new(system.n(), false, poly, trig)))
 }
 
@@ -92,27 +111,8 @@ impl ModelClass for Koopman {
          fitted by least squares, Lasso or a stability-constrained least squares"
     }
 
-    /// AutoMPC's Koopman space (`Koopman:` rows of bench/peers/README.md).
     fn space(&self) -> ConfigSpace {
-        let mut b = ConfigSpace::builder();
-        b.add(Hyperparameter::categorical("method", ["lstsq", "lasso", "stable"]).default("lstsq"))
-            .add(
-                Hyperparameter::float("lasso_alpha", 1e-10, 1e2)
-                    .log()
-                    .default(1.0),
-            )
-            .add(Hyperparameter::categorical("poly_basis", ["true", "false"]).default("false"))
-            .add(Hyperparameter::int("poly_degree", 2, 8).default(3))
-            .add(Hyperparameter::categorical("poly_cross_terms", ["false"]).default("false"))
-            .add(Hyperparameter::categorical("trig_basis", ["true", "false"]).default("false"))
-            .add(Hyperparameter::int("trig_freq", 1, 8).default(1))
-            .add(Hyperparameter::categorical("trig_interaction", ["false"]).default("false"))
-            .condition(Condition::is_in("lasso_alpha", "method", ["lasso"]))
-            .condition(Condition::is_in("poly_degree", "poly_basis", ["true"]))
-            .condition(Condition::is_in("poly_cross_terms", "poly_basis", ["true"]))
-            .condition(Condition::is_in("trig_freq", "trig_basis", ["true"]))
-            .condition(Condition::is_in("trig_interaction", "trig_basis", ["true"]));
-        b.build().expect("the Koopman space is valid")
+        KoopmanHyperparameters::space()
     }
 
     fn capabilities(&self) -> ModelCapabilities {

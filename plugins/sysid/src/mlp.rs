@@ -10,7 +10,7 @@ use crate::common::{history_state, Standardizer};
 use crate::nn::{self, Activation, Architecture, Inference, Network, TrainSettings};
 use mpcfolio_core::data::{Dataset, System};
 use mpcfolio_core::plugin::{scratch, Model, ModelCapabilities, ModelClass, Transitions};
-use mpcfolio_core::space::{Condition, ConfigSpace, Hyperparameter, ValidConfig};
+use mpcfolio_core::space::{ConfigSpace, FromValid, ValidConfig};
 use mpcfolio_core::{rng, Error, Result};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
@@ -60,7 +60,46 @@ impl MlpClass {
     }
 }
 
-/// The hyperparameters of one configuration, checked.
+mpcfolio_core::hyperparameters! {
+    /// AutoMPC's MLP space: hidden_size_k is active iff n_hidden_layers ≥ k, through IN
+    /// conditions as in the reference.
+    #[derive(Clone, Debug, PartialEq)]
+    pub struct MlpHyperparameters {
+        n_hidden_layers: String = categorical(["1", "2", "3", "4"]).default("2"),
+        hidden_size_1: usize = int(16, 256).default(128),
+        hidden_size_2: Option<usize> = int(16, 256).default(128)
+            if n_hidden_layers in ["2", "3", "4"],
+        hidden_size_3: Option<usize> = int(16, 256).default(128) if n_hidden_layers in ["3", "4"],
+        hidden_size_4: Option<usize> = int(16, 256).default(128) if n_hidden_layers in ["4"],
+        nonlintype: Activation = categorical(["relu", "tanh", "sigmoid", "selu"]).default("relu"),
+        lr: f64 = float(1e-5, 1.0).log().default(1e-3),
+        batchnorm: bool = categorical(["false", "true"]).default("false"),
+    }
+}
+
+mpcfolio_core::hyperparameters! {
+    /// What ARMLP adds to the MLP's space.
+    #[derive(Clone, Debug, PartialEq)]
+    pub struct HistoryHyperparameters {
+        /// States and controls of the last `history` steps feed the network.
+        history: usize = int(1, 10).default(4),
+    }
+}
+
+impl FromValid for Activation {
+    fn read(config: &ValidConfig, name: &str) -> Result<Self> {
+        let choice = config.choice(name)?;
+        Activation::parse(choice).ok_or_else(|| {
+            Error::invalid(
+                "MLP configuration",
+                name,
+                format!("unknown nonlinearity `{choice}`"),
+            )
+        })
+    }
+}
+
+/// The network and training settings of one checked configuration.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MlpConfig {
     pub hidden: Vec<usize>,
@@ -71,28 +110,21 @@ pub struct MlpConfig {
     pub history: usize,
 }
 
-fn bad(field: &str, message: impl Into<String>) -> Error {
-    Error::invalid("MLP configuration", field, message)
-}
-
 impl MlpConfig {
-    /// The typed hyperparameters of a configuration `space(autoregressive)` checked (its
-    /// ranges and choices are declared there only).
+    /// The settings of a configuration that `space(autoregressive)` checked.
     pub fn from_configuration(config: &ValidConfig, autoregressive: bool) -> Result<Self> {
-        let layers: usize = config.parsed("n_hidden_layers")?;
-        let hidden = (1..=layers)
-            .map(|k| config.count(&format!("hidden_size_{k}")))
-            .collect::<Result<Vec<_>>>()?;
-        let name = config.choice("nonlintype")?;
-        let activation = Activation::parse(name)
-            .ok_or_else(|| bad("nonlintype", format!("unknown nonlinearity `{name}`")))?;
+        let h = MlpHyperparameters::from_configuration(config)?;
+        // The conditions make hidden_size_k present exactly for k ≤ n_hidden_layers.
+        let hidden = [h.hidden_size_2, h.hidden_size_3, h.hidden_size_4];
         Ok(MlpConfig {
-            hidden,
-            activation,
-            lr: config.float("lr")?,
-            batchnorm: config.flag("batchnorm")?,
+            hidden: std::iter::once(h.hidden_size_1)
+                .chain(hidden.into_iter().flatten())
+                .collect(),
+            activation: h.nonlintype,
+            lr: h.lr,
+            batchnorm: h.batchnorm,
             history: if autoregressive {
-                config.count("history")?
+                HistoryHyperparameters::from_configuration(config)?.history
             } else {
                 1
             },
@@ -100,32 +132,19 @@ impl MlpConfig {
     }
 }
 
-/// AutoMPC's MLP space (ARMLP adds `history`): hidden_size_k is active iff
-/// n_hidden_layers ≥ k, through IN conditions as in the reference.
 fn space(autoregressive: bool) -> ConfigSpace {
-    let mut b = ConfigSpace::builder();
-    b.add(Hyperparameter::categorical("n_hidden_layers", ["1", "2", "3", "4"]).default("2"));
-    for k in 1..=4 {
-        b.add(Hyperparameter::int(format!("hidden_size_{k}"), 16, 256).default(128));
+    let mlp = MlpHyperparameters::space();
+    if !autoregressive {
+        return mlp;
     }
-    for k in 2..=4 {
-        let layers: Vec<String> = (k..=4).map(|j| j.to_string()).collect();
-        b.condition(Condition::is_in(
-            format!("hidden_size_{k}"),
-            "n_hidden_layers",
-            layers,
-        ));
-    }
-    b.add(
-        Hyperparameter::categorical("nonlintype", ["relu", "tanh", "sigmoid", "selu"])
-            .default("relu"),
-    )
-    .add(Hyperparameter::float("lr", 1e-5, 1.0).log().default(1e-3))
-    .add(Hyperparameter::categorical("batchnorm", ["false", "true"]).default("false"));
-    if autoregressive {
-        b.add(Hyperparameter::int("history", 1, 10).default(4));
-    }
-    b.build().expect("the MLP space is valid")
+    let mut b = mlp.to_builder();
+    b.add_all(
+        HistoryHyperparameters::space()
+            .hyperparameters()
+            .iter()
+            .cloned(),
+    );
+    b.build().expect("the ARMLP space is valid")
 }
 
 /// The standardised training arrays of a dataset: inputs [s_t, u_t] (rows × (d+m)) and the

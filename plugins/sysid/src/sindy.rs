@@ -36,7 +36,7 @@
 use crate::linalg::{accumulate_columns, copy, least_squares, solve_spd, NormalEquations};
 use mpcfolio_core::data::{Dataset, System, Trajectory};
 use mpcfolio_core::plugin::{scratch, Model, ModelCapabilities, ModelClass};
-use mpcfolio_core::space::{Condition, ConfigSpace, Hyperparameter, ValidConfig};
+use mpcfolio_core::space::{ConfigSpace, FromValid, ValidConfig};
 use mpcfolio_core::{Error, Result};
 use nalgebra::DMatrix;
 use std::sync::Arc;
@@ -279,26 +279,59 @@ fn monomials(inputs: usize, pos: usize, start: usize, idx: &mut [usize], out: &m
 /// Polynomial basis: (degree, cross terms), if on.
 pub(crate) type PolyOption = Option<(u32, bool)>;
 
-/// The polynomial and trig options shared by SINDy and Koopman: (polynomial, trig frequency).
+/// The polynomial and trig options shared by SINDy and Koopman, from their typed settings: a
+/// degree or frequency is present exactly when its basis is on (a space condition).
 pub(crate) fn basis_options(
-    config: &ValidConfig,
-    allow_cross: bool,
-) -> Result<(PolyOption, Option<u32>)> {
+    poly_degree: Option<usize>,
+    cross: bool,
+    trig_freq: Option<usize>,
+) -> (PolyOption, Option<u32>) {
     // Degrees and frequencies are small ints of the space (at most 8).
-    let poly = if config.flag("poly_basis")? {
-        let cross = allow_cross && config.get("poly_cross_terms").is_some() && {
-            config.flag("poly_cross_terms")?
-        };
-        Some((config.count("poly_degree")? as u32, cross))
-    } else {
-        None
-    };
-    let trig = if config.flag("trig_basis")? {
-        Some(config.count("trig_freq")? as u32)
-    } else {
-        None
-    };
-    Ok((poly, trig))
+    (
+        poly_degree.map(|d| (d as u32, cross)),
+        trig_freq.map(|f| f as u32),
+    )
+}
+
+/// How the fitted map advances the state (see the module notes).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum TimeMode {
+    Discrete,
+    Continuous,
+}
+
+impl FromValid for TimeMode {
+    fn read(config: &ValidConfig, name: &str) -> Result<Self> {
+        match config.choice(name)? {
+            "discrete" => Ok(TimeMode::Discrete),
+            "continuous" => Ok(TimeMode::Continuous),
+            other => Err(Error::invalid(
+                "configuration",
+                name,
+                format!("expected discrete or continuous, got {other:?}"),
+            )),
+        }
+    }
+}
+
+mpcfolio_core::hyperparameters! {
+    /// AutoMPC's SINDy space (`SINDy:` rows of bench/peers/README.md), with
+    /// `poly_cross_terms` ∈ {false, true} instead of {false}; like AutoMPC it is not
+    /// conditioned on `poly_basis` (it has no effect without the polynomial basis).
+    #[derive(Clone, Debug, PartialEq)]
+    pub struct SindyHyperparameters {
+        time_mode: TimeMode = categorical(["discrete", "continuous"]).default("discrete"),
+        /// Bounded by the space, so a checked configuration needs no second look.
+        threshold: f64 = float(1e-5, 10.0).log().default(1e-2),
+        poly_basis: bool = categorical(["true", "false"]).default("false"),
+        poly_degree: Option<usize> = int(2, 8).default(3) if poly_basis in ["true"],
+        poly_cross_terms: bool = categorical(["false", "true"]).default("false"),
+        trig_basis: bool = categorical(["true", "false"]).default("false"),
+        trig_freq: Option<usize> = int(1, 8).default(1) if trig_basis in ["true"],
+        /// AutoMPC's only value; kept so its configurations read unchanged.
+        trig_interaction: Option<bool> = categorical(["false"]).default("false")
+            if trig_basis in ["true"],
+    }
 }
 
 // ---- the class ----
@@ -312,23 +345,11 @@ struct Options {
 }
 
 fn options(system: &System, config: &ValidConfig) -> Result<Options> {
-    let continuous = match config.choice("time_mode")? {
-        "discrete" => false,
-        "continuous" => true,
-        other => {
-            return Err(Error::invalid(
-                "configuration",
-                "time_mode",
-                format!("expected discrete or continuous, got {other:?}"),
-            ))
-        }
-    };
-    // The space bounds the threshold; a checked configuration needs no second look.
-    let threshold = config.float("threshold")?;
-    let (poly, trig) = basis_options(config, true)?;
+    let h = SindyHyperparameters::from_configuration(config)?;
+    let (poly, trig) = basis_options(h.poly_degree, h.poly_cross_terms, h.trig_freq);
     Ok(Options {
-        continuous,
-        threshold,
+        continuous: h.time_mode == TimeMode::Continuous,
+        threshold: h.threshold,
         basis: Basis::new(system.n() + system.m(), true, poly, trig),
     })
 }
@@ -347,30 +368,8 @@ impl ModelClass for Sindy {
          polynomial and trigonometric library of states and controls"
     }
 
-    /// AutoMPC's SINDy space (`SINDy:` rows of bench/peers/README.md), with
-    /// `poly_cross_terms` ∈ {false, true} instead of {false}; like AutoMPC it is not
-    /// conditioned on `poly_basis` (it has no effect without the polynomial basis).
     fn space(&self) -> ConfigSpace {
-        let mut b = ConfigSpace::builder();
-        b.add(
-            Hyperparameter::categorical("time_mode", ["discrete", "continuous"])
-                .default("discrete"),
-        )
-        .add(
-            Hyperparameter::float("threshold", 1e-5, 10.0)
-                .log()
-                .default(1e-2),
-        )
-        .add(Hyperparameter::categorical("poly_basis", ["true", "false"]).default("false"))
-        .add(Hyperparameter::int("poly_degree", 2, 8).default(3))
-        .add(Hyperparameter::categorical("poly_cross_terms", ["false", "true"]).default("false"))
-        .add(Hyperparameter::categorical("trig_basis", ["true", "false"]).default("false"))
-        .add(Hyperparameter::int("trig_freq", 1, 8).default(1))
-        .add(Hyperparameter::categorical("trig_interaction", ["false"]).default("false"))
-        .condition(Condition::is_in("poly_degree", "poly_basis", ["true"]))
-        .condition(Condition::is_in("trig_freq", "trig_basis", ["true"]))
-        .condition(Condition::is_in("trig_interaction", "trig_basis", ["true"]));
-        b.build().expect("the SINDy space is valid")
+        SindyHyperparameters::space()
     }
 
     fn capabilities(&self) -> ModelCapabilities {

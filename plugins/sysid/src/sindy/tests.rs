@@ -1,7 +1,7 @@
 use super::*;
 use crate::common::cartpole;
 use mpcfolio_core::plugin::conformance::check_model_class;
-use mpcfolio_core::space::Configuration;
+use mpcfolio_core::space::{Configuration, Hyperparameter};
 
 fn config(pairs: &[(&str, &str)], numbers: &[(&str, f64)]) -> Configuration {
     let space = Sindy.space();
