@@ -5,7 +5,7 @@
 
 use mpcfolio_core::data::{Dataset, System, Trajectory};
 use mpcfolio_core::plugin::{LinearForm, Model, ModelCapabilities, ModelClass, Transitions};
-use mpcfolio_core::space::{ConfigSpace, Hyperparameter, ValidConfig};
+use mpcfolio_core::space::{ConfigSpace, ValidConfig};
 use mpcfolio_core::{Error, Result};
 use std::sync::Arc;
 
@@ -14,6 +14,17 @@ mpcfolio_plugin_kit::export_plugins! {
 }
 
 pub struct Ridge;
+
+// Each hyperparameter is declared once: the space and the typed reader come from this list.
+mpcfolio_core::hyperparameters! {
+    #[derive(Clone, Debug, PartialEq)]
+    pub struct RidgeSettings {
+        /// The ridge weight α.
+        alpha: f64 = float(1e-8, 1e3).log().default(1e-4),
+        /// Regress x⁺ − x instead of x⁺.
+        delta: bool = boolean().default(true),
+    }
+}
 
 impl ModelClass for Ridge {
     fn name(&self) -> &str {
@@ -26,14 +37,8 @@ impl ModelClass for Ridge {
         "ridge regression x⁺ = A·x + B·u + c (a linear model, from a plugin)"
     }
     fn space(&self) -> ConfigSpace {
-        let mut b = ConfigSpace::builder();
-        b.name("Ridge")
-            .add(
-                Hyperparameter::float("alpha", 1e-8, 1e3)
-                    .log()
-                    .default(1e-4),
-            )
-            .add(Hyperparameter::boolean("delta").default(true));
+        let mut b = RidgeSettings::space().to_builder();
+        b.name("Ridge");
         b.build().expect("the Ridge space is valid")
     }
     fn capabilities(&self) -> ModelCapabilities {
@@ -45,14 +50,8 @@ impl ModelClass for Ridge {
     }
 
     fn fit(&self, train: &Dataset, config: &ValidConfig, _seed: u64) -> Result<Box<dyn Model>> {
-        let alpha = config
-            .get("alpha")
-            .and_then(|v| v.as_f64())
-            .ok_or_else(|| Error::invalid("Ridge", "alpha", "missing or not a number"))?;
-        let delta = config
-            .get("delta")
-            .and_then(|v| v.as_bool())
-            .unwrap_or(true);
+        // The host checked the configuration against `space()`.
+        let RidgeSettings { alpha, delta } = RidgeSettings::from_configuration(config)?;
         let system = train.system();
         let (n, m) = (system.n(), system.m());
         let k = n + m + 1;

@@ -2,12 +2,23 @@
 
 use crate::{MjModel, MujocoSimulator};
 use mpcfolio_core::plugin::{Simulator, SimulatorClass};
-use mpcfolio_core::space::{ConfigSpace, Configuration, Hyperparameter};
+use mpcfolio_core::space::{ConfigSpace, Configuration};
 use mpcfolio_core::{Error, Result};
 use std::path::Path;
 use std::sync::Arc;
 
 pub struct MujocoClass;
+
+mpcfolio_core::hyperparameters! {
+    /// How a MuJoCo simulator is opened.
+    #[derive(Clone, Debug, PartialEq)]
+    pub struct MujocoSettings {
+        /// Physics steps per control step.
+        substeps: usize = int(1, 1000).default(1),
+        /// Controls without a ctrlrange get [−b, b]; 0 refuses such controls.
+        unlimited_control_bound: f64 = float(0.0, 1e6).default(0.0),
+    }
+}
 
 impl SimulatorClass for MujocoClass {
     fn name(&self) -> &str {
@@ -20,11 +31,8 @@ impl SimulatorClass for MujocoClass {
         "MuJoCo 2.2 on an MJCF file; the state is (qpos, qvel, act), the controls its actuators"
     }
     fn space(&self) -> ConfigSpace {
-        let mut b = ConfigSpace::builder();
-        b.name("mujoco")
-            .add(Hyperparameter::int("substeps", 1, 1000).default(1))
-            // Controls without a ctrlrange get [−b, b]; 0 refuses such controls.
-            .add(Hyperparameter::float("unlimited_control_bound", 0.0, 1e6).default(0.0));
+        let mut b = MujocoSettings::space().to_builder();
+        b.name("mujoco");
         b.build().expect("the MuJoCo space is valid")
     }
     fn open(&self, path: &Path, config: &Configuration) -> Result<Arc<dyn Simulator>> {
@@ -34,9 +42,9 @@ impl SimulatorClass for MujocoClass {
         for (name, value) in config.iter() {
             full.insert(name, value.clone());
         }
-        let config = space.canonical(&full).map_err(|e| e.in_file(path))?;
-        let substeps = config["substeps"].as_i64().unwrap_or(1) as usize;
-        let bound = config["unlimited_control_bound"].as_f64().unwrap_or(0.0);
+        let checked = space.check(&full).map_err(|e| e.in_file(path))?;
+        let settings = MujocoSettings::from_configuration(&checked).map_err(|e| e.in_file(path))?;
+        let (substeps, bound) = (settings.substeps, settings.unlimited_control_bound);
         let name = path
             .file_stem()
             .and_then(|s| s.to_str())
