@@ -5,14 +5,18 @@
 # RMSE at iterations 10 and ITERS, and the curves (bench/results/warm-start/curves.md).
 # Resumable: a finished run is kept, an interrupted one resumes.
 # Usage: bash bench/warm_start.sh [OUT_DIR] [DATASETS] [SEEDS] [ITERS]
+# BIN=path runs that binary instead of building target/release/mpcfolio (a copy keeps a long
+# run on one build while the tree changes).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${1:-bench/results/warm-start}
 DATASETS=${2:-"HopperBigThigh PendulumSwingup Walker2dSmall"}
 SEEDS=${3:-"0 1 2"}
 ITERS=${4:-20}
-BIN=target/release/mpcfolio
-cargo build --release --locked -q
+if [ -z "${BIN:-}" ]; then
+    BIN=target/release/mpcfolio
+    cargo build --release --locked -q
+fi
 mkdir -p "$OUT"
 PAPER=data/paper
 [ -f "$PAPER/manifest.json" ] || $BIN data paper --out "$PAPER"

@@ -3,8 +3,9 @@
 set -euo pipefail
 
 # Debian packages the build and tests need: MuJoCo 2.2.2 (headers and library) and a C
-# compiler for our shim and the C peer of the benchmarks.
-APT_PACKAGES=(pkg-config libmujoco-dev gcc)
+# compiler for our shim and the C peer of the benchmarks; a single-node Slurm for the cluster
+# executor's tests (scripts/slurm-local.sh starts it in a private directory).
+APT_PACKAGES=(pkg-config libmujoco-dev gcc slurmctld slurmd slurm-client munge)
 # Python packages the tests use to check our files from the Python side.
 PIP_PACKAGES=(numpy)
 
@@ -23,8 +24,17 @@ if [ "${#missing[@]}" -gt 0 ]; then
     sudo=""
     [ "$(id -u)" -eq 0 ] || sudo="sudo"
     log "installing Debian packages: ${missing[*]}"
+    # Keep dpkg from starting system services (munge, slurmctld): tests start private ones.
+    policy=/usr/sbin/policy-rc.d
+    created_policy=""
+    if [ ! -e "$policy" ]; then
+        printf '#!/bin/sh\nexit 101\n' | $sudo tee "$policy" >/dev/null
+        $sudo chmod 755 "$policy"
+        created_policy=1
+    fi
     $sudo apt-get update -qq
     DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}"
+    [ -z "$created_policy" ] || $sudo rm -f "$policy"
 fi
 
 if command -v python3 >/dev/null 2>&1; then

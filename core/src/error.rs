@@ -29,6 +29,10 @@ pub enum Error {
         field: String,
         message: String,
     },
+    /// A signal (Ctrl-C, SIGTERM) stopped the run; what finished is on disk and the run
+    /// resumes. Exits 128 + the signal, as a shell reports it.
+    #[error("interrupted by signal {signal}: {message}")]
+    Interrupted { signal: i32, message: String },
 }
 
 impl Error {
@@ -69,6 +73,7 @@ impl Error {
         match self {
             Error::NothingSucceeded { .. } => 1,
             Error::Io { .. } | Error::Invalid { .. } => 2,
+            Error::Interrupted { signal, .. } => (128 + signal).clamp(129, 255) as u8,
         }
     }
 

@@ -1,6 +1,6 @@
 //! `mpcfolio meta`: build portfolios from meta-training datasets (init, run, status, evaluate).
 
-use crate::cli::tune::{parse_duration, worker_pool};
+use crate::cli::tune::parse_duration;
 use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use mpcfolio_core::bo::optimizer::Status;
@@ -80,9 +80,11 @@ pub struct InitArgs {
 #[derive(Args, Debug)]
 pub struct RunArgs {
     meta: PathBuf,
-    /// Parallel evaluations (worker processes).
+    /// Parallel evaluations (worker processes, or Slurm tasks in flight).
     #[arg(long, default_value_t = 2)]
     jobs: usize,
+    #[command(flatten)]
+    executor: crate::cli::executor::ExecutorArgs,
 }
 
 pub fn run(cmd: MetaCommand) -> Result<()> {
@@ -175,14 +177,14 @@ fn init(a: InitArgs) -> Result<()> {
 fn run_command(a: RunArgs) -> Result<()> {
     let registry = crate::wiring::registry()?;
     let plan = MetaPlan::read(&a.meta)?;
-    let mut pool = worker_pool(&a.meta, a.jobs, plan.timeout_s)?;
+    let mut pool = crate::cli::executor::executor(&a.meta, a.jobs, plan.timeout_s, &a.executor)?;
     let started = std::time::Instant::now();
     let bar_style = ProgressStyle::with_template(
         "{prefix} [{bar:30}] {pos}/{len} {msg} ({elapsed}, ETA {eta})",
     )
     .expect("template");
     let mut bar: Option<(usize, ProgressBar)> = None;
-    let outcome = run_meta(&a.meta, &registry, &mut pool, &mut |event| match event {
+    let outcome = run_meta(&a.meta, &registry, &mut *pool, &mut |event| match event {
         Event::Stage(line) => {
             if let Some((_, b)) = bar.take() {
                 b.finish_and_clear();

@@ -1,6 +1,7 @@
 mod benchmarks;
 mod control;
 mod data;
+mod executor;
 mod meta;
 mod model;
 mod opt;
@@ -12,7 +13,7 @@ mod tune;
 mod variants;
 
 use clap::{Parser, Subcommand};
-use mpcfolio_core::Result;
+use mpcfolio_core::{Error, Result};
 
 /// Automatic tuning of data-driven model predictive control.
 #[derive(Parser, Debug)]
@@ -61,9 +62,26 @@ enum Command {
     /// Show configuration spaces.
     #[command(subcommand)]
     Space(space::SpaceCommand),
-    /// Run trial jobs read from standard input (started by the tuner; not for direct use).
+    /// Run trial jobs read from standard input (started by the tuner; not for direct use), or
+    /// the units of one Slurm array task (`--job-list`, `--index`).
     #[command(hide = true)]
-    Worker,
+    Worker(WorkerArgs),
+}
+
+#[derive(clap::Args, Debug)]
+pub struct WorkerArgs {
+    /// A Slurm task list: line INDEX holds the task's job files.
+    #[arg(long, requires = "index")]
+    job_list: Option<std::path::PathBuf>,
+    #[arg(long)]
+    index: Option<usize>,
+    /// Job files to run (as a task would).
+    #[arg(long, num_args = 1..)]
+    job: Vec<std::path::PathBuf>,
+    /// Copy FILE's text to FILE with `.out` for `.in`, with this host's name: proof for the
+    /// driver that tasks see the run directory.
+    #[arg(long)]
+    probe: Option<std::path::PathBuf>,
 }
 
 /// clap's parser for an enum named by strum: `--help` and errors list the names, and the
@@ -92,13 +110,38 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Meta(c) => meta::run(c),
         Command::Space(c) => space::run(c),
         Command::Variants(c) => variants::run(c),
-        Command::Worker => {
-            die_with_parent();
-            let registry = crate::wiring::registry()?;
-            let stdin = std::io::stdin().lock();
-            mpcfolio_core::tune::worker::serve(&registry, stdin, std::io::stdout().lock())
-        }
+        Command::Worker(w) => worker(w),
     }
+}
+
+fn worker(w: WorkerArgs) -> Result<()> {
+    use mpcfolio_core::tune::slurm::task;
+    if let Some(probe) = w.probe {
+        let text = std::fs::read_to_string(&probe).map_err(|e| Error::io(&probe, e))?;
+        let out = probe.with_extension("out");
+        let line = format!("{} {}\n", text.trim(), task::hostname());
+        return mpcfolio_core::fsutil::write_atomic_bytes(&out, line.as_bytes());
+    }
+    let mut units = w.job;
+    if let (Some(list), Some(index)) = (&w.job_list, w.index) {
+        units.extend(task::task_units(list, index)?);
+    }
+    if units.is_empty() {
+        die_with_parent();
+        let registry = crate::wiring::registry()?;
+        let stdin = std::io::stdin().lock();
+        return mpcfolio_core::tune::worker::serve(&registry, stdin, std::io::stdout().lock());
+    }
+    // Each unit runs in a worker process of this binary, as locally; its stderr goes to the
+    // task's log.
+    let exe = std::env::current_exe().map_err(|e| Error::io("mpcfolio", e))?;
+    let spawn = std::sync::Arc::new(move || {
+        let mut c = std::process::Command::new(&exe);
+        c.arg("worker")
+            .env(WORKER_PARENT, std::process::id().to_string());
+        c
+    });
+    task::run_task(&units, spawn)
 }
 
 /// The variable through which a worker learns its parent's process id.

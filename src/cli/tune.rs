@@ -89,6 +89,8 @@ pub struct ModelArgs {
     /// Seconds an evaluation may take before it is stopped and recorded as timed out.
     #[arg(long, default_value_t = 600.0)]
     timeout: f64,
+    #[command(flatten)]
+    executor: crate::cli::executor::ExecutorArgs,
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// The run directory.
@@ -145,6 +147,8 @@ pub struct ControlArgs {
     /// is stopped and recorded as timed out.
     #[arg(long, default_value_t = 600.0)]
     timeout: f64,
+    #[command(flatten)]
+    executor: crate::cli::executor::ExecutorArgs,
     /// Offer the GaussRegTransformer (a tuned switch and weight: a pull towards the data's
     /// states, w·(x−μ)ᵀΣ⁻¹(x−μ)).
     #[arg(long)]
@@ -338,7 +342,7 @@ fn tune_control_command(a: ControlArgs) -> Result<()> {
             .map(|p| p.members.into_iter().map(|(_, c)| c).collect())
             .unwrap_or_default(),
     };
-    let mut pool = worker_pool(&a.out, a.jobs, a.timeout)?;
+    let mut pool = crate::cli::executor::executor(&a.out, a.jobs, a.timeout, &a.executor)?;
     let style =
         ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} trials, {msg} ({elapsed})")
             .expect("template");
@@ -352,7 +356,7 @@ fn tune_control_command(a: ControlArgs) -> Result<()> {
         &registry,
         &data,
         &a.data,
-        &mut pool,
+        &mut *pool,
         &mut |event| match event {
             Event::Stage(line) => {
                 if let Some((_, b)) = bar.take() {
@@ -523,7 +527,7 @@ fn tune_model(a: ModelArgs) -> Result<()> {
         time_budget_s: None,
         retrain: true,
     };
-    let mut pool = worker_pool(&a.out, a.jobs, a.timeout)?;
+    let mut pool = crate::cli::executor::executor(&a.out, a.jobs, a.timeout, &a.executor)?;
     for note in &notes {
         eprintln!("{note}");
     }
@@ -540,7 +544,7 @@ fn tune_model(a: ModelArgs) -> Result<()> {
         &classes,
         &data,
         &a.data,
-        &mut pool,
+        &mut *pool,
         &mut |p| {
             bar.set_position(p.finished as u64);
             if let Some(best) = p.incumbent {

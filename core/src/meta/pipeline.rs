@@ -370,8 +370,10 @@ pub fn run(
     while next < todo.len() || executor.running() > 0 {
         while next < todo.len() && executor.running() < executor.capacity() {
             let (d, c) = todo[next];
+            // A cell's id is its place in the whole matrix, the same on every resume (so an
+            // executor that keys units by their job finds a cell it already ran).
             executor.submit(cell_job(
-                next as u64,
+                (d * set.candidates.len() + c) as u64,
                 &set.candidates[c].config,
                 &checked.refs[d],
                 &plan,
@@ -379,7 +381,8 @@ pub fn run(
             next += 1;
         }
         let result = executor.wait()?;
-        let (d, c) = todo[result.id as usize];
+        let cell = result.id as usize;
+        let (d, c) = (cell / set.candidates.len(), cell % set.candidates.len());
         let (status, score, fold_scores, message) = result.outcome.as_score();
         let cell = CellRecord {
             dataset: plan.datasets[d].name.clone(),

@@ -6,5 +6,6 @@ pub mod control_tuner;
 pub mod evaluate;
 pub mod model_file;
 pub mod model_tuner;
+pub mod slurm;
 pub mod store;
 pub mod worker;

@@ -1,0 +1,79 @@
+//! `--executor local|slurm` and its options, shared by every command that runs units of work.
+
+use crate::cli::tune::worker_pool;
+use clap::Args;
+use mpcfolio_core::tune::slurm::{SlurmExecutor, SlurmSettings};
+use mpcfolio_core::tune::worker::Executor;
+use mpcfolio_core::{Error, Result};
+use std::path::Path;
+use std::sync::atomic::AtomicUsize;
+use std::sync::Arc;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ExecutorKind {
+    /// Isolated worker processes on this machine (`--jobs` of them).
+    Local,
+    /// Slurm job arrays; the run directory must be on a file system the nodes share.
+    Slurm,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct ExecutorArgs {
+    /// Where units of work run: `local` worker processes or `slurm` job arrays (README: "On a
+    /// cluster").
+    #[arg(long, value_enum, default_value = "local")]
+    pub executor: ExecutorKind,
+    /// Arguments for every `sbatch` (partition, time, CPUs, account), as one string, e.g.
+    /// "--partition=short --account=lab". They come after mpcfolio's own, so they win.
+    #[arg(long = "slurm-args", default_value = "", allow_hyphen_values = true)]
+    pub slurm_args: String,
+    /// Resubmissions of a unit whose Slurm task ended without its result (time limit, node
+    /// failure, preemption, cancel) before it counts as failed.
+    #[arg(long, default_value_t = 0)]
+    pub retries: u32,
+    /// Units per Slurm task; by default it adapts so that scheduling costs stay near a tenth
+    /// of the compute.
+    #[arg(long = "slurm-batch")]
+    pub slurm_batch: Option<usize>,
+}
+
+/// The executor a command's units go to. For Slurm, a signal (Ctrl-C, SIGTERM) cancels the
+/// run's jobs and the command ends resumable.
+pub fn executor(
+    out: &Path,
+    jobs: usize,
+    timeout: f64,
+    args: &ExecutorArgs,
+) -> Result<Box<dyn Executor>> {
+    match args.executor {
+        ExecutorKind::Local => Ok(Box::new(worker_pool(out, jobs, timeout)?)),
+        ExecutorKind::Slurm => {
+            let limit = crate::cli::tune::check_workers(jobs, timeout)?;
+            let slurm_args = shlex::split(&args.slurm_args).ok_or_else(|| {
+                Error::invalid("--slurm-args", &args.slurm_args, "unbalanced quotes")
+            })?;
+            if args.slurm_batch == Some(0) {
+                return Err(Error::invalid("--slurm-batch", "0", "must be at least 1"));
+            }
+            let interrupted = Arc::new(AtomicUsize::new(0));
+            for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+                signal_hook::flag::register_usize(signal, interrupted.clone(), signal as usize)
+                    .map_err(|e| Error::io("signal handler", e))?;
+            }
+            std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+            let absolute = |p: &Path| std::fs::canonicalize(p).map_err(|e| Error::io(p, e));
+            let exe = std::env::current_exe().map_err(|e| Error::io("mpcfolio", e))?;
+            Ok(Box::new(SlurmExecutor::new(SlurmSettings {
+                run_dir: absolute(out)?,
+                jobs,
+                timeout: limit,
+                slurm_args,
+                retries: args.retries,
+                exe: absolute(&exe)?,
+                workdir: absolute(Path::new("."))?,
+                interrupted,
+                batch: args.slurm_batch,
+            })?))
+        }
+    }
+}
