@@ -1,18 +1,20 @@
 #!/usr/bin/env bash
-# A real single-node Slurm in a private directory, for the cluster executor's tests and for
+# A real Slurm on this machine in a private directory, for the cluster executor's tests and for
 # trying `--executor slurm` on one machine (docs: README "On a cluster").
 #
-#   scripts/slurm-local.sh start DIR [CPUS]   munged, slurmctld, slurmd; writes DIR/env
-#   scripts/slurm-local.sh status DIR         controller and node state
-#   scripts/slurm-local.sh stop DIR           cancels jobs, stops the daemons by PID
+#   scripts/slurm-local.sh start DIR [CPUS] [NODES]   munged, slurmctld, one slurmd per node
+#   scripts/slurm-local.sh status DIR                  controller and node states
+#   scripts/slurm-local.sh stop DIR                    cancels jobs, stops the daemons by PID
 #
 # DIR must be short: Slurm's and munge's Unix sockets live in it and their paths must stay
 # under 108 bytes. After `start`, `. DIR/env` sets SLURM_CONF for the clients. CPUS (default:
-# this machine's) above the real count declares a bigger node (SlurmdParameters=config_overrides).
-# Ports are picked free from SLURM_LOCAL_PORT (default 6817) up.
+# this machine's) is per node. NODES > 1 (default 1) starts nodes n1..nN, each its own slurmd
+# on its own port (Debian's Slurm is built with multiple-slurmd support); more CPUs in all than
+# the machine has needs SlurmdParameters=config_overrides, which is then set. Ports are picked
+# free from SLURM_LOCAL_PORT (default 6817) up.
 set -euo pipefail
 
-usage() { echo "usage: $0 start|stop|status DIR [CPUS]" >&2; exit 2; }
+usage() { echo "usage: $0 start|stop|status DIR [CPUS] [NODES]" >&2; exit 2; }
 [ $# -ge 2 ] || usage
 action=$1
 mkdir -p "$2"
@@ -37,11 +39,17 @@ wait_for() { # wait_for SECONDS DESCRIPTION COMMAND...
     done
 }
 
-node_idle() { [ "$(SLURM_CONF=$conf sinfo -h -N -o %T 2>/dev/null | head -1)" = idle ]; }
+# Every node idle.
+nodes_idle() {
+    local states
+    states=$(SLURM_CONF=$conf sinfo -h -N -o %T 2>/dev/null | sort -u)
+    [ "$states" = idle ]
+}
 ctld_up() { SLURM_CONF=$conf scontrol ping 2>/dev/null | grep -q UP; }
+node_names() { if [ "$1" -eq 1 ]; then echo localhost; else seq -f "n%g" 1 "$1"; fi; }
 
 start() {
-    local cpus=${1:-$(nproc)}
+    local cpus=${1:-$(nproc)} nodes=${2:-1}
     if [ ${#socket} -ge 100 ]; then
         log "state directory $dir is too long for Unix sockets (${#socket} bytes); use a short one such as /tmp/sl.XXXX"
         exit 1
@@ -49,7 +57,7 @@ start() {
     for tool in munged mungekey slurmctld slurmd sinfo scontrol sbatch; do
         command -v "$tool" >/dev/null || { log "$tool is missing: run scripts/setup.sh"; exit 1; }
     done
-    if alive "$dir/slurmctld.pid" && alive "$dir/slurmd.pid" && alive "$dir/munge/munged.pid"; then
+    if alive "$dir/slurmctld.pid" && alive "$dir/munge/munged.pid" && ctld_up; then
         log "already running in $dir"
         return 0
     fi
@@ -66,15 +74,26 @@ start() {
     fi
     wait_for 10 munged bash -c "munge -n -S '$socket' | unmunge -S '$socket'"
 
-    local base=${SLURM_LOCAL_PORT:-6817} ctld="" slurmd=""
-    for ((port = base; port < base + 200; port++)); do
+    # One port for slurmctld, then a run of NODES free ports for the slurmds.
+    local base=${SLURM_LOCAL_PORT:-6817} ctld="" slurmd="" port k ok
+    for ((port = base; port < base + 400; port++)); do
         port_free $port || continue
-        if [ -z "$ctld" ]; then ctld=$port; else slurmd=$port; break; fi
+        if [ -z "$ctld" ]; then ctld=$port; continue; fi
+        ok=1
+        for ((k = 0; k < nodes; k++)); do port_free $((port + k)) || { ok=""; break; }; done
+        if [ -n "$ok" ]; then slurmd=$port; break; fi
     done
-    [ -n "$slurmd" ] || { log "no two free ports from $base"; exit 1; }
-    local overrides=""
-    [ "$cpus" -le "$(nproc)" ] || overrides="SlurmdParameters=config_overrides"
-    cat > "$conf" <<EOF
+    [ -n "$slurmd" ] || { log "no $((nodes + 1)) free ports from $base"; exit 1; }
+    local overrides="" names node_line
+    if [ $((cpus * nodes)) -gt "$(nproc)" ]; then overrides="SlurmdParameters=config_overrides"; fi
+    if [ "$nodes" -eq 1 ]; then
+        names=localhost
+        node_line="NodeName=localhost CPUs=$cpus RealMemory=1000 Port=$slurmd State=UNKNOWN"
+    else
+        names="n[1-$nodes]"
+        node_line="NodeName=$names NodeHostname=localhost NodeAddr=127.0.0.1 Port=$slurmd-$((slurmd + nodes - 1)) CPUs=$cpus RealMemory=1000 State=UNKNOWN"
+    fi
+    cat > "$conf" <<CONF
 ClusterName=local
 SlurmctldHost=localhost(127.0.0.1)
 SlurmUser=root
@@ -91,23 +110,26 @@ SchedulerParameters=batch_sched_delay=0
 MinJobAge=4
 ReturnToService=2
 SlurmctldPort=$ctld
-SlurmdPort=$slurmd
 StateSaveLocation=$dir/state
-SlurmdSpoolDir=$dir/spool
+SlurmdSpoolDir=$dir/spool/%n
 SlurmctldPidFile=$dir/slurmctld.pid
-SlurmdPidFile=$dir/slurmd.pid
+SlurmdPidFile=$dir/slurmd-%n.pid
 SlurmctldLogFile=$dir/slurmctld.log
-SlurmdLogFile=$dir/slurmd.log
+SlurmdLogFile=$dir/slurmd-%n.log
 $overrides
-NodeName=localhost CPUs=$cpus RealMemory=1000 State=UNKNOWN
-PartitionName=debug Nodes=localhost Default=YES MaxTime=INFINITE State=UP
-EOF
+$node_line
+PartitionName=debug Nodes=$names Default=YES MaxTime=INFINITE State=UP
+CONF
     slurmctld -f "$conf"
     wait_for 20 "slurmctld (see $dir/slurmctld.log)" ctld_up
-    slurmd -f "$conf" -N localhost
-    wait_for 20 "the node to be idle (see $dir/slurmd.log)" node_idle
+    local node
+    for node in $(node_names "$nodes"); do
+        mkdir -p "$dir/spool/$node"
+        slurmd -f "$conf" -N "$node"
+    done
+    wait_for 30 "every node to be idle (see $dir/slurmd-*.log)" nodes_idle
     echo "export SLURM_CONF=$conf" > "$dir/env"
-    log "up in $dir (ports $ctld, $slurmd; $cpus CPUs); . $dir/env"
+    log "up in $dir (ports $ctld, $slurmd..; $nodes node(s) of $cpus CPUs); . $dir/env"
 }
 
 status() {
@@ -131,14 +153,17 @@ stop() {
         SLURM_CONF=$conf scancel --user="$(id -un)" 2>/dev/null || true
         SLURM_CONF=$conf scontrol shutdown 2>/dev/null || true
     fi
-    stop_pid "$dir/slurmd.pid" slurmd
+    local pidfile
+    for pidfile in "$dir"/slurmd-*.pid; do
+        [ -e "$pidfile" ] && stop_pid "$pidfile" slurmd
+    done
     stop_pid "$dir/slurmctld.pid" slurmctld
     stop_pid "$dir/munge/munged.pid" munged
     rm -f "$dir/env"
 }
 
 case $action in
-    start) start "${3:-}" ;;
+    start) start "${3:-}" "${4:-1}" ;;
     stop) stop ;;
     status) status ;;
     *) usage ;;

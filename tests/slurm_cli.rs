@@ -579,3 +579,68 @@ fn a_job_file_from_another_release_is_refused_with_its_version() {
     );
     assert!(message.contains(env!("CARGO_PKG_VERSION")), "{message}");
 }
+
+#[test]
+fn slurm_control_tuning_equals_local() {
+    let cluster = Cluster::start(17260);
+    let tmp = tempfile::tempdir().unwrap();
+    let d = data(tmp.path(), "d.npz", "double-integrator", "8", "1");
+    let args = |out: &Path| -> Vec<String> {
+        [
+            "tune",
+            "control",
+            "--benchmark",
+            "double-integrator",
+            "--data",
+            p(&d),
+            "--iters",
+            "4",
+            "--models",
+            "arx,sindy",
+            "--surrogate-models",
+            "arx,sindy",
+            "--surrogate-iters",
+            "2",
+            "--bootstraps",
+            "2",
+            "--optimizers",
+            "ilqr,mppi",
+            "--jobs",
+            "1",
+            "--timeout",
+            "120",
+            "--out",
+            p(out),
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+    };
+    let (local, slurm) = (tmp.path().join("local"), tmp.path().join("slurm"));
+    let local_args = args(&local);
+    ok(&local_args.iter().map(String::as_str).collect::<Vec<_>>());
+    let mut slurm_args = args(&slurm);
+    slurm_args.extend(["--executor", "slurm", "--slurm-batch", "1"].map(String::from));
+    cluster.ok(&slurm_args.iter().map(String::as_str).collect::<Vec<_>>());
+    let control = |run: &Path| -> Vec<(String, String, String)> {
+        trials(run)
+            .iter()
+            .map(|t| {
+                (
+                    t["config"].to_string(),
+                    t["status"].to_string(),
+                    t["score"].to_string(),
+                )
+            })
+            .collect()
+    };
+    assert_eq!(control(&local).len(), 4);
+    assert_eq!(control(&local), control(&slurm));
+    for surrogate in ["surrogate/model.json", "surrogates/bootstrap-1.json"] {
+        assert_eq!(
+            std::fs::read_to_string(local.join(surrogate)).unwrap(),
+            std::fs::read_to_string(slurm.join(surrogate)).unwrap(),
+            "{surrogate}"
+        );
+    }
+}

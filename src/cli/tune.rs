@@ -506,7 +506,10 @@ fn tune_model(a: ModelArgs) -> Result<()> {
         &data.content_hash(),
     )?;
     let (initial_design, portfolio) = match start {
-        Some((configurations, source)) => (InitialDesign::List { configurations }, Some(source)),
+        Some((configurations, source, offered)) => (
+            InitialDesign::portfolio(configurations, offered, cold()?, &space, a.seed)?,
+            Some(source),
+        ),
         None => (cold()?, None),
     };
     if a.iters == 0 {

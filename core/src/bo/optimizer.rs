@@ -96,6 +96,36 @@ pub enum InitialDesign {
 }
 
 impl InitialDesign {
+    /// A portfolio's members as the design. When fewer of them fit the space than the
+    /// `requested` portfolio size (members of classes the run did not choose), the design is
+    /// topped up with the points of `cold` (the design the run would have without a portfolio)
+    /// to min(`requested`, its size): one fitting member must not leave a one-point design.
+    pub fn portfolio(
+        members: Vec<Configuration>,
+        requested: usize,
+        cold: InitialDesign,
+        space: &ConfigSpace,
+        seed: u64,
+    ) -> Result<InitialDesign> {
+        if members.len() >= requested {
+            return Ok(InitialDesign::List {
+                configurations: members,
+            });
+        }
+        let cold = initial_configurations(space, &Settings::new(seed, cold))?;
+        let target = cold.len().min(requested);
+        let mut configurations = members;
+        for c in cold {
+            if configurations.len() >= target {
+                break;
+            }
+            if !configurations.contains(&c) {
+                configurations.push(c);
+            }
+        }
+        Ok(InitialDesign::List { configurations })
+    }
+
     /// SMAC's rule for Sobol: min(10·#hyperparameters, ⌊0.25·budget⌋), at least one.
     pub fn smac_sobol(space: &ConfigSpace, budget: usize) -> Self {
         InitialDesign::Sobol {

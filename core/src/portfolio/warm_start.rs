@@ -101,8 +101,9 @@ pub fn portfolio_members(
     Ok((Some(PortfolioStart { members, label }), notes))
 }
 
-/// The configurations a run starts with and the label of their portfolio.
-pub type FittedStart = (Vec<Configuration>, String);
+/// The configurations a run starts with, the label of their portfolio and how many members it
+/// offered (more than the configurations when some were of classes the run did not choose).
+pub type FittedStart = (Vec<Configuration>, String, usize);
 
 /// The members a model-tuning run evaluates first: [`portfolio_members`] that fit `space`;
 /// a member that does not is skipped with a warning note, or refused with `strict`. The notes
@@ -114,12 +115,34 @@ pub fn warm_start(
     space: &ConfigSpace,
     data_hash: &str,
 ) -> Result<(Option<FittedStart>, Vec<String>)> {
+    // The shipped portfolio covers every class; a run that chose fewer classes simply uses the
+    // members of its own, and a run with none of them starts from the initial design.
+    let shipped = matches!(source, PortfolioSource::Default(_));
     let (start, mut notes) = portfolio_members(source, size, data_hash)?;
     let Some(PortfolioStart { members, label }) = start else {
         return Ok((None, notes));
     };
     let configs: Vec<Value> = members.iter().map(|(_, c)| c.clone()).collect();
     let (fit, skipped) = fit_portfolio(space, &configs);
+    if shipped {
+        if !skipped.is_empty() {
+            let (k, n) = (skipped.len(), members.len());
+            notes.push(if fit.is_empty() {
+                format!(
+                    "note: portfolio {label}: none of its members is of the chosen model                      classes; starting from the initial design"
+                )
+            } else {
+                format!(
+                    "note: portfolio {label}: {k} of its {n} members are of other model classes                      than the chosen ones and are left out"
+                )
+            });
+        }
+        if fit.is_empty() {
+            return Ok((None, notes));
+        }
+        let offered = members.len();
+        return Ok((Some((fit, label, offered)), notes));
+    }
     for (i, why) in &skipped {
         let name = &members[*i].0;
         if strict {
@@ -141,7 +164,8 @@ pub fn warm_start(
             "none of the members fits the space of the chosen model classes",
         ));
     }
-    Ok((Some((fit, label)), notes))
+    let offered = members.len();
+    Ok((Some((fit, label, offered)), notes))
 }
 
 /// The name of the dataset the portfolio was built on whose hash is `data_hash`, if any.

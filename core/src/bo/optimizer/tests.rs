@@ -174,3 +174,28 @@ fn sobol_design_covers_choices_and_respects_conditions() {
         InitialDesign::Sobol { n: 40 }
     );
 }
+
+#[test]
+fn a_portfolio_cut_down_by_the_chosen_classes_is_topped_up_with_the_cold_design() {
+    let s = space();
+    let member = s.default_configuration();
+    let cold = InitialDesign::Sobol { n: 4 };
+    // All ten offered members fit: exactly the members.
+    let full = InitialDesign::portfolio(vec![member.clone(); 10], 10, cold.clone(), &s, 3).unwrap();
+    assert!(matches!(&full, InitialDesign::List { configurations } if configurations.len() == 10));
+    // One of ten fits: the member first, then Sobol points up to the cold design's size.
+    let topped = InitialDesign::portfolio(vec![member.clone()], 10, cold.clone(), &s, 3).unwrap();
+    let InitialDesign::List { configurations } = topped else {
+        panic!("a list design")
+    };
+    let sobol = initial_configurations(&s, &Settings::new(3, cold)).unwrap();
+    assert_eq!(configurations.len(), 4);
+    assert_eq!(configurations[0], member);
+    for c in &configurations[1..] {
+        assert!(sobol.contains(c), "{c:?} is not a point of the cold design");
+    }
+    // Never more than the portfolio offered.
+    let small =
+        InitialDesign::portfolio(vec![member], 2, InitialDesign::Sobol { n: 4 }, &s, 3).unwrap();
+    assert!(matches!(small, InitialDesign::List { configurations } if configurations.len() == 2));
+}

@@ -45,8 +45,10 @@ pub struct ResultFile {
     pub key: String,
     pub result: JobResult,
     pub host: String,
-    /// `ARRAYJOB_TASK` of the Slurm task that ran it.
+    /// `ARRAYJOB_TASK` of the Slurm task that ran it, and its node.
     pub slurm_task: Option<String>,
+    #[serde(default)]
+    pub node: Option<String>,
     /// When the task that ran it started, and when the unit ended.
     pub task_started_unix: f64,
     pub finished_unix: f64,

@@ -71,6 +71,9 @@ struct Submission {
     list: PathBuf,
     /// The unit keys of each task, by task index.
     tasks: Vec<Vec<String>>,
+    /// When `sbatch` was called (the start of the scheduling overhead).
+    #[serde(default)]
+    submitted_unix: f64,
 }
 
 struct Unit {
@@ -267,6 +270,7 @@ impl SlurmExecutor {
                 .iter()
                 .map(|units| units.iter().map(|u| u.key.clone()).collect())
                 .collect(),
+            submitted_unix: submitted,
         })?;
         for (index, units) in tasks.into_iter().enumerate() {
             let task = Task {

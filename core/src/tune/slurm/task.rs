@@ -36,6 +36,7 @@ pub fn run_task(units: &[PathBuf], spawn: Arc<dyn Fn() -> Command + Send + Sync>
         (Ok(job), Ok(task)) => Some(format!("{job}_{task}")),
         _ => std::env::var("SLURM_JOB_ID").ok(),
     };
+    let node = std::env::var("SLURMD_NODENAME").ok();
     let mut refused = None;
     let mut pool: Option<(f64, WorkerPool)> = None;
     for path in units {
@@ -53,6 +54,7 @@ pub fn run_task(units: &[PathBuf], spawn: Arc<dyn Fn() -> Command + Send + Sync>
             result,
             host: host.clone(),
             slurm_task: slurm_task.clone(),
+            node: node.clone(),
             task_started_unix: started,
             finished_unix: unix_now(),
         };

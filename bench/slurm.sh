@@ -1,0 +1,69 @@
+#!/usr/bin/env bash
+# The Slurm executor against local workers on this machine, in one run: a private single-node
+# Slurm (scripts/slurm-local.sh), then
+#   1. a 200-trial ARX tuning (tiny units: batching must keep it under 2x local),
+#   2. a 100-trial MLP tuning (`--jobs 2`: within 15 % of local),
+# each with --executor local and --executor slurm, and the scheduling overhead per Slurm task
+# (submission to the task's start, from slurm/submissions.jsonl and the result files).
+# Results: bench/results/slurm/summary.md. Usage: bash bench/slurm.sh [OUT] [MLP_ITERS]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+OUT=${1:-bench/results/slurm}
+MLP_ITERS=${2:-100}
+if [ -z "${BIN:-}" ]; then
+    BIN=target/release/mpcfolio
+    cargo build --release --locked -q
+fi
+BIN=$(realpath "$BIN")
+mkdir -p "$OUT"
+WORK=$(mktemp -d /tmp/slb.XXXX)
+CLUSTER=$(mktemp -d /tmp/sl.XXXX)
+trap 'bash scripts/slurm-local.sh stop "$CLUSTER"; rm -rf "$WORK" "$CLUSTER"' EXIT
+bash scripts/slurm-local.sh start "$CLUSTER"
+export SLURM_CONF=$CLUSTER/slurm.conf
+
+"$BIN" data generate --benchmark pendulum-swingup --trajs 20 --steps 100 --seed 5 -o "$WORK/pendulum.npz" >/dev/null
+"$BIN" data generate --benchmark cartpole-swingup --trajs 20 --steps 100 --seed 6 -o "$WORK/cartpole.npz" >/dev/null
+
+run() { # run NAME EXECUTOR MODELS ITERS DATA
+    local start end
+    start=$(date +%s.%N)
+    "$BIN" tune model --data "$5" --models "$3" --iters "$4" --jobs 2 --portfolio none \
+        --seed 0 --timeout 600 --executor "$2" --out "$WORK/$1" 2>"$WORK/$1.log" >/dev/null
+    end=$(date +%s.%N)
+    python3 -c "print(f'{$end - $start:.2f}')" > "$WORK/$1.wall"
+}
+
+run arx-local local arx 200 "$WORK/pendulum.npz"
+run arx-slurm slurm arx 200 "$WORK/pendulum.npz"
+run mlp-local local mlp "$MLP_ITERS" "$WORK/cartpole.npz"
+run mlp-slurm slurm mlp "$MLP_ITERS" "$WORK/cartpole.npz"
+
+python3 - "$WORK" "$OUT" "$MLP_ITERS" <<'PY' | tee "$OUT/summary.md"
+import json, os, statistics, sys
+work, out, mlp_iters = sys.argv[1], sys.argv[2], sys.argv[3]
+wall = lambda name: float(open(f"{work}/{name}.wall").read())
+def slurm_stats(run):
+    subs = [json.loads(l) for l in open(f"{work}/{run}/slurm/submissions.jsonl")]
+    overheads, per_task = [], []
+    for s in subs:
+        for keys in s["tasks"]:
+            r = json.load(open(f"{work}/{run}/slurm/jobs/{keys[0]}.result.json"))
+            overheads.append(r["task_started_unix"] - s["submitted_unix"])
+            per_task.append(len(keys))
+    return overheads, per_task
+rows = []
+for kind, iters in (("arx", 200), ("mlp", int(mlp_iters))):
+    local, slurm = wall(f"{kind}-local"), wall(f"{kind}-slurm")
+    o, b = slurm_stats(f"{kind}-slurm")
+    trials = sum(1 for _ in open(f"{work}/{kind}-slurm/trials.jsonl"))
+    rows.append((kind, iters, local, slurm, slurm / local, statistics.median(o), max(o), len(o),
+                 statistics.mean(b), trials))
+print("| run | local wall | slurm wall | slurm / local | median overhead per task | max | tasks | units per task (mean) |")
+print("|---|---:|---:|---:|---:|---:|---:|---:|")
+for kind, iters, local, slurm, ratio, med, mx, tasks, batch, trials in rows:
+    print(f"| {iters}-trial {kind.upper()}, --jobs 2 | {local:.1f} s | {slurm:.1f} s | {ratio:.2f} | {med:.2f} s | {mx:.2f} s | {tasks} | {batch:.1f} |")
+json.dump([dict(zip(["kind", "iters", "local_s", "slurm_s", "ratio", "median_overhead_s",
+                     "max_overhead_s", "tasks", "mean_units_per_task", "trials"], r)) for r in rows],
+          open(f"{out}/summary.json", "w"), indent=1)
+PY
