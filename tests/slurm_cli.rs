@@ -644,3 +644,56 @@ fn slurm_control_tuning_equals_local() {
         );
     }
 }
+
+#[test]
+fn sigterm_cancels_the_runs_jobs_and_the_run_resumes() {
+    let cluster = Cluster::start(17280);
+    let tmp = tempfile::tempdir().unwrap();
+    let train = data(tmp.path(), "train.npz", "pendulum-swingup", "8", "1");
+    let run = tmp.path().join("run");
+    let mut args = tune_args(&train, &run, "6", "2");
+    args.extend(["--executor", "slurm", "--slurm-batch", "1"]);
+    let mut c = cluster.command(env!("CARGO_BIN_EXE_mpcfolio"));
+    // Trial 3 hangs, so the driver is surely waiting on a running task when the signal comes.
+    c.args(&args)
+        .env("MPCFOLIO_TEST_FAULT", "hang:evaluate:3")
+        .stderr(std::process::Stdio::piped());
+    let driver = c.spawn().unwrap();
+    let task = task_of_trial(&cluster, &run, 3);
+    let pid = driver.id().to_string();
+    assert!(Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .unwrap()
+        .success());
+    let out = driver.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(143), "{stderr}");
+    assert!(stderr.contains("interrupted by signal 15"), "{stderr}");
+    // Its tasks are cancelled (the hanging one included), not left computing.
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        let q = cluster
+            .command("squeue")
+            .args(["-h", "-r", "-j", &task, "-o", "%T"])
+            .output()
+            .unwrap();
+        let state = String::from_utf8_lossy(&q.stdout).trim().to_string();
+        if state.is_empty() || state == "CANCELLED" {
+            break;
+        }
+        assert!(Instant::now() < deadline, "task {task} is still {state}");
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    // Resumed (without the fault), the run completes with each trial once.
+    args.push("--resume");
+    cluster.ok(&args);
+    let records = trials(&run);
+    let mut ids: Vec<u64> = records.iter().map(|t| t["id"].as_u64().unwrap()).collect();
+    ids.sort();
+    assert_eq!(ids, (0..6).collect::<Vec<_>>());
+    assert!(
+        records.iter().all(|t| t["status"] == "success"),
+        "{records:?}"
+    );
+}
