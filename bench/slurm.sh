@@ -1,8 +1,11 @@
 #!/usr/bin/env bash
 # The Slurm executor against local workers on this machine, in one run: a private single-node
 # Slurm (scripts/slurm-local.sh), then
-#   1. a 200-trial ARX tuning (tiny units: batching must keep it under 2x local),
-#   2. a 100-trial MLP tuning (`--jobs 2`: within 15 % of local),
+#   1. a 200-trial tuning of ARX and SINDy (units of milliseconds: batching must keep it under
+#      2x local; ARX alone has only 10 configurations in its space),
+#   2. a 100-trial MLP tuning (`--jobs 2`: within 15 % of local), on the same 100 MLP
+#      configurations for both executors (a portfolio of 100 seeded random configurations,
+#      so the design, not the completion order, fixes what runs),
 # each with --executor local and --executor slurm, and the scheduling overhead per Slurm task
 # (submission to the task's start, from slurm/submissions.jsonl and the result files).
 # Results: bench/results/slurm/summary.md. Usage: bash bench/slurm.sh [OUT] [MLP_ITERS]
@@ -25,19 +28,48 @@ export SLURM_CONF=$CLUSTER/slurm.conf
 "$BIN" data generate --benchmark pendulum-swingup --trajs 20 --steps 100 --seed 5 -o "$WORK/pendulum.npz" >/dev/null
 "$BIN" data generate --benchmark cartpole-swingup --trajs 20 --steps 100 --seed 6 -o "$WORK/cartpole.npz" >/dev/null
 
-run() { # run NAME EXECUTOR MODELS ITERS DATA
+# 100 seeded random configurations of the MLP's space, as a portfolio.
+python3 - "$WORK/mlp-configs.json" "$MLP_ITERS" <<'PY'
+import json, random, sys
+rng = random.Random(7)
+configs = []
+for _ in range(int(sys.argv[2])):
+    layers = rng.randint(1, 4)
+    c = {"model": "MLP", "MLP:n_hidden_layers": str(layers),
+         "MLP:nonlintype": rng.choice(["relu", "tanh", "sigmoid", "selu"]),
+         "MLP:lr": 10 ** rng.uniform(-5, 0), "MLP:batchnorm": rng.choice(["false", "true"])}
+    for k in range(1, layers + 1):
+        c[f"MLP:hidden_size_{k}"] = rng.randint(16, 256)
+    configs.append(c)
+json.dump(configs, open(sys.argv[1], "w"))
+PY
+"$BIN" portfolio import --configs "$WORK/mlp-configs.json" -o "$WORK/mlp-portfolio.json" >/dev/null
+
+run() { # run NAME EXECUTOR MODELS ITERS DATA [PORTFOLIO]
     local start end
     start=$(date +%s.%N)
-    "$BIN" tune model --data "$5" --models "$3" --iters "$4" --jobs 2 --portfolio none \
-        --seed 0 --timeout 600 --executor "$2" --out "$WORK/$1" 2>"$WORK/$1.log" >/dev/null
+    "$BIN" tune model --data "$5" --models "$3" --iters "$4" --jobs 2 --portfolio "${6:-none}" \
+        ${6:+--portfolio-size "$4"} --seed 0 --timeout 600 --executor "$2" --out "$WORK/$1" \
+        2>"$WORK/$1.log" >/dev/null
     end=$(date +%s.%N)
     python3 -c "print(f'{$end - $start:.2f}')" > "$WORK/$1.wall"
 }
 
-run arx-local local arx 200 "$WORK/pendulum.npz"
-run arx-slurm slurm arx 200 "$WORK/pendulum.npz"
-run mlp-local local mlp "$MLP_ITERS" "$WORK/cartpole.npz"
-run mlp-slurm slurm mlp "$MLP_ITERS" "$WORK/cartpole.npz"
+run tiny-local local arx,sindy 200 "$WORK/pendulum.npz"
+run tiny-slurm slurm arx,sindy 200 "$WORK/pendulum.npz"
+run mlp-local local mlp "$MLP_ITERS" "$WORK/cartpole.npz" "$WORK/mlp-portfolio.json"
+run mlp-slurm slurm mlp "$MLP_ITERS" "$WORK/cartpole.npz" "$WORK/mlp-portfolio.json"
+
+# Keep each run's trials and Slurm records (the work directory goes at exit).
+for r in tiny-local tiny-slurm mlp-local mlp-slurm; do
+    mkdir -p "$OUT/$r"
+    cp "$WORK/$r/trials.jsonl" "$WORK/$r.wall" "$OUT/$r/"
+    if [ -d "$WORK/$r/slurm" ]; then
+        cp "$WORK/$r/slurm/submissions.jsonl" "$OUT/$r/"
+        mkdir -p "$OUT/$r/results"
+        cp "$WORK/$r/slurm/jobs/"*.result.json "$OUT/$r/results/"
+    fi
+done
 
 python3 - "$WORK" "$OUT" "$MLP_ITERS" <<'PY' | tee "$OUT/summary.md"
 import json, os, statistics, sys
@@ -53,16 +85,18 @@ def slurm_stats(run):
             per_task.append(len(keys))
     return overheads, per_task
 rows = []
-for kind, iters in (("arx", 200), ("mlp", int(mlp_iters))):
+for kind, iters in (("tiny", 200), ("mlp", int(mlp_iters))):
     local, slurm = wall(f"{kind}-local"), wall(f"{kind}-slurm")
     o, b = slurm_stats(f"{kind}-slurm")
     trials = sum(1 for _ in open(f"{work}/{kind}-slurm/trials.jsonl"))
+    assert trials == iters, f"{kind}: {trials} trials"
     rows.append((kind, iters, local, slurm, slurm / local, statistics.median(o), max(o), len(o),
                  statistics.mean(b), trials))
 print("| run | local wall | slurm wall | slurm / local | median overhead per task | max | tasks | units per task (mean) |")
 print("|---|---:|---:|---:|---:|---:|---:|---:|")
 for kind, iters, local, slurm, ratio, med, mx, tasks, batch, trials in rows:
-    print(f"| {iters}-trial {kind.upper()}, --jobs 2 | {local:.1f} s | {slurm:.1f} s | {ratio:.2f} | {med:.2f} s | {mx:.2f} s | {tasks} | {batch:.1f} |")
+    name = "ARX + SINDy" if kind == "tiny" else "MLP (the same 100 configurations)"
+    print(f"| {iters}-trial {name}, --jobs 2 | {local:.1f} s | {slurm:.1f} s | {ratio:.2f} | {med:.2f} s | {mx:.2f} s | {tasks} | {batch:.1f} |")
 json.dump([dict(zip(["kind", "iters", "local_s", "slurm_s", "ratio", "median_overhead_s",
                      "max_overhead_s", "tasks", "mean_units_per_task", "trials"], r)) for r in rows],
           open(f"{out}/summary.json", "w"), indent=1)

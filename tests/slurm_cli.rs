@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{ok, p};
+use common::{generate as data, ok, p, trials};
 use serde_json::Value;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -84,33 +84,6 @@ impl Drop for Cluster {
 
 fn script() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/slurm-local.sh")
-}
-
-fn data(dir: &Path, name: &str, benchmark: &str, trajs: &str, seed: &str) -> PathBuf {
-    let f = dir.join(name);
-    ok(&[
-        "data",
-        "generate",
-        "--benchmark",
-        benchmark,
-        "--trajs",
-        trajs,
-        "--steps",
-        "40",
-        "--seed",
-        seed,
-        "-o",
-        p(&f),
-    ]);
-    f
-}
-
-fn trials(run: &Path) -> Vec<Value> {
-    std::fs::read_to_string(run.join("trials.jsonl"))
-        .unwrap_or_default()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect()
 }
 
 /// The fields of a trial that do not depend on where or when it ran.

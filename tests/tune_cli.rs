@@ -3,36 +3,8 @@
 
 mod common;
 
-use common::{mpcfolio, ok, p, user_error};
+use common::{generate as data, mpcfolio, ok, p, trials, user_error};
 use serde_json::Value;
-use std::path::{Path, PathBuf};
-
-fn data(dir: &Path, name: &str, benchmark: &str, trajs: &str, seed: &str) -> PathBuf {
-    let f = dir.join(name);
-    ok(&[
-        "data",
-        "generate",
-        "--benchmark",
-        benchmark,
-        "--trajs",
-        trajs,
-        "--steps",
-        "40",
-        "--seed",
-        seed,
-        "-o",
-        p(&f),
-    ]);
-    f
-}
-
-fn trials(run: &Path) -> Vec<Value> {
-    std::fs::read_to_string(run.join("trials.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect()
-}
 
 #[test]
 fn tune_evaluate_and_resume() {

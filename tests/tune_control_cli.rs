@@ -3,38 +3,11 @@
 
 mod common;
 
-use common::{mpcfolio, ok, p, user_error};
+use common::{generate as data, mpcfolio, ok, p, trials, user_error};
 use serde_json::Value;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-fn data(dir: &Path, name: &str, benchmark: &str, trajs: &str, seed: &str) -> PathBuf {
-    let f = dir.join(name);
-    ok(&[
-        "data",
-        "generate",
-        "--benchmark",
-        benchmark,
-        "--trajs",
-        trajs,
-        "--steps",
-        "40",
-        "--seed",
-        seed,
-        "-o",
-        p(&f),
-    ]);
-    f
-}
-
-fn trials(run: &Path) -> Vec<Value> {
-    std::fs::read_to_string(run.join("trials.jsonl"))
-        .unwrap_or_default()
-        .lines()
-        .filter_map(|l| serde_json::from_str(l).ok())
-        .collect()
-}
 
 fn json(path: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()

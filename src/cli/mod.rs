@@ -130,7 +130,7 @@ fn worker(w: WorkerArgs) -> Result<()> {
         die_with_parent();
         let registry = crate::wiring::registry()?;
         let stdin = std::io::stdin().lock();
-        return mpcfolio_core::tune::worker::serve(&registry, stdin, std::io::stdout().lock());
+        return mpcfolio_core::tune::dispatch::serve(&registry, stdin, std::io::stdout().lock());
     }
     // Each unit runs in a worker process of this binary, as locally; its stderr goes to the
     // task's log.

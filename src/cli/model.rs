@@ -3,7 +3,8 @@
 use clap::Subcommand;
 use mpcfolio_core::data::read_npz;
 use mpcfolio_core::tune::evaluate::rmse;
-use mpcfolio_core::tune::model_tuner::{load_model, model_path};
+use mpcfolio_core::tune::model_file::model_path;
+use mpcfolio_core::tune::model_tuner::load_model;
 use mpcfolio_core::{number, Error, Result};
 use std::path::PathBuf;
 

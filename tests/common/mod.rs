@@ -44,3 +44,39 @@ pub fn user_error(args: &[&str], needles: &[&str]) {
 pub fn p(path: &Path) -> &str {
     path.to_str().unwrap()
 }
+
+/// `data generate` of `trajs` trajectories of 40 steps into `dir/name`.
+pub fn generate(
+    dir: &Path,
+    name: &str,
+    benchmark: &str,
+    trajs: &str,
+    seed: &str,
+) -> std::path::PathBuf {
+    let f = dir.join(name);
+    ok(&[
+        "data",
+        "generate",
+        "--benchmark",
+        benchmark,
+        "--trajs",
+        trajs,
+        "--steps",
+        "40",
+        "--seed",
+        seed,
+        "-o",
+        p(&f),
+    ]);
+    f
+}
+
+/// The finished trials of a run directory (none before its log exists; a line still being
+/// written by a live run is left out).
+pub fn trials(run: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(run.join("trials.jsonl"))
+        .unwrap_or_default()
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect()
+}

@@ -250,7 +250,7 @@ impl ControllerFile {
                 } else {
                     path.clone()
                 };
-                let path = crate::tune::model_tuner::model_path(&path);
+                let path = crate::tune::model_file::model_path(&path);
                 let file = ModelFile::read(&path)?;
                 Arc::from(file.load(registry, &path, Some(&system))?)
             }

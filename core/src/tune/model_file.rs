@@ -7,7 +7,7 @@ use crate::plugin::{Model, Registry};
 use crate::space::Configuration;
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 pub const FORMAT: &str = "mpcfolio-model";
 
@@ -96,5 +96,14 @@ impl ModelFile {
         class
             .load(&self.system, &config, &self.parameters)
             .map_err(|e| e.in_file(path))
+    }
+}
+
+/// The model file of a model file or a run directory (its `model.json`).
+pub fn model_path(path: &Path) -> PathBuf {
+    if path.is_dir() {
+        path.join("model.json")
+    } else {
+        path.to_path_buf()
     }
 }

@@ -13,6 +13,7 @@
 
 use super::autoselect::{self, autoselect_space};
 use super::evaluate::Protocol;
+use super::model_file::model_path;
 use super::model_file::ModelFile;
 use super::store::{DirLock, JsonLog};
 use super::worker::{DataRef, Executor, Job, JobResult, Outcome};
@@ -619,15 +620,6 @@ pub(crate) fn restore_run<R: LoggedTrial>(
         .cloned()
         .collect();
     Ok((records, requeue))
-}
-
-/// The model file of a model file or a run directory (its `model.json`).
-pub fn model_path(path: &Path) -> PathBuf {
-    if path.is_dir() {
-        path.join("model.json")
-    } else {
-        path.to_path_buf()
-    }
 }
 
 /// The saved model of a run directory or file, checked against the data's system.

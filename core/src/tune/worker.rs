@@ -7,325 +7,17 @@
 //! workers alive (with the dataset loaded once per worker) keeps the fixed cost of a trial to
 //! one line of JSON each way.
 
-use super::control_tuner::{evaluate_control, ControlJob, ControlMeasurements};
-use super::evaluate::{evaluate, Protocol};
-use super::model_file::{ModelFile, FORMAT};
+//!
+//! This is the executor layer: it moves jobs and results (`super::jobs`) and knows no tuner;
+//! what a job does is in `super::dispatch`.
+
+pub use super::jobs::{DataRef, Job, JobResult, Outcome};
 use crate::bo::optimizer::Status;
-use crate::data::{read_npz, Dataset};
-use crate::plugin::Registry;
-use crate::space::Configuration;
 use crate::{Error, Result};
-use serde::{Deserialize, Serialize};
 use std::io::{BufRead, BufReader, Write};
-use std::path::PathBuf;
 use std::process::{Child, ChildStdin, Command, Stdio};
 use std::sync::mpsc::{channel, Receiver, RecvTimeoutError, Sender};
-use std::sync::Arc;
 use std::time::{Duration, Instant};
-
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct DataRef {
-    pub path: PathBuf,
-    /// The content hash the host saw; a worker refuses data that changed since.
-    pub hash: String,
-}
-
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case", tag = "job")]
-pub enum Job {
-    /// Score a configuration under a protocol.
-    Evaluate {
-        id: u64,
-        class: String,
-        config: Configuration,
-        data: DataRef,
-        protocol: Protocol,
-        horizon: usize,
-        seed: u64,
-    },
-    /// Fit on all the data and write a model file.
-    Fit {
-        id: u64,
-        class: String,
-        config: Configuration,
-        data: DataRef,
-        seed: u64,
-        out: PathBuf,
-    },
-    /// Fit on the trajectories at these indices (repeats allowed: a bootstrap resample) and
-    /// write a model file.
-    FitSubset {
-        id: u64,
-        class: String,
-        config: Configuration,
-        data: DataRef,
-        trajectories: Vec<usize>,
-        seed: u64,
-        out: PathBuf,
-    },
-    /// Score a controller configuration in closed loop (control tuning); the result carries
-    /// `JobResult::control`.
-    Control(ControlJob),
-}
-
-impl Job {
-    pub fn id(&self) -> u64 {
-        match self {
-            Job::Evaluate { id, .. } | Job::Fit { id, .. } | Job::FitSubset { id, .. } => *id,
-            Job::Control(c) => c.id,
-        }
-    }
-
-    fn data(&self) -> &DataRef {
-        match self {
-            Job::Evaluate { data, .. } | Job::Fit { data, .. } | Job::FitSubset { data, .. } => {
-                data
-            }
-            Job::Control(c) => &c.sysid,
-        }
-    }
-}
-
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case", tag = "outcome")]
-pub enum Outcome {
-    Scored { score: f64, fold_scores: Vec<f64> },
-    Fitted { path: PathBuf },
-    Failed { status: Status, message: String },
-}
-
-impl Outcome {
-    /// An evaluation's outcome as a trial records it: status, score, fold scores and message. A
-    /// non-finite score is a crashed evaluation.
-    pub fn as_score(&self) -> (Status, Option<f64>, Vec<f64>, String) {
-        match self {
-            Outcome::Scored { score, fold_scores } if score.is_finite() => (
-                Status::Success,
-                Some(*score),
-                fold_scores.clone(),
-                String::new(),
-            ),
-            Outcome::Scored { score, .. } => (
-                Status::Crashed,
-                None,
-                vec![],
-                format!("non-finite score {score}"),
-            ),
-            Outcome::Failed { status, message } => (*status, None, vec![], message.clone()),
-            Outcome::Fitted { .. } => (
-                Status::Crashed,
-                None,
-                vec![],
-                "a fit result for an evaluation".into(),
-            ),
-        }
-    }
-}
-
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct JobResult {
-    pub id: u64,
-    pub outcome: Outcome,
-    pub wall_s: f64,
-    /// Process id of the worker that ran it (0 in process).
-    pub worker: u32,
-    /// What a control evaluation measured (its episodes), also when it failed.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub control: Option<ControlMeasurements>,
-}
-
-/// Runs one job in this process. Errors and panics of the plugin become `Failed` outcomes.
-pub fn run_job(
-    registry: &Registry,
-    job: &Job,
-    cache: &mut Option<(DataRef, Arc<Dataset>)>,
-) -> Outcome {
-    run_job_measured(registry, job, cache).0
-}
-
-fn write_model(
-    model_class: &dyn crate::plugin::ModelClass,
-    model: &dyn crate::plugin::Model,
-    config: &Configuration,
-    data: &Dataset,
-    dataset_hash: String,
-    seed: u64,
-    out: &std::path::Path,
-) -> Result<()> {
-    ModelFile {
-        format: FORMAT.into(),
-        version: 1,
-        class: model_class.name().to_string(),
-        class_version: model_class.version().to_string(),
-        config: config.clone(),
-        system: data.system().clone(),
-        dataset_hash,
-        seed,
-        parameters: model.parameters(),
-    }
-    .write(out)
-}
-
-/// As `run_job`, with a control evaluation's measurements.
-pub fn run_job_measured(
-    registry: &Registry,
-    job: &Job,
-    cache: &mut Option<(DataRef, Arc<Dataset>)>,
-) -> (Outcome, Option<ControlMeasurements>) {
-    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(
-        || -> Result<(Outcome, Option<ControlMeasurements>)> {
-            let data_ref = job.data();
-            let data = match cache {
-                Some((r, d)) if r == data_ref => d.clone(),
-                _ => {
-                    let d = Arc::new(read_npz(&data_ref.path)?);
-                    if d.content_hash() != data_ref.hash {
-                        return Err(Error::invalid(
-                            data_ref.path.display().to_string(),
-                            "content",
-                            "changed since the run started (its hash differs)",
-                        ));
-                    }
-                    *cache = Some((data_ref.clone(), d.clone()));
-                    d
-                }
-            };
-            match job {
-                Job::Evaluate {
-                    class,
-                    config,
-                    protocol,
-                    horizon,
-                    seed,
-                    ..
-                } => {
-                    let class = registry.model_class(class)?;
-                    let e = evaluate(class.as_ref(), config, &data, protocol, *horizon, *seed)?;
-                    Ok((
-                        Outcome::Scored {
-                            score: e.score,
-                            fold_scores: e.fold_scores,
-                        },
-                        None,
-                    ))
-                }
-                Job::Fit {
-                    class,
-                    config,
-                    seed,
-                    out,
-                    ..
-                } => {
-                    let model_class = registry.model_class(class)?;
-                    let config = &model_class.space().check(config)?;
-                    let model = model_class.fit(&data, config, *seed)?;
-                    write_model(
-                        model_class.as_ref(),
-                        model.as_ref(),
-                        config,
-                        &data,
-                        data_ref.hash.clone(),
-                        *seed,
-                        out,
-                    )?;
-                    Ok((Outcome::Fitted { path: out.clone() }, None))
-                }
-                Job::FitSubset {
-                    class,
-                    config,
-                    trajectories,
-                    seed,
-                    out,
-                    ..
-                } => {
-                    let count = data.trajectories().len();
-                    if let Some(bad) = trajectories.iter().find(|&&i| i >= count) {
-                        return Err(Error::invalid(
-                            data_ref.path.display().to_string(),
-                            "trajectories",
-                            format!("index {bad} is out of range (the data have {count})"),
-                        ));
-                    }
-                    let subset = data.subset(trajectories);
-                    let model_class = registry.model_class(class)?;
-                    let config = &model_class.space().check(config)?;
-                    let model = model_class.fit(&subset, config, *seed)?;
-                    let hash = subset.content_hash();
-                    write_model(
-                        model_class.as_ref(),
-                        model.as_ref(),
-                        config,
-                        &subset,
-                        hash,
-                        *seed,
-                        out,
-                    )?;
-                    Ok((Outcome::Fitted { path: out.clone() }, None))
-                }
-                Job::Control(control) => Ok(evaluate_control(registry, control, &data)),
-            }
-        },
-    ));
-    match outcome {
-        Ok(Ok(o)) => o,
-        Ok(Err(e)) => (
-            Outcome::Failed {
-                status: Status::Crashed,
-                message: e.to_string(),
-            },
-            None,
-        ),
-        Err(panic) => (
-            Outcome::Failed {
-                status: Status::Crashed,
-                message: format!("panicked: {}", panic_text(&panic)),
-            },
-            None,
-        ),
-    }
-}
-
-fn panic_text(panic: &Box<dyn std::any::Any + Send>) -> String {
-    panic
-        .downcast_ref::<&str>()
-        .map(|s| s.to_string())
-        .or_else(|| panic.downcast_ref::<String>().cloned())
-        .unwrap_or_else(|| "unknown panic".into())
-}
-
-/// The worker process's loop: one job per input line, one result per output line.
-pub fn serve(registry: &Registry, input: impl BufRead, mut output: impl Write) -> Result<()> {
-    let fault = TestFault::from_env()?;
-    let mut cache = None;
-    for line in input.lines() {
-        let line = line.map_err(|e| Error::io("<worker stdin>", e))?;
-        if line.trim().is_empty() {
-            continue;
-        }
-        let job: Job = serde_json::from_str(&line).map_err(|e| {
-            Error::invalid("worker", "job", format!("unreadable job ({e}): {line}"))
-        })?;
-        if let Some(fault) = &fault {
-            fault.inject(&job);
-        }
-        let started = Instant::now();
-        let (outcome, control) = run_job_measured(registry, &job, &mut cache);
-        let result = JobResult {
-            id: job.id(),
-            outcome,
-            wall_s: started.elapsed().as_secs_f64(),
-            worker: std::process::id(),
-            control,
-        };
-        let mut text = serde_json::to_string(&result).expect("results serialise");
-        text.push('\n');
-        output
-            .write_all(text.as_bytes())
-            .and_then(|()| output.flush())
-            .map_err(|e| Error::io("<worker stdout>", e))?;
-    }
-    Ok(())
-}
 
 /// Checks what a pool of workers is asked for: at least one worker (`jobs`) and a time limit
 /// per unit as [`time_limit`] (`timeout`, in seconds).
@@ -353,7 +45,7 @@ pub struct TestFault {
 }
 
 impl TestFault {
-    fn from_env() -> Result<Option<TestFault>> {
+    pub(crate) fn from_env() -> Result<Option<TestFault>> {
         match std::env::var(TEST_FAULT_VAR) {
             Ok(text) => TestFault::parse(&text).map(Some),
             Err(_) => Ok(None),
@@ -408,7 +100,7 @@ impl TestFault {
         kind == self.kind && (self.ids.contains(&id) || self.from.is_some_and(|from| id >= from))
     }
 
-    fn inject(&self, job: &Job) {
+    pub(crate) fn inject(&self, job: &Job) {
         if !self.applies(job) {
             return;
         }
@@ -448,49 +140,6 @@ pub trait Executor {
     /// Blocks until a running job ends, or its time limit does.
     fn wait(&mut self) -> Result<JobResult>;
     fn running(&self) -> usize;
-}
-
-/// Runs each job to completion inside `submit`: no isolation and no time limit.
-pub struct InProcess<'a> {
-    registry: &'a Registry,
-    done: std::collections::VecDeque<JobResult>,
-    cache: Option<(DataRef, Arc<Dataset>)>,
-}
-
-impl<'a> InProcess<'a> {
-    pub fn new(registry: &'a Registry) -> Self {
-        InProcess {
-            registry,
-            done: Default::default(),
-            cache: None,
-        }
-    }
-}
-
-impl Executor for InProcess<'_> {
-    fn capacity(&self) -> usize {
-        1
-    }
-    fn submit(&mut self, job: Job) -> Result<()> {
-        let started = Instant::now();
-        let (outcome, control) = run_job_measured(self.registry, &job, &mut self.cache);
-        self.done.push_back(JobResult {
-            id: job.id(),
-            outcome,
-            wall_s: started.elapsed().as_secs_f64(),
-            worker: 0,
-            control,
-        });
-        Ok(())
-    }
-    fn wait(&mut self) -> Result<JobResult> {
-        self.done
-            .pop_front()
-            .ok_or_else(|| Error::invalid("executor", "wait", "no job is running"))
-    }
-    fn running(&self) -> usize {
-        self.done.len()
-    }
 }
 
 struct Running {
@@ -740,6 +389,9 @@ impl Drop for WorkerPool {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::space::Configuration;
+    use crate::tune::evaluate::Protocol;
+    use std::path::PathBuf;
 
     #[test]
     fn test_faults_parse_and_pick_their_jobs() {

@@ -22,7 +22,8 @@ use mpcfolio_core::tune::control_tuner::{
     ModelPart, SurrogateRef, SurrogateSet, Transformers, GAUSS_REG, GAUSS_REG_WEIGHT,
     INFEASIBLE_PENALTY, STATE_BOUNDS,
 };
-use mpcfolio_core::tune::worker::{DataRef, InProcess, Outcome};
+use mpcfolio_core::tune::dispatch::InProcess;
+use mpcfolio_core::tune::worker::{DataRef, Outcome};
 use mpcfolio_core::{Error, Result};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;

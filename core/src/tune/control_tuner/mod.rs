@@ -61,8 +61,7 @@ use crate::control::closed_loop::{
     self, Episode, ModelPlant, Rollout, SimulatorPlant, Termination,
 };
 use crate::control::controller_file::{
-    self, ControllerFile, GaussRegSpec, ModelSource, OptimizerSpec, QuadraticSpec, StateBound,
-    Weights,
+    self, ControllerFile, GaussRegSpec, ModelSource, OptimizerSpec, QuadraticSpec, Weights,
 };
 use crate::control::cost::{Cost, GaussRegCost, QuadraticCost};
 use crate::control::rounded::Rounded;
@@ -83,6 +82,9 @@ pub const RUN_FORMAT: &str = "mpcfolio-control-tuning";
 
 /// Added to an episode's task score when it ends before the task's last step.
 pub use crate::control::closed_loop::INFEASIBLE_PENALTY;
+pub use crate::tune::jobs::{
+    ControlJob, ControlMeasurements, EpisodeSummary, GoalRange, SurrogateRef, Transformers,
+};
 
 /// Cross-validation folds of the surrogate's (and, two-stage, the model's) tuning.
 pub const SURROGATE_FOLDS: usize = 3;
@@ -181,35 +183,6 @@ pub fn complete_member(space: &ConfigSpace, member: &serde_json::Value) -> Resul
     space.complete_from_json(member, false)
 }
 
-/// A tunable goal dimension: `<x>_goal` float in [lower, upper], default the task's goal.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct GoalRange {
-    pub state: String,
-    pub lower: f64,
-    pub upper: f64,
-}
-
-/// The joint space's optional transformers (reference §3), beside the QuadCostTransformer.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Transformers {
-    /// Offer the GaussRegTransformer: `gauss_reg` ∈ {false, true} and, when true,
-    /// `GaussReg:reg_weight` float log [1e-3, 1e4] (default 1); LQR is forbidden with it (its
-    /// cost is no longer one quadratic).
-    #[serde(default)]
-    pub gauss_reg: bool,
-    /// States whose goal is tuned.
-    #[serde(default)]
-    pub tunable_goal: Vec<GoalRange>,
-    /// The task's state bounds: episodes that leave them end infeasible, and `state_bounds` ∈
-    /// {delete, keep} chooses whether the optimizer's problem holds them (keep is forbidden
-    /// with optimizers that do not enforce state bounds).
-    #[serde(default)]
-    pub state_bounds: Vec<StateBound>,
-    /// Every controller is wrapped in the Rounded wrapper (integer controls).
-    #[serde(default)]
-    pub round: bool,
-}
-
 /// The GaussRegTransformer's switch, its weight, and the bounds transformer's categorical.
 pub const GAUSS_REG: &str = "gauss_reg";
 pub const GAUSS_REG_WEIGHT: &str = "GaussReg:reg_weight";
@@ -265,65 +238,6 @@ pub struct SurrogateSet {
     /// Bootstrap fits that failed (k, message); the run goes on with the others.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub failed: Vec<(usize, String)>,
-}
-
-/// A surrogate as a job sees it.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct SurrogateRef {
-    pub name: String,
-    pub path: PathBuf,
-}
-
-/// One controller evaluation, run by a worker (`Job::Control`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct ControlJob {
-    pub id: u64,
-    pub benchmark: String,
-    /// A configuration of the joint space.
-    pub config: Configuration,
-    /// The SysID half: the configuration's model is fitted on it.
-    pub sysid: DataRef,
-    /// Two-stage: the fixed model file (the configuration then has no model part).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub fixed_model: Option<PathBuf>,
-    pub surrogates: Vec<SurrogateRef>,
-    /// Also run on the benchmark's simulator (logged, not scored).
-    pub true_dynamics: bool,
-    pub seed: u64,
-    #[serde(default)]
-    pub transformers: Transformers,
-}
-
-/// One closed-loop episode of a trial.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct EpisodeSummary {
-    /// `surrogate:<name>` or `true-dynamics`.
-    pub plant: String,
-    /// The task score plus the penalty when infeasible; None when not finite.
-    pub score: Option<f64>,
-    pub task_score: Option<f64>,
-    pub infeasible: bool,
-    /// How the episode ended (`closed_loop::Termination` as JSON).
-    pub termination: serde_json::Value,
-    pub steps: usize,
-    pub mean_solve_s: f64,
-    pub fallbacks: usize,
-}
-
-/// What a control evaluation measured besides its score (also for failed trials, as far as it
-/// got).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct ControlMeasurements {
-    /// The controller's model class.
-    pub model: String,
-    pub optimizer: String,
-    pub surrogates: Vec<EpisodeSummary>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub true_dynamics: Option<EpisodeSummary>,
-    /// Mean wall time of a control step over the surrogate episodes, s.
-    pub mean_solve_s: f64,
-    /// Time spent fitting the configuration's model, s.
-    pub fit_s: f64,
 }
 
 /// One finished trial (`trials.jsonl`).

@@ -114,6 +114,17 @@ pub struct SlurmExecutor {
     walls: Vec<f64>,
     last_squeue: Option<Instant>,
     squeue_failures: u32,
+    /// The shared-directory probe, until it is settled.
+    probe: Option<Probe>,
+}
+
+struct Probe {
+    job: u64,
+    nonce: String,
+    input: PathBuf,
+    output: PathBuf,
+    started: Instant,
+    gone: Option<Instant>,
 }
 
 /// Is this a state in which a task may still write results?
@@ -134,8 +145,9 @@ fn median(values: &[f64]) -> Option<f64> {
 }
 
 impl SlurmExecutor {
-    /// Checks that Slurm answers and that its tasks see the run directory (a probe task must
-    /// write a file this driver reads back), then adopts what an earlier driver left running.
+    /// Checks that Slurm answers, sends the probe that must show its tasks see the run
+    /// directory (settled while the first units run), and adopts what an earlier driver of
+    /// this run left queued or running.
     pub fn new(settings: SlurmSettings) -> Result<Self> {
         commands::preflight()?;
         let slurm_dir = settings.run_dir.join("slurm");
@@ -162,9 +174,10 @@ impl SlurmExecutor {
             walls: Vec::new(),
             last_squeue: None,
             squeue_failures: 0,
+            probe: None,
             settings,
         };
-        executor.probe()?;
+        executor.submit_probe()?;
         if !submissions.is_empty() {
             let live = commands::squeue(&executor.name)?;
             for s in &submissions {
@@ -190,14 +203,16 @@ impl SlurmExecutor {
         if let Some(b) = self.settings.batch {
             return b.clamp(1, MAX_BATCH);
         }
-        // b = ⌈overhead / (0.1 · unit time)⌉: overhead at most a tenth of the compute.
-        match median(&self.walls) {
-            None => 1,
-            Some(wall) => {
-                let overhead = median(&self.overheads).unwrap_or(1.0).max(0.05);
-                ((overhead / (0.1 * wall.max(1e-6))).ceil() as usize).clamp(1, MAX_BATCH)
-            }
+        // b = ⌈overhead / (0.1 · mean unit time)⌉: overhead at most a tenth of the compute. The
+        // mean, not the median: unit times spread over orders of magnitude (an MLP trial takes
+        // 0.3–40 s), and the total compute is what the overhead is weighed against. One slot's
+        // worth of results first, so that one quick unit does not batch slow ones.
+        if self.walls.len() < self.settings.jobs.max(2) {
+            return 1;
         }
+        let mean = self.walls.iter().sum::<f64>() / self.walls.len() as f64;
+        let overhead = median(&self.overheads).unwrap_or(1.0).max(0.05);
+        ((overhead / (0.1 * mean.max(1e-6))).ceil() as usize).clamp(1, MAX_BATCH)
     }
 
     fn time_minutes(&self, units: usize) -> u64 {
@@ -211,7 +226,13 @@ impl SlurmExecutor {
         if free == 0 || self.queued.is_empty() {
             return Ok(());
         }
-        let per_task = self.queued.len().div_ceil(free).clamp(1, self.batch());
+        // An even share of the queue per slot (not per free slot), so that a slot freeing a
+        // moment later still finds work.
+        let per_task = self
+            .queued
+            .len()
+            .div_ceil(self.settings.jobs)
+            .clamp(1, self.batch());
         let mut tasks: Vec<Vec<Unit>> = Vec::new();
         while !self.queued.is_empty() && tasks.len() < free {
             let n = per_task.min(self.queued.len());
@@ -295,6 +316,10 @@ impl SlurmExecutor {
             return Ok(None);
         };
         let (unit, task_id) = self.in_flight.remove(key).expect("in flight");
+        if let Some(probe) = self.probe.take() {
+            // A task's result read here proves what the probe would.
+            let _ = std::fs::remove_file(&probe.input);
+        }
         self.overheads
             .push((file.task_started_unix - unit.submitted_unix).max(0.0));
         self.walls.push(file.result.wall_s);
@@ -324,6 +349,11 @@ impl SlurmExecutor {
                 return Ok(());
             }
         };
+        self.check_probe(Some(&live))?;
+        if self.probe.is_some() {
+            // Until the run directory is known to be shared, a missing result proves nothing.
+            return Ok(());
+        }
         let now = Instant::now();
         let mut ended = Vec::new();
         for (id, task) in &mut self.tasks {
@@ -491,8 +521,9 @@ impl SlurmExecutor {
     }
 
     /// Sends one probe task that must write a file the driver then reads: proof that the
-    /// nodes run this binary and share the run directory.
-    fn probe(&mut self) -> Result<()> {
+    /// nodes run this binary and share the run directory. It runs beside the first units;
+    /// `check_probe` settles it.
+    fn submit_probe(&mut self) -> Result<()> {
         let dir = self.slurm_dir.join("probe");
         std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
         let nonce = format!("{:016x}", rand::random::<u64>());
@@ -514,57 +545,74 @@ impl SlurmExecutor {
             shell_quote(&input.display().to_string())
         ));
         let job = commands::sbatch(&args)?;
-        let started = Instant::now();
-        let mut gone: Option<Instant> = None;
-        loop {
-            if std::fs::read_to_string(&output).is_ok_and(|t| t.starts_with(&nonce)) {
-                let _ = std::fs::remove_file(&input);
-                let _ = std::fs::remove_file(&output);
-                return Ok(());
-            }
-            self.check_interrupted()?;
-            let live = commands::squeue(&self.name).unwrap_or_default();
-            let active = live
-                .get(&job.to_string())
-                .is_some_and(|t| is_active(&t.state));
-            if active {
-                gone = None;
-            } else if gone
-                .get_or_insert_with(Instant::now)
-                .elapsed()
-                .as_secs_f64()
-                > GRACE_S
-            {
-                let state = commands::final_state(job, 0)
-                    .or_else(|| commands::final_state_plain(job))
-                    .map_or("unknown".to_string(), |s| {
-                        format!("{} on {} (exit code {})", s.state, s.node, s.exit_code)
-                    });
-                return Err(Error::invalid(
-                    self.settings.run_dir.display().to_string(),
-                    "shared file system",
-                    format!(
-                        "the run directory is not visible to Slurm tasks: probe job {job} ended \
-                         {state} and was to write {}, which this host cannot read; put the run \
-                         directory on a file system the nodes share",
-                        output.display()
-                    ),
-                ));
-            }
-            if started.elapsed() > Duration::from_secs(600) {
+        self.probe = Some(Probe {
+            job,
+            nonce,
+            input,
+            output,
+            started: Instant::now(),
+            gone: None,
+        });
+        Ok(())
+    }
+
+    /// Settles the probe when its file is there (or any unit's result is: that proves the same),
+    /// or fails the run when the probe job ended without it. `live`: this poll's `squeue`.
+    fn check_probe(&mut self, live: Option<&HashMap<String, TaskState>>) -> Result<()> {
+        let Some(probe) = &mut self.probe else {
+            return Ok(());
+        };
+        if std::fs::read_to_string(&probe.output).is_ok_and(|t| t.starts_with(&probe.nonce)) {
+            let _ = std::fs::remove_file(&probe.input);
+            let _ = std::fs::remove_file(&probe.output);
+            self.probe = None;
+            return Ok(());
+        }
+        let Some(live) = live else {
+            return Ok(());
+        };
+        let job = probe.job;
+        if live
+            .get(&job.to_string())
+            .is_some_and(|t| is_active(&t.state))
+        {
+            probe.gone = None;
+            if probe.started.elapsed() > Duration::from_secs(600) {
+                self.cancel_all()?;
                 commands::scancel(&[job.to_string()])?;
                 return Err(Error::invalid(
                     "--executor slurm",
                     "probe",
                     format!(
-                        "the probe job {job} did not start within 10 minutes; is the \
-                         partition busy? (its state: {:?})",
+                        "the probe job {job} did not run within 10 minutes; is the partition \
+                         busy? (its state: {:?})",
                         live.get(&job.to_string())
                     ),
                 ));
             }
-            std::thread::sleep(POLL * 2);
+            return Ok(());
         }
+        let since = *probe.gone.get_or_insert_with(Instant::now);
+        if since.elapsed().as_secs_f64() <= GRACE_S {
+            return Ok(());
+        }
+        let output = probe.output.clone();
+        self.cancel_all()?;
+        let state = commands::final_state(job, 0)
+            .or_else(|| commands::final_state_plain(job))
+            .map_or("unknown".to_string(), |s| {
+                format!("{} on {} (exit code {})", s.state, s.node, s.exit_code)
+            });
+        Err(Error::invalid(
+            self.settings.run_dir.display().to_string(),
+            "shared file system",
+            format!(
+                "the run directory is not visible to Slurm tasks: probe job {job} ended {state} \
+                 and was to write {}, which this host cannot read; put the run directory on a \
+                 file system the nodes share",
+                output.display()
+            ),
+        ))
     }
 
     fn check_interrupted(&mut self) -> Result<()> {
