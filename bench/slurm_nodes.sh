@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # A matrix stage on an 8-node Slurm on this machine (8 slurmd, each a node of 2 CPUs; Debian's
 # Slurm has multiple-slurmd support): every cell placed, and the driver's own CPU use.
-# The candidates are tuned locally first (8 small datasets); then the matrix (8 × 8 = 64 units
-# when all candidates are distinct) runs with --executor slurm --jobs 16.
+# The candidates are tuned locally first (16 small datasets); then the matrix (16 datasets ×
+# the distinct candidates, at least 64 units) runs with --executor slurm --jobs 16.
 # Results: bench/results/slurm/nodes.md. Usage: bash bench/slurm_nodes.sh [OUT]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -22,7 +22,7 @@ export SLURM_CONF=$CLUSTER/slurm.conf
 sets=()
 i=0
 for b in pendulum-swingup cartpole-swingup double-integrator cartpole-swingup-v2; do
-    for seed in 1 2; do
+    for seed in 1 2 3 4; do
         f=$WORK/d$i.npz
         "$BIN" data generate --benchmark $b --trajs 8 --steps 60 --seed $((seed * 7 + i)) -o "$f" >/dev/null
         sets+=("$f")

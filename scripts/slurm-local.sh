@@ -23,7 +23,7 @@ conf=$dir/slurm.conf
 socket=$dir/munge/munge.socket
 
 log() { printf 'slurm-local: %s\n' "$*" >&2; }
-alive() { [ -f "$1" ] && kill -0 "$(cat "$1")" 2>/dev/null; }
+alive() { [ -f "$1" ] && kill -0 "$(cat "$1" 2>/dev/null)" 2>/dev/null; }
 port_free() { [ -z "$(ss -ltnH "sport = :$1" 2>/dev/null)" ]; }
 
 wait_for() { # wait_for SECONDS DESCRIPTION COMMAND...
@@ -141,7 +141,7 @@ status() {
 stop_pid() { # stop_pid PIDFILE NAME
     alive "$1" || return 0
     local pid
-    pid=$(cat "$1")
+    pid=$(cat "$1" 2>/dev/null) || return 0
     kill "$pid" 2>/dev/null || true
     for _ in $(seq 100); do kill -0 "$pid" 2>/dev/null || return 0; sleep 0.1; done
     log "$2 ($pid) did not stop; killing it"
