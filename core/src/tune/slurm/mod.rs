@@ -226,13 +226,9 @@ impl SlurmExecutor {
         if free == 0 || self.queued.is_empty() {
             return Ok(());
         }
-        // An even share of the queue per slot (not per free slot), so that a slot freeing a
-        // moment later still finds work.
-        let per_task = self
-            .queued
-            .len()
-            .div_ceil(self.settings.jobs)
-            .clamp(1, self.batch());
+        // The queue shared among the free slots, at most a batch each (the batch follows the
+        // mean unit time, so only units far shorter than a scheduling round trip share a task).
+        let per_task = self.queued.len().div_ceil(free).clamp(1, self.batch());
         let mut tasks: Vec<Vec<Unit>> = Vec::new();
         while !self.queued.is_empty() && tasks.len() < free {
             let n = per_task.min(self.queued.len());
