@@ -558,43 +558,11 @@ fn slurm_control_tuning_equals_local() {
     let cluster = Cluster::start(17260);
     let tmp = tempfile::tempdir().unwrap();
     let d = data(tmp.path(), "d.npz", "double-integrator", "8", "1");
-    let args = |out: &Path| -> Vec<String> {
-        [
-            "tune",
-            "control",
-            "--benchmark",
-            "double-integrator",
-            "--data",
-            p(&d),
-            "--iters",
-            "4",
-            "--models",
-            "arx,sindy",
-            "--surrogate-models",
-            "arx,sindy",
-            "--surrogate-iters",
-            "2",
-            "--bootstraps",
-            "2",
-            "--optimizers",
-            "ilqr,mppi",
-            "--jobs",
-            "1",
-            "--timeout",
-            "120",
-            "--out",
-            p(out),
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect()
-    };
     let (local, slurm) = (tmp.path().join("local"), tmp.path().join("slurm"));
-    let local_args = args(&local);
-    ok(&local_args.iter().map(String::as_str).collect::<Vec<_>>());
-    let mut slurm_args = args(&slurm);
-    slurm_args.extend(["--executor", "slurm", "--slurm-batch", "1"].map(String::from));
-    cluster.ok(&slurm_args.iter().map(String::as_str).collect::<Vec<_>>());
+    ok(&common::control_args(&d, &local, "4"));
+    let mut slurm_args = common::control_args(&d, &slurm, "4");
+    slurm_args.extend(["--executor", "slurm", "--slurm-batch", "1"]);
+    cluster.ok(&slurm_args);
     let control = |run: &Path| -> Vec<(String, String, String)> {
         trials(run)
             .iter()

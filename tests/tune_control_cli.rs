@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{generate as data, mpcfolio, ok, p, trials, user_error};
+use common::{control_args as args, generate as data, mpcfolio, ok, p, trials, user_error};
 use serde_json::Value;
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -11,36 +11,6 @@ use std::time::{Duration, Instant};
 
 fn json(path: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
-
-/// The small run of the tests: double integrator, ARX/SINDy models, iLQR and MPPI.
-fn args<'a>(data: &'a Path, out: &'a Path, iters: &'a str) -> Vec<&'a str> {
-    vec![
-        "tune",
-        "control",
-        "--benchmark",
-        "double-integrator",
-        "--data",
-        p(data),
-        "--iters",
-        iters,
-        "--models",
-        "arx,sindy",
-        "--surrogate-models",
-        "arx,sindy",
-        "--surrogate-iters",
-        "2",
-        "--bootstraps",
-        "2",
-        "--optimizers",
-        "ilqr,mppi",
-        "--jobs",
-        "1",
-        "--timeout",
-        "120",
-        "--out",
-        p(out),
-    ]
 }
 
 #[test]

@@ -80,3 +80,33 @@ pub fn trials(run: &Path) -> Vec<serde_json::Value> {
         .filter_map(|l| serde_json::from_str(l).ok())
         .collect()
 }
+
+/// The small run of the tests: double integrator, ARX/SINDy models, iLQR and MPPI.
+pub fn control_args<'a>(data: &'a Path, out: &'a Path, iters: &'a str) -> Vec<&'a str> {
+    vec![
+        "tune",
+        "control",
+        "--benchmark",
+        "double-integrator",
+        "--data",
+        p(data),
+        "--iters",
+        iters,
+        "--models",
+        "arx,sindy",
+        "--surrogate-models",
+        "arx,sindy",
+        "--surrogate-iters",
+        "2",
+        "--bootstraps",
+        "2",
+        "--optimizers",
+        "ilqr,mppi",
+        "--jobs",
+        "1",
+        "--timeout",
+        "120",
+        "--out",
+        p(out),
+    ]
+}

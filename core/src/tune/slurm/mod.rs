@@ -80,7 +80,6 @@ struct Unit {
     key: String,
     job: Job,
     attempts: u32,
-    last_failure: Option<String>,
     submitted_unix: f64,
 }
 
@@ -408,7 +407,6 @@ impl SlurmExecutor {
             };
             if retry && unit.attempts < self.settings.retries {
                 unit.attempts += 1;
-                unit.last_failure = Some(message.clone());
                 self.queued.push_back(unit);
                 continue;
             }
@@ -416,7 +414,6 @@ impl SlurmExecutor {
                 0 => message.clone(),
                 k => format!("{message} (after {} attempts)", k + 1),
             };
-            let _ = unit.last_failure;
             self.ready.push_back(JobResult {
                 id: unit.job.id(),
                 outcome: Outcome::Failed { status, message },
@@ -650,7 +647,6 @@ impl Executor for SlurmExecutor {
             key: key.clone(),
             job,
             attempts: 0,
-            last_failure: None,
             submitted_unix: unix_now(),
         };
         if let Some((array_job, index)) = self.adoptable.remove(&key) {
