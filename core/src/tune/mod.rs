@@ -2,6 +2,7 @@
 //! tuner and the run directory's append-only logs.
 
 pub mod autoselect;
+pub mod bo_run;
 pub mod control_tuner;
 pub mod dispatch;
 pub mod evaluate;

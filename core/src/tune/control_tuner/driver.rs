@@ -79,8 +79,8 @@ pub fn tune_control(
             sysid_hash: sysid_half.content_hash(),
         },
     };
-    let _lock = open_run(dir, resume, &manifest)?;
-    let dir = &std::fs::canonicalize(dir).map_err(|e| Error::io(dir, e))?;
+    let (mut run, _) = RunDir::<ControlTrialRecord>::open(dir, resume, &manifest)?;
+    let dir = &run.path.clone();
     progress(Event::Stage(format!(
         "data: {} trajectories, {} for the surrogate and {} for system identification",
         data.trajectories().len(),
@@ -220,76 +220,31 @@ pub fn tune_control(
         if surrogates.len() == 1 { "" } else { "s" }
     )));
 
-    let (mut proposals, old_proposals) = JsonLog::open::<Proposal>(&dir.join("proposals.jsonl"))?;
-    let (mut trials, old_trials) = JsonLog::open::<ControlTrialRecord>(&dir.join("trials.jsonl"))?;
     let mut opt = BoOptimizer::new(space, Settings::new(spec.seed, initial_design))?;
-    let (records, mut requeue) =
-        restore_run(&mut opt, &proposals, &old_proposals, &trials, old_trials)?;
-    let mut records: BTreeMap<u64, ControlTrialRecord> = records;
-    let resumed = records.len();
-    let total = spec.iterations;
-    let mut asked = opt.trials().len();
-    let mut exhausted = false;
     let fixed_name = fixed_class.as_ref().map(|c| c.name().to_string());
-    while records.len() < total {
-        while executor.running() < executor.capacity()
-            && ((asked < total && !exhausted) || !requeue.is_empty())
-        {
-            let trial = match requeue.pop_front() {
-                Some(t) => t,
-                None => {
-                    let Some(t) = opt.try_ask()? else {
-                        exhausted = true;
-                        break;
-                    };
-                    proposals.append(&Proposal {
-                        id: t.id,
-                        config: t.config.clone(),
-                        origin: t.origin,
-                    })?;
-                    asked += 1;
-                    t
-                }
-            };
-            executor.submit(Job::Control(ControlJob {
-                id: trial.id,
-                benchmark: spec.benchmark.clone(),
-                config: trial.config.clone(),
-                sysid: sysid_ref.clone(),
-                fixed_model: fixed_model.clone(),
-                surrogates: surrogates.clone(),
-                true_dynamics: true,
-                seed: spec.seed,
-                transformers: spec.transformers.clone(),
-            }))?;
-        }
-        if executor.running() == 0 {
-            break;
-        }
-        let result = executor.wait()?;
-        let id = result.id;
-        let record = record_of(&opt, result, &system, fixed_name.as_deref())?;
-        opt.tell(record.id, record.status, record.score)?;
-        trials.append(&record)?;
-        records.insert(record.id, record);
+    let objective = ControllerObjective {
+        spec,
+        system: &system,
+        sysid: &sysid_ref,
+        fixed_model: fixed_model.as_ref(),
+        fixed_class: fixed_name.as_deref(),
+        surrogates: &surrogates,
+    };
+    let budget = Budget {
+        iterations: spec.iterations,
+        seconds: None,
+    };
+    let Finished {
+        records: all,
+        best,
+        resumed,
+    } = run_bo(&mut run, &mut opt, budget, &objective, executor, &mut |p| {
         progress(Event::Trial {
-            finished: records.len(),
-            total,
-            last: &records[&id],
-            incumbent: best(records.values()),
-        });
-    }
-
-    let all: Vec<ControlTrialRecord> = records.into_values().collect();
-    let best = best(all.iter()).cloned().ok_or_else(|| {
-        Error::nothing_succeeded(
-            dir.display().to_string(),
-            "trials",
-            format!(
-                "none of the {} trials succeeded; see trials.jsonl for their messages",
-                all.len()
-            ),
-        )
+            finished: p.finished,
+            total: p.total,
+            last: p.last,
+            incumbent: p.incumbent,
+        })
     })?;
     let choice = split_config(&best.config, &system)?;
     let model_out = dir.join("controller-model.json");
@@ -302,15 +257,15 @@ pub fn tune_control(
             progress(Event::Stage(format!(
                 "fitting the incumbent's {class} on the SysID half"
             )));
-            executor.submit(Job::Fit {
-                id: u64::MAX,
-                class: class.clone(),
-                config: own.clone(),
-                data: sysid_ref.clone(),
-                seed: spec.seed,
-                out: model_out.clone(),
-            })?;
-            if let Outcome::Failed { message, .. } = executor.wait()?.outcome {
+            let fitted = refit(
+                executor,
+                class,
+                own.clone(),
+                sysid_ref.clone(),
+                spec.seed,
+                &model_out,
+            )?;
+            if let Err(message) = fitted {
                 return Err(Error::invalid(
                     dir.display().to_string(),
                     "controller-model.json",
@@ -377,6 +332,39 @@ pub fn tune_control(
         surrogates: set.surrogates,
         space_size,
     })
+}
+
+/// The control tuner's objective: a joint configuration's closed-loop score on the surrogates
+/// (and, logged beside it, on the true dynamics).
+struct ControllerObjective<'a> {
+    spec: &'a ControlTuningSpec,
+    system: &'a System,
+    sysid: &'a DataRef,
+    fixed_model: Option<&'a PathBuf>,
+    fixed_class: Option<&'a str>,
+    surrogates: &'a [SurrogateRef],
+}
+
+impl Objective for ControllerObjective<'_> {
+    type Record = ControlTrialRecord;
+
+    fn job(&self, trial: &Trial) -> Result<Job> {
+        Ok(Job::Control(ControlJob {
+            id: trial.id,
+            benchmark: self.spec.benchmark.clone(),
+            config: trial.config.clone(),
+            sysid: self.sysid.clone(),
+            fixed_model: self.fixed_model.cloned(),
+            surrogates: self.surrogates.to_vec(),
+            true_dynamics: true,
+            seed: self.spec.seed,
+            transformers: self.spec.transformers.clone(),
+        }))
+    }
+
+    fn record(&self, trial: &Trial, result: JobResult) -> Result<ControlTrialRecord> {
+        record_of(trial, result, self.system, self.fixed_class)
+    }
 }
 
 pub(super) fn report(

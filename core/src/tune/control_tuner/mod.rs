@@ -47,15 +47,16 @@
 //!   and `report.md`.
 
 use super::autoselect::{self, MODEL};
+use super::bo_run::{
+    read_json, refit, run_bo, write_json, Budget, Finished, LoggedTrial, Manifest, Objective,
+    RunDir, Same,
+};
 use super::evaluate::Protocol;
 use super::model_file::ModelFile;
-use super::model_tuner::{
-    restore_run, tune_models, ClassInfo, LoggedTrial, ModelTuningSpec, Progress, Proposal,
-};
-use super::store::{DirLock, JsonLog};
+use super::model_tuner::{tune_models, ClassInfo, ModelTuningSpec, Progress};
 use super::worker::{DataRef, Executor, Job, JobResult, Outcome};
 use crate::bo::optimizer::{
-    initial_configurations, BoOptimizer, InitialDesign, Origin, Settings, Status,
+    initial_configurations, BoOptimizer, InitialDesign, Origin, Settings, Status, Trial,
 };
 use crate::control::closed_loop::{
     self, Episode, ModelPlant, Rollout, SimulatorPlant, Termination,
@@ -278,6 +279,9 @@ impl LoggedTrial for ControlTrialRecord {
     }
     fn score(&self) -> Option<f64> {
         self.score
+    }
+    fn wall_s(&self) -> f64 {
+        self.wall_s
     }
 }
 

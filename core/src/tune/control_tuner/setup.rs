@@ -46,16 +46,6 @@ pub(super) fn info_of<'a>(items: impl Iterator<Item = (&'a str, &'a str)>) -> Ve
         .collect()
 }
 
-pub(super) fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    serde_json::from_str(&text)
-        .map_err(|e| Error::invalid(path.display().to_string(), "contents", e.to_string()))
-}
-
-pub(super) fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
-    write_atomic_bytes(path, &serde_json::to_vec_pretty(value).expect("serialises"))
-}
-
 /// Runs jobs on the executor, keeping it full; results in completion order.
 pub(super) fn run_all(executor: &mut dyn Executor, jobs: Vec<Job>) -> Result<Vec<JobResult>> {
     let mut queue: VecDeque<Job> = jobs.into();
@@ -150,118 +140,54 @@ pub fn check_system(
     Ok(())
 }
 
-pub(super) fn compare_manifests(
-    context: &str,
-    old: &ControlRunManifest,
-    new: &ControlRunManifest,
-) -> Result<()> {
-    let same = |field: &str, a: String, b: String| -> Result<()> {
-        if a == b {
-            Ok(())
-        } else {
-            Err(Error::invalid(
-                context,
-                field,
-                format!(
-                    "the run was started with {a}, this command asks for {b}; resume with the \
-                     same arguments"
-                ),
-            ))
-        }
-    };
-    same("data.hash", old.data.hash.clone(), new.data.hash.clone())?;
-    same(
-        "benchmark",
-        old.spec.benchmark.clone(),
-        new.spec.benchmark.clone(),
-    )?;
-    same("mode", old.spec.mode.to_string(), new.spec.mode.to_string())?;
-    same("classes", json(&old.classes), json(&new.classes))?;
-    same(
-        "surrogate_classes",
-        json(&old.surrogate_classes),
-        json(&new.surrogate_classes),
-    )?;
-    same("optimizers", json(&old.optimizers), json(&new.optimizers))?;
-    same(
-        "surrogate_iterations",
-        old.spec.surrogate_iterations.to_string(),
-        new.spec.surrogate_iterations.to_string(),
-    )?;
-    if new.spec.mode == Mode::TwoStage {
-        same(
-            "model_iterations",
-            old.spec.model_iterations.to_string(),
-            new.spec.model_iterations.to_string(),
-        )?;
-    }
-    same(
-        "bootstraps",
-        old.spec.bootstraps.to_string(),
-        new.spec.bootstraps.to_string(),
-    )?;
-    same("init", json(&old.spec.init), json(&new.spec.init))?;
-    same("seed", old.spec.seed.to_string(), new.spec.seed.to_string())?;
-    same("split", json(&old.split), json(&new.split))?;
-    Ok(())
-}
+impl Manifest for ControlRunManifest {
+    const FORMAT: &'static str = RUN_FORMAT;
 
-/// JSON text of anything serialisable, for comparisons in messages.
-pub(super) fn json<T: Serialize>(value: &T) -> String {
-    serde_json::to_string(value).expect("serialises")
+    fn format(&self) -> &str {
+        &self.format
+    }
+
+    fn iterations(&self) -> usize {
+        self.spec.iterations
+    }
+
+    fn check_resume(&self, asked: &Self, same: &Same) -> Result<()> {
+        let (old, new) = (self, asked);
+        same.text("data.hash", old.data.hash.clone(), new.data.hash.clone())?;
+        same.text(
+            "benchmark",
+            old.spec.benchmark.clone(),
+            new.spec.benchmark.clone(),
+        )?;
+        same.text("mode", old.spec.mode.to_string(), new.spec.mode.to_string())?;
+        same.json("classes", &old.classes, &new.classes)?;
+        same.json(
+            "surrogate_classes",
+            &old.surrogate_classes,
+            &new.surrogate_classes,
+        )?;
+        same.json("optimizers", &old.optimizers, &new.optimizers)?;
+        same.json(
+            "surrogate_iterations",
+            &old.spec.surrogate_iterations,
+            &new.spec.surrogate_iterations,
+        )?;
+        if new.spec.mode == Mode::TwoStage {
+            same.json(
+                "model_iterations",
+                &old.spec.model_iterations,
+                &new.spec.model_iterations,
+            )?;
+        }
+        same.json("bootstraps", &old.spec.bootstraps, &new.spec.bootstraps)?;
+        same.json("init", &old.spec.init, &new.spec.init)?;
+        same.json("seed", &old.spec.seed, &new.spec.seed)?;
+        same.json("split", &old.split, &new.split)
+    }
 }
 
 /// Creates or reopens the run directory: checks a resumed run's arguments, takes the lock,
 /// writes `run.json` (a larger `iterations` is recorded).
-pub(super) fn open_run(dir: &Path, resume: bool, manifest: &ControlRunManifest) -> Result<DirLock> {
-    let run_path = dir.join("run.json");
-    let context = run_path.display().to_string();
-    if run_path.exists() {
-        if !resume {
-            return Err(Error::invalid(
-                &context,
-                "resume",
-                "this directory holds a run already: resume it to continue, or choose another \
-                 run directory",
-            ));
-        }
-        let old: ControlRunManifest = read_json(&run_path)?;
-        if old.format != RUN_FORMAT {
-            return Err(Error::invalid(
-                &context,
-                "format",
-                format!(
-                    "`{}` is not a control-tuning run ({RUN_FORMAT})",
-                    old.format
-                ),
-            ));
-        }
-        compare_manifests(&context, &old, manifest)?;
-        let lock = DirLock::acquire(dir)?;
-        if old.spec.iterations != manifest.spec.iterations {
-            write_json(&run_path, manifest)?;
-        }
-        Ok(lock)
-    } else {
-        if resume
-            && dir.exists()
-            && std::fs::read_dir(dir)
-                .map(|mut d| d.next().is_some())
-                .unwrap_or(false)
-        {
-            return Err(Error::invalid(
-                &context,
-                "run",
-                "missing: nothing to resume here",
-            ));
-        }
-        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-        let lock = DirLock::acquire(dir)?;
-        write_json(&run_path, manifest)?;
-        Ok(lock)
-    }
-}
-
 /// Writes a half of the data unless already there; returns its reference.
 pub(super) fn write_half(dir: &Path, name: &str, half: &Dataset) -> Result<DataRef> {
     let path = dir.join(name);

@@ -239,32 +239,13 @@ pub(super) struct SpaceFile {
     pub(super) initial_design: InitialDesign,
 }
 
-pub(super) fn best<'a>(
-    records: impl Iterator<Item = &'a ControlTrialRecord>,
-) -> Option<&'a ControlTrialRecord> {
-    records
-        .filter(|r| r.status == Status::Success)
-        .min_by(|a, b| {
-            a.score
-                .unwrap_or(f64::INFINITY)
-                .total_cmp(&b.score.unwrap_or(f64::INFINITY))
-                .then(a.id.cmp(&b.id))
-        })
-}
-
+/// A controller trial's record from its unit's result.
 pub(super) fn record_of(
-    opt: &BoOptimizer,
+    trial: &Trial,
     result: JobResult,
     system: &System,
     fixed_class: Option<&str>,
 ) -> Result<ControlTrialRecord> {
-    let trial = opt.trials().get(result.id as usize).ok_or_else(|| {
-        Error::invalid(
-            "tuner",
-            format!("trial {}", result.id),
-            "a result for an unknown trial",
-        )
-    })?;
     let choice = split_config(&trial.config, system)?;
     let model = match (fixed_class, &choice.model) {
         (Some(c), _) => c.to_string(),
