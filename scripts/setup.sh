@@ -4,10 +4,11 @@ set -euo pipefail
 
 # Debian packages the build and tests need: MuJoCo 2.2.2 (headers and library) and a C
 # compiler for our shim and the C peer of the benchmarks; a single-node Slurm for the cluster
-# executor's tests (scripts/slurm-local.sh starts it in a private directory).
-APT_PACKAGES=(pkg-config libmujoco-dev gcc slurmctld slurmd slurm-client munge)
+# executor's tests (scripts/slurm-local.sh starts it in a private directory); headless Chromium
+# to screenshot the HTML reports in the tests.
+APT_PACKAGES=(pkg-config libmujoco-dev gcc slurmctld slurmd slurm-client munge chromium)
 # Python packages the tests use to check our files from the Python side.
-PIP_PACKAGES=(numpy)
+PIP_PACKAGES=(numpy scipy)
 
 log() { printf 'setup: %s\n' "$*"; }
 

@@ -5,6 +5,7 @@
 pub mod control;
 pub mod data;
 pub mod error;
+pub mod experiment;
 pub mod fsutil;
 pub mod meta;
 pub mod number;

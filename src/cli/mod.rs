@@ -2,6 +2,7 @@ mod benchmarks;
 mod control;
 mod data;
 mod executor;
+mod experiment;
 mod meta;
 mod model;
 mod opt;
@@ -53,6 +54,9 @@ enum Command {
     /// Meta-learning: portfolios from meta-training datasets (candidates, matrix, greedy).
     #[command(subcommand)]
     Meta(meta::MetaCommand),
+    /// Experiments: datasets × methods × seeds under the paper's protocol, with tables.
+    #[command(subcommand)]
+    Experiment(experiment::ExperimentCommand),
     /// Gravity and morphology variants of the robots.
     #[command(subcommand)]
     Variants(variants::VariantsCommand),
@@ -108,6 +112,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Tune(c) => tune::run(c),
         Command::Model(c) => model::run(c),
         Command::Meta(c) => meta::run(c),
+        Command::Experiment(c) => experiment::run(c),
         Command::Space(c) => space::run(c),
         Command::Variants(c) => variants::run(c),
         Command::Worker(w) => worker(w),

@@ -16,6 +16,9 @@ pub enum Protocol {
     KFold { folds: usize, seed: u64 },
     /// One split by trajectory with this fraction held out.
     Holdout { fraction: f64, seed: u64 },
+    /// The last `trajectories` trajectories are the validation set, the others the training
+    /// set: an experiment's train/validation split, written in that order.
+    Validation { trajectories: usize },
 }
 
 /// RMSE of `horizon`-step predictions (recorded controls) over every start t ≥ history − 1
@@ -115,6 +118,22 @@ pub fn splits(protocol: &Protocol, count: usize) -> Result<Vec<data::Fold>> {
             data::k_fold(count, folds, seed)
         }
         Protocol::Holdout { fraction, seed } => Ok(vec![data::holdout(count, fraction, seed)?]),
+        Protocol::Validation { trajectories } => {
+            if trajectories == 0 || trajectories >= count {
+                return Err(Error::invalid(
+                    "validation split",
+                    "trajectories",
+                    format!(
+                        "{trajectories} validation trajectories need 1 ≤ k < {count}, the data's \
+                         trajectories"
+                    ),
+                ));
+            }
+            Ok(vec![data::Fold {
+                train: (0..count - trajectories).collect(),
+                test: (count - trajectories..count).collect(),
+            }])
+        }
     }
 }
 

@@ -1,0 +1,694 @@
+//! Running an experiment: every cell is a model-tuning run in its own directory, its trials on
+//! the executor; a finished cell (done or failed) is never run again, an interrupted one
+//! resumes.
+//!
+//! Experiment directory:
+//! - `experiment.json`: the spec, the datasets (path, hash, split) and the mpcfolio version;
+//! - `data/<dataset>/tuning.npz` (training then validation trajectories) and `test.npz`;
+//! - `cells/<dataset>/<method>/seed-<s>/`: the tuning run, `cell.json` (its outcome) and, for
+//!   a control table, `control.json`;
+//! - `results.json` and `table.md`: the tables, rewritten after every cell.
+
+use super::spec::{CellKey, ControlTable, DatasetEntry, DatasetOverrides, ExperimentSpec};
+use super::summary::{summarise, Summary};
+use crate::bo::optimizer::{InitialDesign, Status};
+use crate::control::closed_loop::{self, Episode, SimulatorPlant};
+use crate::control::controller_file::{ControllerFile, ModelSource};
+use crate::data::{read_npz, train_validation_test, write_npz, ThreeWaySplit};
+use crate::plugin::Registry;
+use crate::portfolio::warm_start::{warm_start, PortfolioSource};
+use crate::portfolio::Portfolio;
+use crate::space::Configuration;
+use crate::tune::autoselect::autoselect_space;
+use crate::tune::bo_run::{read_json, write_json};
+use crate::tune::evaluate::{rmse, Protocol};
+use crate::tune::model_tuner::{load_model, select_classes, tune_models, ModelTuningSpec};
+use crate::tune::store::{read_records, DirLock};
+use crate::tune::worker::Executor;
+use crate::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+pub const FORMAT: &str = "mpcfolio-experiment";
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ExperimentManifest {
+    pub format: String,
+    pub version: u32,
+    pub mpcfolio_version: String,
+    pub spec: ExperimentSpec,
+    pub datasets: Vec<DatasetInfo>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DatasetInfo {
+    pub name: String,
+    pub path: PathBuf,
+    pub hash: String,
+    pub trajectories: usize,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub benchmark: Option<String>,
+    /// Trajectory indices of the input data.
+    pub train: Vec<usize>,
+    pub validation: Vec<usize>,
+    pub test: Vec<usize>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CellStatus {
+    Done,
+    Failed,
+}
+
+/// `cell.json`: what one tuning run gave.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CellResult {
+    pub dataset: String,
+    pub method: String,
+    pub seed: u64,
+    pub iterations: usize,
+    pub status: CellStatus,
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub reason: String,
+    /// The incumbent's validation RMSE (what the tuner minimised).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub validation_rmse: Option<f64>,
+    /// The incumbent, refitted on training and validation data, on the test set.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub test_rmse: Option<f64>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub test_rmse_per_dim: Vec<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub class: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub config: Option<Configuration>,
+    /// Best validation RMSE so far after each trial (`null` before the first success).
+    #[serde(default)]
+    pub curve: Vec<Option<f64>>,
+    pub trials: usize,
+    pub failed_trials: usize,
+    /// Summed trial wall time.
+    pub trial_seconds: f64,
+}
+
+/// `control.json`: a cell's tuned model driving the control table's fixed controller.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ControlResult {
+    pub benchmark: String,
+    pub controller: PathBuf,
+    pub status: CellStatus,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub score: Option<f64>,
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub reason: String,
+}
+
+/// What the host sees while an experiment runs.
+pub enum Event<'a> {
+    Note(String),
+    CellStarted {
+        index: usize,
+        total: usize,
+        key: &'a CellKey,
+        iterations: usize,
+    },
+    Trial {
+        finished: usize,
+        total: usize,
+        best: Option<f64>,
+    },
+    CellFinished {
+        key: &'a CellKey,
+        result: &'a CellResult,
+        resumed: bool,
+    },
+    ControlFinished {
+        key: &'a CellKey,
+        result: &'a ControlResult,
+    },
+}
+
+/// The host's part: the plugins, the shipped portfolio, and an executor for each cell's trials.
+pub struct Context<'a> {
+    pub registry: &'a Registry,
+    pub default_portfolio: Option<Portfolio>,
+    pub executor: &'a mut dyn Executor,
+}
+
+pub fn cell_dir(exp: &Path, key: &CellKey) -> PathBuf {
+    exp.join("cells")
+        .join(&key.dataset)
+        .join(&key.method)
+        .join(format!("seed-{}", key.seed))
+}
+
+/// Runs (or resumes) the experiment in `exp`; returns its summary.
+pub fn run_experiment(
+    exp: &Path,
+    spec: &ExperimentSpec,
+    cx: Context,
+    progress: &mut dyn FnMut(Event),
+) -> Result<Summary> {
+    spec.check()?;
+    let datasets = resolve_datasets(spec)?;
+    let portfolios = check_portfolios(spec, cx.default_portfolio.as_ref())?;
+    let controllers = check_controls(spec, cx.registry)?;
+    std::fs::create_dir_all(exp).map_err(|e| Error::io(exp, e))?;
+    let _lock = DirLock::acquire(exp)?;
+    let manifest = open_manifest(exp, spec, &datasets)?;
+    let split_files = write_split_files(exp, &manifest)?;
+
+    let cells = spec.cells();
+    let total = cells.len();
+    for (index, (key, iterations)) in cells.iter().enumerate() {
+        let dir = cell_dir(exp, key);
+        let cell_file = dir.join("cell.json");
+        let (tuning, test) = &split_files[&key.dataset];
+        let result = if cell_file.exists() {
+            let result: CellResult = read_json(&cell_file)?;
+            progress(Event::CellFinished {
+                key,
+                result: &result,
+                resumed: true,
+            });
+            result
+        } else {
+            progress(Event::CellStarted {
+                index,
+                total,
+                key,
+                iterations: *iterations,
+            });
+            let info = manifest
+                .datasets
+                .iter()
+                .find(|d| d.name == key.dataset)
+                .expect("resolved");
+            let result = run_cell(
+                &dir,
+                spec,
+                key,
+                *iterations,
+                info,
+                tuning,
+                test,
+                portfolios.get(&key.method).cloned().flatten(),
+                cx.registry,
+                &mut *cx.executor,
+                progress,
+            )?;
+            std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+            write_json(&cell_file, &result)?;
+            progress(Event::CellFinished {
+                key,
+                result: &result,
+                resumed: false,
+            });
+            result
+        };
+        for (table, controller) in spec.control.iter().zip(&controllers) {
+            if table.dataset != key.dataset
+                || !table
+                    .methods
+                    .as_ref()
+                    .is_none_or(|m| m.contains(&key.method))
+                || !table.seeds.as_ref().is_none_or(|s| s.contains(&key.seed))
+            {
+                continue;
+            }
+            let file = dir.join("control.json");
+            if file.exists() {
+                continue;
+            }
+            let control = control_cell(&dir, &result, table, controller, cx.registry);
+            write_json(&file, &control)?;
+            progress(Event::ControlFinished {
+                key,
+                result: &control,
+            });
+        }
+        write_summary(exp, spec)?;
+    }
+    write_summary(exp, spec)
+}
+
+/// Reads every finished cell and writes `results.json` and `table.md`.
+pub fn write_summary(exp: &Path, spec: &ExperimentSpec) -> Result<Summary> {
+    let summary = summarise(spec, &read_cells(exp, spec)?);
+    write_json(&exp.join("results.json"), &summary)?;
+    crate::fsutil::write_atomic_bytes(&exp.join("table.md"), summary.markdown().as_bytes())?;
+    Ok(summary)
+}
+
+/// The finished cells on disk (and their control results), in the spec's order.
+pub fn read_cells(
+    exp: &Path,
+    spec: &ExperimentSpec,
+) -> Result<Vec<(CellResult, Option<ControlResult>)>> {
+    let mut out = Vec::new();
+    for (key, _) in spec.cells() {
+        let dir = cell_dir(exp, &key);
+        let cell = dir.join("cell.json");
+        if !cell.exists() {
+            continue;
+        }
+        let control = dir.join("control.json");
+        let control = if control.exists() {
+            Some(read_json(&control)?)
+        } else {
+            None
+        };
+        out.push((read_json(&cell)?, control));
+    }
+    Ok(out)
+}
+
+/// Reads `experiment.json`.
+pub fn read_manifest(exp: &Path) -> Result<ExperimentManifest> {
+    let path = exp.join("experiment.json");
+    if !path.exists() {
+        return Err(Error::invalid(
+            exp.display().to_string(),
+            "experiment.json",
+            "missing: not an experiment directory",
+        ));
+    }
+    let m: ExperimentManifest = read_json(&path)?;
+    if m.format != FORMAT {
+        return Err(Error::invalid(
+            path.display().to_string(),
+            "format",
+            format!("`{}` is not an experiment ({FORMAT})", m.format),
+        ));
+    }
+    Ok(m)
+}
+
+fn resolve_datasets(spec: &ExperimentSpec) -> Result<Vec<(String, PathBuf)>> {
+    let mut out = Vec::new();
+    for (i, d) in spec.datasets.iter().enumerate() {
+        let path = match d {
+            DatasetEntry::Detailed(DatasetOverrides { path: Some(p), .. }) => p.clone(),
+            _ => spec.data_dir.join(format!("{}.npz", d.name())),
+        };
+        if !path.exists() {
+            let hint = if spec.data_dir.join("manifest.json").exists() {
+                format!(" (not in {})", spec.data_dir.display())
+            } else {
+                format!(
+                    " (write the paper's datasets with `mpcfolio data paper --out {}`)",
+                    spec.data_dir.display()
+                )
+            };
+            return Err(Error::invalid(
+                "experiment spec",
+                format!("datasets[{i}]"),
+                format!("`{}`: no dataset at {}{hint}", d.name(), path.display()),
+            ));
+        }
+        out.push((d.name().to_string(), path));
+    }
+    Ok(out)
+}
+
+type Portfolios = std::collections::BTreeMap<String, Option<PortfolioSource>>;
+
+fn check_portfolios(spec: &ExperimentSpec, default: Option<&Portfolio>) -> Result<Portfolios> {
+    let mut out = Portfolios::new();
+    for (i, m) in spec.methods.iter().enumerate() {
+        if m.portfolio_size == 0 || m.portfolio == "none" {
+            out.insert(m.name.clone(), None);
+            continue;
+        }
+        let (p, source) = match m.portfolio.as_str() {
+            "default" => match default {
+                Some(p) => (
+                    p.clone(),
+                    PortfolioSource::Default(Some(Box::new(p.clone()))),
+                ),
+                None => {
+                    return Err(Error::invalid(
+                        "experiment spec",
+                        format!("methods[{i}].portfolio"),
+                        "this build ships no default portfolio",
+                    ))
+                }
+            },
+            file => {
+                let path = PathBuf::from(file);
+                (Portfolio::read(&path)?, PortfolioSource::File(path))
+            }
+        };
+        if m.portfolio_size > p.members.len() {
+            return Err(Error::invalid(
+                "experiment spec",
+                format!("methods[{i}].portfolio_size"),
+                format!(
+                    "{} is larger than the portfolio `{}` ({} members)",
+                    m.portfolio_size,
+                    m.portfolio,
+                    p.members.len()
+                ),
+            ));
+        }
+        out.insert(m.name.clone(), Some(source));
+    }
+    Ok(out)
+}
+
+/// The control tables' controller files, read and their benchmarks resolved before any cell.
+fn check_controls(
+    spec: &ExperimentSpec,
+    registry: &Registry,
+) -> Result<Vec<(ControllerFile, String)>> {
+    spec.control
+        .iter()
+        .enumerate()
+        .map(|(i, c)| {
+            let file = ControllerFile::read(&c.controller)?;
+            let bench = c
+                .benchmark
+                .clone()
+                .unwrap_or_else(|| file.benchmark.clone());
+            registry
+                .benchmark(&bench)
+                .map_err(|e| e.context_as("benchmark", &format!("control[{i}].benchmark")))?;
+            Ok((file, bench))
+        })
+        .collect()
+}
+
+fn open_manifest(
+    exp: &Path,
+    spec: &ExperimentSpec,
+    datasets: &[(String, PathBuf)],
+) -> Result<ExperimentManifest> {
+    let path = exp.join("experiment.json");
+    let old = if path.exists() {
+        let old = read_manifest(exp)?;
+        compare_specs(&path, &old.spec, spec)?;
+        Some(old)
+    } else {
+        None
+    };
+    let mut infos = Vec::new();
+    for (name, file) in datasets {
+        let data = read_npz(file)?;
+        let hash = data.content_hash();
+        if let Some(o) = old
+            .as_ref()
+            .and_then(|o| o.datasets.iter().find(|d| &d.name == name))
+        {
+            if o.hash != hash {
+                return Err(Error::invalid(
+                    path.display().to_string(),
+                    format!("datasets.{name}.hash"),
+                    format!(
+                        "{} changed since the experiment started (hash {} then, {} now): start \
+                         a new experiment directory",
+                        file.display(),
+                        &o.hash[..16.min(o.hash.len())],
+                        &hash[..16]
+                    ),
+                ));
+            }
+            infos.push(o.clone());
+            continue;
+        }
+        let n = data.trajectories().len();
+        let ThreeWaySplit {
+            train,
+            validation,
+            test,
+        } = train_validation_test(n, spec.split.validation, spec.split.test, spec.split.seed)
+            .map_err(|e| e.in_file(file))?;
+        infos.push(DatasetInfo {
+            name: name.clone(),
+            path: std::fs::canonicalize(file).map_err(|e| Error::io(file, e))?,
+            hash,
+            trajectories: n,
+            benchmark: data.provenance.benchmark.clone(),
+            train,
+            validation,
+            test,
+        });
+    }
+    let manifest = ExperimentManifest {
+        format: FORMAT.into(),
+        version: 1,
+        mpcfolio_version: env!("CARGO_PKG_VERSION").into(),
+        spec: spec.clone(),
+        datasets: infos,
+    };
+    write_json(&path, &manifest)?;
+    Ok(manifest)
+}
+
+/// A resumed experiment must have the spec it started with; the error names the first field
+/// that differs.
+fn compare_specs(path: &Path, old: &ExperimentSpec, new: &ExperimentSpec) -> Result<()> {
+    let (a, b) = (
+        serde_json::to_value(old).expect("serialises"),
+        serde_json::to_value(new).expect("serialises"),
+    );
+    if a == b {
+        return Ok(());
+    }
+    let (serde_json::Value::Object(a), serde_json::Value::Object(b)) = (&a, &b) else {
+        unreachable!("a spec is an object")
+    };
+    let field = a
+        .keys()
+        .chain(b.keys())
+        .find(|k| a.get(*k) != b.get(*k))
+        .cloned()
+        .unwrap_or_default();
+    let show = |v: Option<&serde_json::Value>| v.map_or("nothing".to_string(), |v| v.to_string());
+    Err(Error::invalid(
+        path.display().to_string(),
+        format!("spec.{field}"),
+        format!(
+            "this directory holds an experiment of another spec ({} there, {} now): use another \
+             directory, or the spec it was started with",
+            show(a.get(&field)),
+            show(b.get(&field))
+        ),
+    ))
+}
+
+type SplitFiles = std::collections::BTreeMap<String, (PathBuf, PathBuf)>;
+
+/// `tuning.npz` (training then validation trajectories) and `test.npz` of each dataset.
+fn write_split_files(exp: &Path, manifest: &ExperimentManifest) -> Result<SplitFiles> {
+    let mut out = SplitFiles::new();
+    for d in &manifest.datasets {
+        let dir = exp.join("data").join(&d.name);
+        let (tuning, test) = (dir.join("tuning.npz"), dir.join("test.npz"));
+        if !(tuning.exists() && test.exists()) {
+            std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+            let data = read_npz(&d.path)?;
+            let order: Vec<usize> = d.train.iter().chain(&d.validation).copied().collect();
+            write_npz(&data.subset(&order), &tuning)?;
+            write_npz(&data.subset(&d.test), &test)?;
+        }
+        out.insert(d.name.clone(), (tuning, test));
+    }
+    Ok(out)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_cell(
+    dir: &Path,
+    spec: &ExperimentSpec,
+    key: &CellKey,
+    iterations: usize,
+    info: &DatasetInfo,
+    tuning_path: &Path,
+    test_path: &Path,
+    portfolio: Option<PortfolioSource>,
+    registry: &Registry,
+    executor: &mut dyn Executor,
+    progress: &mut dyn FnMut(Event),
+) -> Result<CellResult> {
+    let method = spec.method(&key.method);
+    let failed = |reason: String| CellResult {
+        dataset: key.dataset.clone(),
+        method: key.method.clone(),
+        seed: key.seed,
+        iterations,
+        status: CellStatus::Failed,
+        reason,
+        validation_rmse: None,
+        test_rmse: None,
+        test_rmse_per_dim: Vec::new(),
+        class: None,
+        config: None,
+        curve: Vec::new(),
+        trials: 0,
+        failed_trials: 0,
+        trial_seconds: 0.0,
+    };
+    let classes = select_classes(registry, &method.models)?;
+    let space = autoselect_space(&classes)?;
+    let tuning = read_npz(tuning_path)?;
+    let test = read_npz(test_path)?;
+    let cold = InitialDesign::smac_sobol(&space, iterations);
+    let (initial_design, label) = match portfolio {
+        None => (cold, None),
+        Some(source) => {
+            let (start, notes) =
+                warm_start(source, method.portfolio_size, false, &space, &info.hash)?;
+            for n in notes {
+                progress(Event::Note(format!("{}/{}: {n}", key.dataset, key.method)));
+            }
+            match start {
+                Some((configs, label, offered)) => (
+                    InitialDesign::portfolio(configs, offered, cold, &space, key.seed)?,
+                    Some(label),
+                ),
+                None => (cold, None),
+            }
+        }
+    };
+    let tune_spec = ModelTuningSpec {
+        iterations,
+        classes: classes.iter().map(|c| c.name().to_string()).collect(),
+        protocol: Protocol::Validation {
+            trajectories: info.validation.len(),
+        },
+        horizon: spec.horizon,
+        seed: key.seed,
+        initial_design,
+        portfolio: label,
+        time_budget_s: None,
+        retrain: true,
+    };
+    let run_dir = dir.join("run");
+    let resume = run_dir.join("run.json").exists();
+    let summary = tune_models(
+        &run_dir,
+        resume,
+        &tune_spec,
+        &classes,
+        &tuning,
+        tuning_path,
+        executor,
+        &mut |p| {
+            progress(Event::Trial {
+                finished: p.finished,
+                total: p.total,
+                best: p.incumbent.and_then(|b| b.score),
+            })
+        },
+    );
+    let summary = match summary {
+        Ok(s) => s,
+        Err(e @ Error::Interrupted { .. }) => return Err(e),
+        Err(e) => {
+            // Whatever trials finished stay in the run directory; the cell records why.
+            let mut result = failed(e.to_string());
+            let trials: Vec<crate::tune::model_tuner::TrialRecord> =
+                read_records(&run_dir.join("trials.jsonl"))?;
+            result.trials = trials.len();
+            result.failed_trials = trials
+                .iter()
+                .filter(|t| t.status != Status::Success)
+                .count();
+            return Ok(result);
+        }
+    };
+    let mut best = f64::INFINITY;
+    let curve = summary
+        .trials
+        .iter()
+        .map(|t| {
+            if let Some(s) = t.score {
+                best = best.min(s);
+            }
+            best.is_finite().then_some(best)
+        })
+        .collect();
+    let model_rmse = load_model(registry, &run_dir, &tuning)
+        .and_then(|(_, model)| rmse(model.as_ref(), &test, spec.horizon));
+    let (test_rmse, per_dim, reason, status) = match model_rmse {
+        Ok(r) => (Some(r.total), r.per_dim, String::new(), CellStatus::Done),
+        Err(e) => (
+            None,
+            Vec::new(),
+            format!("the incumbent on the test set: {e}"),
+            CellStatus::Failed,
+        ),
+    };
+    Ok(CellResult {
+        dataset: key.dataset.clone(),
+        method: key.method.clone(),
+        seed: key.seed,
+        iterations,
+        status,
+        reason,
+        validation_rmse: Some(summary.incumbent.score),
+        test_rmse,
+        test_rmse_per_dim: per_dim,
+        class: Some(summary.incumbent.class.clone()),
+        config: Some(summary.incumbent.config.clone()),
+        curve,
+        trials: summary.trials.len(),
+        failed_trials: summary
+            .trials
+            .iter()
+            .filter(|t| t.status != Status::Success)
+            .count(),
+        trial_seconds: summary.trials.iter().map(|t| t.wall_s).sum(),
+    })
+}
+
+/// The cell's tuned model driving the table's fixed controller for one episode on the true
+/// dynamics; a failure is a failed control cell with its reason.
+fn control_cell(
+    dir: &Path,
+    cell: &CellResult,
+    table: &ControlTable,
+    (file, benchmark): &(ControllerFile, String),
+    registry: &Registry,
+) -> ControlResult {
+    let mut result = ControlResult {
+        benchmark: benchmark.clone(),
+        controller: table.controller.clone(),
+        status: CellStatus::Failed,
+        score: None,
+        reason: String::new(),
+    };
+    if cell.status != CellStatus::Done {
+        result.reason = "the tuning cell failed".into();
+        return result;
+    }
+    let score = (|| -> Result<f64> {
+        let mut file = file.clone();
+        let model = std::fs::canonicalize(dir.join("run").join("model.json"))
+            .map_err(|e| Error::io(dir.join("run/model.json"), e))?;
+        file.model = ModelSource::File { path: model };
+        let bench = registry.benchmark(benchmark)?;
+        let sim = bench.simulator()?;
+        let system = sim.system().clone();
+        let mut built = file.build(registry, bench.clone(), &table.controller)?;
+        let task = bench.task();
+        let mut plant = SimulatorPlant::new(system, sim.session()?);
+        let mut reward = bench.step_reward()?;
+        let episode = Episode {
+            task: &task,
+            model: built.model.as_ref(),
+            state_bounds: built.state_bounds.as_deref(),
+            reward: reward.as_deref_mut(),
+        };
+        Ok(closed_loop::run(&mut plant, built.controller.as_mut(), episode)?.penalised_score())
+    })();
+    match score {
+        Ok(s) => {
+            result.status = CellStatus::Done;
+            result.score = Some(s);
+        }
+        Err(e) => result.reason = e.to_string(),
+    }
+    result
+}

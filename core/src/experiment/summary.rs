@@ -1,0 +1,278 @@
+//! The experiment's tables (`results.json`, `table.md`): per dataset and method the mean ± std
+//! of the test RMSE over seeds, the gain over the baseline with Welch's p-value, the median
+//! best-so-far curve, and the control table. A failed cell is counted and listed with its
+//! reason, never dropped from a row silently.
+
+use super::run::{CellResult, CellStatus, ControlResult};
+use super::spec::ExperimentSpec;
+use super::stats::{gain_percent, mean, median, std, welch};
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub name: String,
+    pub note: String,
+    pub baseline: Option<String>,
+    pub alpha: f64,
+    pub cells_done: usize,
+    pub cells_total: usize,
+    pub rows: Vec<Row>,
+    pub control: Vec<ControlRow>,
+}
+
+/// Seeds that failed, with their reasons.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Failure {
+    pub seed: u64,
+    pub reason: String,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Row {
+    pub dataset: String,
+    pub method: String,
+    /// Seeds with a test RMSE.
+    pub seeds: Vec<u64>,
+    pub test_rmse: Vec<f64>,
+    pub failed: Vec<Failure>,
+    pub mean: Option<f64>,
+    pub std: Option<f64>,
+    /// Over the baseline's mean, in % (positive: lower RMSE than the baseline).
+    pub gain_percent: Option<f64>,
+    /// Welch's two-sided p-value against the baseline.
+    pub p_value: Option<f64>,
+    pub significant: Option<bool>,
+    /// Median over seeds of the best validation RMSE so far, by trial.
+    pub median_curve: Vec<Option<f64>>,
+    /// Each seed's curve.
+    pub curves: Vec<Vec<Option<f64>>>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ControlRow {
+    pub dataset: String,
+    pub benchmark: String,
+    pub method: String,
+    pub seeds: Vec<u64>,
+    pub scores: Vec<f64>,
+    pub failed: Vec<Failure>,
+    pub mean: Option<f64>,
+    pub std: Option<f64>,
+}
+
+pub fn summarise(spec: &ExperimentSpec, cells: &[(CellResult, Option<ControlResult>)]) -> Summary {
+    let baseline = spec.baseline().map(str::to_string);
+    let mut rows = Vec::new();
+    let mut control = Vec::new();
+    for d in &spec.datasets {
+        for m in spec.methods_of(d) {
+            let here: Vec<&(CellResult, Option<ControlResult>)> = cells
+                .iter()
+                .filter(|(c, _)| c.dataset == d.name() && c.method == m.name)
+                .collect();
+            let mut row = Row {
+                dataset: d.name().to_string(),
+                method: m.name.clone(),
+                seeds: Vec::new(),
+                test_rmse: Vec::new(),
+                failed: Vec::new(),
+                mean: None,
+                std: None,
+                gain_percent: None,
+                p_value: None,
+                significant: None,
+                median_curve: Vec::new(),
+                curves: Vec::new(),
+            };
+            for (c, _) in &here {
+                match (c.status, c.test_rmse) {
+                    (CellStatus::Done, Some(r)) => {
+                        row.seeds.push(c.seed);
+                        row.test_rmse.push(r);
+                    }
+                    _ => row.failed.push(Failure {
+                        seed: c.seed,
+                        reason: c.reason.clone(),
+                    }),
+                }
+                if !c.curve.is_empty() {
+                    row.curves.push(c.curve.clone());
+                }
+            }
+            if !row.test_rmse.is_empty() {
+                row.mean = Some(mean(&row.test_rmse));
+                row.std = Some(std(&row.test_rmse));
+            }
+            row.median_curve = median_curve(&row.curves);
+            rows.push(row);
+            let mut crow = ControlRow {
+                dataset: d.name().to_string(),
+                benchmark: String::new(),
+                method: m.name.clone(),
+                seeds: Vec::new(),
+                scores: Vec::new(),
+                failed: Vec::new(),
+                mean: None,
+                std: None,
+            };
+            for (c, r) in &here {
+                let Some(r) = r else { continue };
+                crow.benchmark = r.benchmark.clone();
+                match (r.status, r.score) {
+                    (CellStatus::Done, Some(s)) => {
+                        crow.seeds.push(c.seed);
+                        crow.scores.push(s);
+                    }
+                    _ => crow.failed.push(Failure {
+                        seed: c.seed,
+                        reason: r.reason.clone(),
+                    }),
+                }
+            }
+            if !crow.scores.is_empty() {
+                crow.mean = Some(mean(&crow.scores));
+                crow.std = Some(std(&crow.scores));
+            }
+            if !crow.benchmark.is_empty() {
+                control.push(crow);
+            }
+        }
+    }
+    if let Some(b) = &baseline {
+        let base: Vec<(String, Vec<f64>, Option<f64>)> = rows
+            .iter()
+            .filter(|r| &r.method == b)
+            .map(|r| (r.dataset.clone(), r.test_rmse.clone(), r.mean))
+            .collect();
+        for row in rows.iter_mut().filter(|r| &r.method != b) {
+            let Some((_, values, Some(bm))) = base.iter().find(|(d, _, _)| *d == row.dataset)
+            else {
+                continue;
+            };
+            if let Some(m) = row.mean {
+                row.gain_percent = Some(gain_percent(*bm, m));
+            }
+            if let Some(w) = welch(values, &row.test_rmse) {
+                row.p_value = Some(w.p);
+                row.significant = Some(w.p < spec.alpha);
+            }
+        }
+    }
+    let cells_total = spec.cells().len();
+    Summary {
+        name: spec.name.clone(),
+        note: spec.note.clone(),
+        baseline,
+        alpha: spec.alpha,
+        cells_done: cells.len(),
+        cells_total,
+        rows,
+        control,
+    }
+}
+
+/// The median over seeds at each trial, over the seeds that have reached it.
+fn median_curve(curves: &[Vec<Option<f64>>]) -> Vec<Option<f64>> {
+    let len = curves.iter().map(Vec::len).max().unwrap_or(0);
+    (0..len)
+        .map(|i| {
+            let v: Vec<f64> = curves
+                .iter()
+                .filter_map(|c| c.get(i).copied().flatten())
+                .collect();
+            (!v.is_empty()).then(|| median(&v))
+        })
+        .collect()
+}
+
+fn num(v: Option<f64>) -> String {
+    v.map_or("—".into(), |v| format!("{v:.4}"))
+}
+
+impl Row {
+    /// The best-so-far median at trial `k` (1-based), or the last one reached.
+    pub fn median_at(&self, k: usize) -> Option<f64> {
+        self.median_curve
+            .get(k.saturating_sub(1))
+            .or(self.median_curve.last())
+            .copied()
+            .flatten()
+    }
+}
+
+impl Summary {
+    pub fn markdown(&self) -> String {
+        let mut out = format!("# Experiment `{}`\n\n", self.name);
+        if !self.note.is_empty() {
+            out.push_str(&format!("{}\n\n", self.note));
+        }
+        out.push_str(&format!(
+            "{} of {} cells finished. Test RMSE of the incumbent (refitted on training and \
+             validation data), mean ± std over seeds; gain and Welch's p-value against {} \
+             (α = {}).\n\n",
+            self.cells_done,
+            self.cells_total,
+            self.baseline.as_deref().unwrap_or("no baseline"),
+            self.alpha
+        ));
+        out.push_str(
+            "| dataset | method | seeds | test RMSE | gain % | p | median best at 10 | failed |\n\
+             |---|---|---|---|---|---|---|---|\n",
+        );
+        for r in &self.rows {
+            let rmse = match (r.mean, r.std) {
+                (Some(m), Some(s)) => format!("{m:.4} ± {s:.4}"),
+                _ => "—".into(),
+            };
+            let p = match (r.p_value, r.significant) {
+                (Some(p), Some(true)) => format!("**{p:.3}**"),
+                (Some(p), _) => format!("{p:.3}"),
+                _ => "—".into(),
+            };
+            let failed = if r.failed.is_empty() {
+                String::new()
+            } else {
+                r.failed
+                    .iter()
+                    .map(|f| format!("seed {}: {}", f.seed, f.reason.replace('|', "/")))
+                    .collect::<Vec<_>>()
+                    .join("; ")
+            };
+            out.push_str(&format!(
+                "| {} | {} | {} | {rmse} | {} | {p} | {} | {failed} |\n",
+                r.dataset,
+                r.method,
+                r.seeds.len(),
+                r.gain_percent.map_or("—".into(), |g| format!("{g:+.2}")),
+                num(r.median_at(10)),
+            ));
+        }
+        if !self.control.is_empty() {
+            out.push_str(
+                "\n## Control\n\nThe tuned model with the fixed controller, scored on the true \
+                 dynamics (lower is better), mean ± std over seeds.\n\n\
+                 | dataset | benchmark | method | seeds | score | failed |\n|---|---|---|---|---|---|\n",
+            );
+            for c in &self.control {
+                let score = match (c.mean, c.std) {
+                    (Some(m), Some(s)) => format!("{m:.3} ± {s:.3}"),
+                    _ => "—".into(),
+                };
+                let failed = c
+                    .failed
+                    .iter()
+                    .map(|f| format!("seed {}: {}", f.seed, f.reason.replace('|', "/")))
+                    .collect::<Vec<_>>()
+                    .join("; ");
+                out.push_str(&format!(
+                    "| {} | {} | {} | {} | {score} | {failed} |\n",
+                    c.dataset,
+                    c.benchmark,
+                    c.method,
+                    c.seeds.len()
+                ));
+            }
+        }
+        out
+    }
+}
