@@ -198,6 +198,7 @@ fn execute(out: &Path, spec: &ExperimentSpec, common: &Common) -> Result<()> {
         started.elapsed().as_secs_f64() / 60.0,
         out.join("table.md").display()
     );
+    crate::cli::write_report(out);
     Ok(())
 }
 

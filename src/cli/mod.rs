@@ -57,6 +57,9 @@ enum Command {
     /// Experiments: datasets × methods × seeds under the paper's protocol, with tables.
     #[command(subcommand)]
     Experiment(experiment::ExperimentCommand),
+    /// A self-contained HTML report of a tuning run, a `control eval` output, an experiment or
+    /// a META directory.
+    Report(ReportArgs),
     /// Gravity and morphology variants of the robots.
     #[command(subcommand)]
     Variants(variants::VariantsCommand),
@@ -70,6 +73,38 @@ enum Command {
     /// the units of one Slurm array task (`--job-list`, `--index`).
     #[command(hide = true)]
     Worker(WorkerArgs),
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ReportArgs {
+    /// A tuning run, an experiment or a META directory, or a `control eval` .npz.
+    path: std::path::PathBuf,
+    /// Where to write the page (default: report.html in the directory).
+    #[arg(short, long)]
+    out: Option<std::path::PathBuf>,
+    /// Held-out data for a model run's RMSE table and trajectory plot.
+    #[arg(long)]
+    data: Option<std::path::PathBuf>,
+}
+
+fn report(a: ReportArgs) -> Result<()> {
+    let registry = crate::wiring::registry()?;
+    let options = mpcfolio_report::Options { data: a.data };
+    let out = mpcfolio_report::write(&a.path, &registry, &options, a.out.as_deref())?;
+    println!("report: {}", out.display());
+    Ok(())
+}
+
+/// Writes a run's `report.html` at its end; a report that cannot be drawn is a warning, never
+/// a failed run.
+pub fn write_report(dir: &std::path::Path) {
+    let written = crate::wiring::registry().and_then(|registry| {
+        mpcfolio_report::write(dir, &registry, &mpcfolio_report::Options::default(), None)
+    });
+    match written {
+        Ok(path) => println!("report: {}", path.display()),
+        Err(e) => eprintln!("warning: no report.html: {e}"),
+    }
 }
 
 #[derive(clap::Args, Debug)]
@@ -114,6 +149,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Meta(c) => meta::run(c),
         Command::Experiment(c) => experiment::run(c),
         Command::Space(c) => space::run(c),
+        Command::Report(a) => report(a),
         Command::Variants(c) => variants::run(c),
         Command::Worker(w) => worker(w),
     }

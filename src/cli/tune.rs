@@ -460,6 +460,7 @@ fn tune_control_command(a: ControlArgs) -> Result<()> {
         summary.controller_path.display(),
         a.out.display()
     );
+    crate::cli::write_report(&a.out);
     Ok(())
 }
 
@@ -575,6 +576,7 @@ fn tune_model(a: ModelArgs) -> Result<()> {
     if let Some(path) = &summary.model_path {
         println!("model saved to {}", path.display());
     }
+    crate::cli::write_report(&a.out);
     Ok(())
 }
 

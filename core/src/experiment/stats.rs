@@ -16,7 +16,11 @@ pub fn std(x: &[f64]) -> f64 {
     (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (x.len() - 1) as f64).sqrt()
 }
 
+/// NaN for no values.
 pub fn median(x: &[f64]) -> f64 {
+    if x.is_empty() {
+        return f64::NAN;
+    }
     let mut v = x.to_vec();
     v.sort_by(f64::total_cmp);
     let n = v.len();
