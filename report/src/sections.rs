@@ -56,12 +56,7 @@ fn config_table(config: &impl serde::Serialize) -> String {
         .as_object()
         .map(|m| {
             m.iter()
-                .map(|(k, v)| {
-                    vec![
-                        escape(k),
-                        escape(v.to_string().trim_matches('"')),
-                    ]
-                })
+                .map(|(k, v)| vec![escape(k), escape(v.to_string().trim_matches('"'))])
                 .collect()
         })
         .unwrap_or_default();

@@ -358,6 +358,7 @@ pub fn paper_spec(
             methods: None,
         }],
         note,
+        file: None,
     };
     spec.check()?;
     Ok(spec)

@@ -154,6 +154,15 @@ pub fn run_experiment(
     let datasets = resolve_datasets(spec)?;
     let portfolios = check_portfolios(spec, cx.default_portfolio.as_ref())?;
     let controllers = check_controls(spec, cx.registry)?;
+    for (i, m) in spec.methods.iter().enumerate() {
+        select_classes(cx.registry, &m.models).map_err(|e| {
+            Error::invalid(
+                spec.context(),
+                format!("methods[{i}].models"),
+                e.to_string(),
+            )
+        })?;
+    }
     std::fs::create_dir_all(exp).map_err(|e| Error::io(exp, e))?;
     let _lock = DirLock::acquire(exp)?;
     let manifest = open_manifest(exp, spec, &datasets)?;
@@ -302,7 +311,7 @@ fn resolve_datasets(spec: &ExperimentSpec) -> Result<Vec<(String, PathBuf)>> {
                 )
             };
             return Err(Error::invalid(
-                "experiment spec",
+                &spec.context(),
                 format!("datasets[{i}]"),
                 format!("`{}`: no dataset at {}{hint}", d.name(), path.display()),
             ));
@@ -329,7 +338,7 @@ fn check_portfolios(spec: &ExperimentSpec, default: Option<&Portfolio>) -> Resul
                 ),
                 None => {
                     return Err(Error::invalid(
-                        "experiment spec",
+                        &spec.context(),
                         format!("methods[{i}].portfolio"),
                         "this build ships no default portfolio",
                     ))
@@ -342,7 +351,7 @@ fn check_portfolios(spec: &ExperimentSpec, default: Option<&Portfolio>) -> Resul
         };
         if m.portfolio_size > p.members.len() {
             return Err(Error::invalid(
-                "experiment spec",
+                &spec.context(),
                 format!("methods[{i}].portfolio_size"),
                 format!(
                     "{} is larger than the portfolio `{}` ({} members)",

@@ -38,6 +38,9 @@ pub struct ExperimentSpec {
     /// Shown at the top of the report (e.g. what a preset shrank).
     #[serde(default, skip_serializing_if = "String::is_empty")]
     pub note: String,
+    /// The file the spec was read from, for messages.
+    #[serde(skip)]
+    pub file: Option<PathBuf>,
 }
 
 /// A dataset by name (in `data_dir`), or with its own path, seeds, iterations or methods.
@@ -179,7 +182,8 @@ impl ExperimentSpec {
         })?;
         let base = path.parent().unwrap_or(Path::new("."));
         spec.rebase(base);
-        spec.check().map_err(|e| e.in_file(path))?;
+        spec.file = Some(path.to_path_buf());
+        spec.check()?;
         Ok(spec)
     }
 
@@ -208,9 +212,17 @@ impl ExperimentSpec {
         }
     }
 
+    /// Where the spec came from, for messages.
+    pub fn context(&self) -> String {
+        self.file
+            .as_ref()
+            .map_or("experiment spec".to_string(), |f| f.display().to_string())
+    }
+
     /// Checks that need no files: names, sizes, seeds.
     pub fn check(&self) -> Result<()> {
-        let bad = |field: String, why: String| Err(Error::invalid("experiment spec", field, why));
+        let context = self.context();
+        let bad = |field: String, why: String| Err(Error::invalid(&context, field, why));
         if self.datasets.is_empty() {
             return bad("datasets".into(), "is empty".into());
         }
@@ -261,7 +273,7 @@ impl ExperimentSpec {
                 Ok(())
             } else {
                 Err(Error::invalid(
-                    "experiment spec",
+                    &context,
                     field,
                     format!(
                         "`{name}` is not a method of this spec (methods: {})",
