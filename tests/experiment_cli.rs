@@ -51,6 +51,20 @@ fn setup(dir: &Path) -> PathBuf {
     spec(dir, "")
 }
 
+/// `experiment run` of a spec into exp with two workers.
+fn run_args<'a>(spec: &'a Path, exp: &'a Path) -> Vec<&'a str> {
+    vec![
+        "experiment",
+        "run",
+        "--spec",
+        p(spec),
+        "--out",
+        p(exp),
+        "--jobs",
+        "2",
+    ]
+}
+
 fn json(path: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
@@ -66,16 +80,7 @@ fn an_experiment_runs_resumes_after_a_kill_and_reports() {
     let exp = dir.path().join("exp");
     // Killed once the first cell is done.
     let mut child = Command::new(env!("CARGO_BIN_EXE_mpcfolio"))
-        .args([
-            "experiment",
-            "run",
-            "--spec",
-            p(&spec),
-            "--out",
-            p(&exp),
-            "--jobs",
-            "2",
-        ])
+        .args(run_args(&spec, &exp))
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
         .spawn()
@@ -91,16 +96,7 @@ fn an_experiment_runs_resumes_after_a_kill_and_reports() {
     let kept_trials =
         std::fs::read(cell(&exp, "cartpole", "BO", 0).join("run/trials.jsonl")).unwrap();
 
-    let out = ok(&[
-        "experiment",
-        "run",
-        "--spec",
-        p(&spec),
-        "--out",
-        p(&exp),
-        "--jobs",
-        "2",
-    ]);
+    let out = ok(&run_args(&spec, &exp));
     assert!(
         !out.contains("cartpole / BO / seed 0: test RMSE"),
         "a finished cell ran again: {out}"
@@ -263,19 +259,7 @@ fn failed_cells_are_shown_with_their_reasons() {
     let spec = spec(dir.path(), "");
     let exp = dir.path().join("exp");
     // Every refit of an incumbent dies: the cells fail, the experiment goes on.
-    let out = mpcfolio_with_fault(
-        "abort:fit:0..",
-        &[
-            "experiment",
-            "run",
-            "--spec",
-            p(&spec),
-            "--out",
-            p(&exp),
-            "--jobs",
-            "2",
-        ],
-    );
+    let out = mpcfolio_with_fault("abort:fit:0..", &run_args(&spec, &exp));
     assert!(
         out.status.success(),
         "{}",
@@ -350,16 +334,7 @@ fn bad_experiment_inputs_are_refused_before_any_cell() {
         .replace("seeds = [0, 1, 2]", "seeds = [0, 1]");
     let f = dir.path().join("small.toml");
     std::fs::write(&f, &small).unwrap();
-    ok(&[
-        "experiment",
-        "run",
-        "--spec",
-        p(&f),
-        "--out",
-        p(&exp),
-        "--jobs",
-        "2",
-    ]);
+    ok(&run_args(&f, &exp));
     let other = dir.path().join("other.toml");
     std::fs::write(&other, small.replace("iterations = 2", "iterations = 3")).unwrap();
     user_error(

@@ -311,7 +311,7 @@ fn resolve_datasets(spec: &ExperimentSpec) -> Result<Vec<(String, PathBuf)>> {
                 )
             };
             return Err(Error::invalid(
-                &spec.context(),
+                spec.context(),
                 format!("datasets[{i}]"),
                 format!("`{}`: no dataset at {}{hint}", d.name(), path.display()),
             ));
@@ -338,7 +338,7 @@ fn check_portfolios(spec: &ExperimentSpec, default: Option<&Portfolio>) -> Resul
                 ),
                 None => {
                     return Err(Error::invalid(
-                        &spec.context(),
+                        spec.context(),
                         format!("methods[{i}].portfolio"),
                         "this build ships no default portfolio",
                     ))
@@ -351,7 +351,7 @@ fn check_portfolios(spec: &ExperimentSpec, default: Option<&Portfolio>) -> Resul
         };
         if m.portfolio_size > p.members.len() {
             return Err(Error::invalid(
-                &spec.context(),
+                spec.context(),
                 format!("methods[{i}].portfolio_size"),
                 format!(
                     "{} is larger than the portfolio `{}` ({} members)",
