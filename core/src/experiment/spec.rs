@@ -461,6 +461,19 @@ portfolio_size = 5
     }
 
     #[test]
+    fn the_example_spec_reads() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/experiments/small.toml");
+        let spec = ExperimentSpec::read(&path).unwrap();
+        assert_eq!(spec.cells().len(), 5 * 2 + 3 * 2);
+        assert!(
+            spec.control[0].controller.exists(),
+            "{:?}",
+            spec.control[0].controller
+        );
+        assert_eq!(spec.baseline(), Some("BO"));
+    }
+
+    #[test]
     fn bad_specs_name_their_field() {
         let cases = [
             (BASE.replace("seeds = [0, 1]\n", "seeds = [0]\n"), "seeds"),
