@@ -73,7 +73,9 @@ mod tests {
     /// `experiment_cli` checks the same function against a live SciPy too.
     #[test]
     fn welch_matches_scipy_fixtures() {
-        let cases: [(&[f64], &[f64], f64, f64, f64); 3] = [
+        // (a, b, t, df, p)
+        type Case = (&'static [f64], &'static [f64], f64, f64, f64);
+        let cases: [Case; 3] = [
             (
                 &[0.61, 0.59, 0.60, 0.62, 0.58],
                 &[0.58, 0.59, 0.57, 0.60, 0.59],
