@@ -33,7 +33,7 @@
 //! The fit accumulates only ΘᵀΘ, ΘᵀY (one pass, no stored design matrix); every STLSQ step
 //! works on sub-blocks of that p×p Gram matrix.
 
-use crate::linalg::{accumulate_columns, copy, least_squares, solve_spd, NormalEquations};
+use crate::linalg::{accumulate_columns, copy, solve_spd, NormalEquations, LSTSQ_RIDGE};
 use mpcfolio_core::data::{Dataset, System, Trajectory};
 use mpcfolio_core::plugin::{scratch, Model, ModelCapabilities, ModelClass};
 use mpcfolio_core::space::{ConfigSpace, FromValid, ValidConfig};
@@ -386,35 +386,68 @@ impl ModelClass for Sindy {
         let (n, m) = (system.n(), system.m());
         let p = opts.basis.len();
         let dt = system.dt;
-        let mut ne = NormalEquations::new(p, n);
         let lin = opts.basis.linear_offset();
-        for traj in train.trajectories() {
+        let row = |traj: &Trajectory, t: usize, theta: &mut [f64], y: &mut [f64]| {
             let (xs, us) = (&traj.states, &traj.controls);
-            for t in 0..traj.len().saturating_sub(1) {
-                let (x, next) = (&xs[t * n..(t + 1) * n], &xs[(t + 1) * n..(t + 2) * n]);
-                ne.push(|theta, y| {
-                    copy(&mut theta[lin..lin + n], x);
-                    copy(&mut theta[lin + n..lin + n + m], &us[t * m..(t + 1) * m]);
-                    opts.basis.eval_from_linear(theta);
-                    if opts.continuous {
-                        for i in 0..n {
-                            y[i] = (next[i] - x[i]) / dt;
-                        }
-                    } else {
-                        copy(y, next);
-                    }
-                });
+            let (x, next) = (&xs[t * n..(t + 1) * n], &xs[(t + 1) * n..(t + 2) * n]);
+            copy(&mut theta[lin..lin + n], x);
+            copy(&mut theta[lin + n..lin + n + m], &us[t * m..(t + 1) * m]);
+            opts.basis.eval_from_linear(theta);
+            if opts.continuous {
+                for i in 0..n {
+                    y[i] = (next[i] - x[i]) / dt;
+                }
+            } else {
+                copy(y, next);
             }
-        }
-        let normal = ne.finish();
-        if normal.rows == 0 {
+        };
+        let rows: usize = train
+            .trajectories()
+            .iter()
+            .map(|t| t.len().saturating_sub(1))
+            .sum();
+        if rows == 0 {
             return Err(Error::invalid(
                 "SINDy",
                 "training data",
                 "no transitions (every trajectory has a single row)",
             ));
         }
-        let coefficients = stlsq(&normal.xtx, &normal.xty, opts.threshold);
+        let coefficients = if p > rows {
+            // More terms than transitions (e.g. degree-5 cross terms on a small dataset): the
+            // p × p Gram matrix would cost N·p² to build and p³ to factor, so the design matrix
+            // is kept and each ridge solve goes through its N × N dual form.
+            let mut theta = DMatrix::zeros(rows, p);
+            let mut y = DMatrix::zeros(rows, n);
+            let (mut t_row, mut y_row) = (vec![0.0; p], vec![0.0; n]);
+            let mut r = 0;
+            for traj in train.trajectories() {
+                for t in 0..traj.len().saturating_sub(1) {
+                    t_row.fill(0.0);
+                    row(traj, t, &mut t_row, &mut y_row);
+                    for (j, v) in t_row.iter().enumerate() {
+                        theta[(r, j)] = *v;
+                    }
+                    for (i, v) in y_row.iter().enumerate() {
+                        y[(r, i)] = *v;
+                    }
+                    r += 1;
+                }
+            }
+            let norms: Vec<f64> = theta.column_iter().map(|c| c.norm_squared()).collect();
+            stlsq(p, n, opts.threshold, |idx, target, alpha| {
+                dual_ridge(&theta, &y, &norms, idx, target, alpha)
+            })
+        } else {
+            let mut ne = NormalEquations::new(p, n);
+            for traj in train.trajectories() {
+                for t in 0..traj.len().saturating_sub(1) {
+                    ne.push(|theta, y| row(traj, t, theta, y));
+                }
+            }
+            let normal = ne.finish();
+            stlsq_gram(&normal.xtx, &normal.xty, opts.threshold)
+        };
         Ok(Box::new(SindyModel::new(
             system.clone(),
             opts,
@@ -464,15 +497,16 @@ fn input_names(system: &System) -> Vec<&str> {
         .collect()
 }
 
-/// pysindy's STLSQ on normal equations: G = ΘᵀΘ (p×p), C = ΘᵀY (p×n). Returns Ξ (n×p).
-fn stlsq(g: &DMatrix<f64>, c: &DMatrix<f64>, threshold: f64) -> DMatrix<f64> {
-    let (p, n) = (g.nrows(), c.ncols());
+/// pysindy's STLSQ for p terms and n outputs. `ridge(support, target, α)` solves
+/// (Θ_Sᵀ Θ_S + αI) ξ = Θ_Sᵀ y_target in `solve_spd`'s equilibrated form (α = 0: the unbias step's
+/// least squares). Returns Ξ (n × p).
+fn stlsq(
+    p: usize,
+    n: usize,
+    threshold: f64,
+    ridge: impl Fn(&[usize], usize, f64) -> Vec<f64>,
+) -> DMatrix<f64> {
     let mut xi = DMatrix::zeros(n, p);
-    let sub = |idx: &[usize], target: usize| {
-        let gs = DMatrix::from_fn(idx.len(), idx.len(), |a, b| g[(idx[a], idx[b])]);
-        let cs = DMatrix::from_fn(idx.len(), 1, |a, _| c[(idx[a], target)]);
-        (gs, cs)
-    };
     for target in 0..n {
         let mut support: Vec<usize> = (0..p).collect();
         let mut coef = vec![0.0; p];
@@ -482,13 +516,12 @@ fn stlsq(g: &DMatrix<f64>, c: &DMatrix<f64>, threshold: f64) -> DMatrix<f64> {
             if support.is_empty() {
                 break;
             }
-            let (gs, cs) = sub(&support, target);
-            let w = solve_spd(&gs, &cs, STLSQ_ALPHA);
+            let w = ridge(&support, target, STLSQ_ALPHA);
             coef.fill(0.0);
             let mut kept = Vec::with_capacity(support.len());
             for (a, &j) in support.iter().enumerate() {
-                if w[(a, 0)].abs() >= threshold {
-                    coef[j] = w[(a, 0)];
+                if w[a].abs() >= threshold {
+                    coef[j] = w[a];
                     kept.push(j);
                 }
             }
@@ -501,14 +534,87 @@ fn stlsq(g: &DMatrix<f64>, c: &DMatrix<f64>, threshold: f64) -> DMatrix<f64> {
         // Unbias: plain least squares on the final support.
         let support: Vec<usize> = (0..p).filter(|&j| coef[j].abs() > SUPPORT_EPS).collect();
         if !support.is_empty() {
-            let (gs, cs) = sub(&support, target);
-            let w = least_squares(&gs, &cs);
+            let w = ridge(&support, target, 0.0);
             for (a, &j) in support.iter().enumerate() {
-                xi[(target, j)] = w[(a, 0)];
+                xi[(target, j)] = w[a];
             }
         }
     }
     xi
+}
+
+/// STLSQ on normal equations: G = ΘᵀΘ (p×p), C = ΘᵀY (p×n); each step solves on sub-blocks.
+fn stlsq_gram(g: &DMatrix<f64>, c: &DMatrix<f64>, threshold: f64) -> DMatrix<f64> {
+    stlsq(g.nrows(), c.ncols(), threshold, |idx, target, alpha| {
+        let gs = DMatrix::from_fn(idx.len(), idx.len(), |a, b| g[(idx[a], idx[b])]);
+        let cs = DMatrix::from_fn(idx.len(), 1, |a, _| c[(idx[a], target)]);
+        solve_spd(&gs, &cs, alpha)
+            .column(0)
+            .iter()
+            .copied()
+            .collect()
+    })
+}
+
+/// `solve_spd`'s ridge solve from the design matrix Θ (N × p) instead of its Gram matrix.
+/// With D = diag(G_jj + α)^(-1/2) and Z = Θ_S D, `solve_spd` solves (ZᵀZ + R) w' = Zᵀy with
+/// R = αD² + λI and returns w = D w'. By the push-through identity
+/// (ZᵀZ + R)⁻¹Zᵀ = R⁻¹Zᵀ(ZR⁻¹Zᵀ + I)⁻¹, w_j = c_j θ_jᵀ a with c_j = D_j²/r_j and
+/// (Σ_j c_j θ_j θ_jᵀ + I) a = y: an N × N system. A support no larger than N is solved on its
+/// own Gram matrix as before.
+fn dual_ridge(
+    theta: &DMatrix<f64>,
+    y: &DMatrix<f64>,
+    norms: &[f64],
+    idx: &[usize],
+    target: usize,
+    alpha: f64,
+) -> Vec<f64> {
+    let rows = theta.nrows();
+    let target_y = DMatrix::from_iterator(rows, 1, y.column(target).iter().copied());
+    if idx.len() <= rows {
+        let ts = theta.select_columns(idx);
+        let g = ts.transpose() * &ts;
+        let c = ts.transpose() * &target_y;
+        return solve_spd(&g, &c, alpha).column(0).iter().copied().collect();
+    }
+    let mut lambda = LSTSQ_RIDGE;
+    loop {
+        let weights: Vec<f64> = idx
+            .iter()
+            .map(|&j| {
+                let v = norms[j] + alpha;
+                let d2 = if v > 0.0 && v.is_finite() {
+                    1.0 / v
+                } else {
+                    0.0
+                };
+                d2 / (alpha * d2 + lambda)
+            })
+            .collect();
+        let a = DMatrix::from_fn(rows, idx.len(), |i, k| {
+            theta[(i, idx[k])] * weights[k].sqrt()
+        });
+        let mut k = &a * a.transpose();
+        for i in 0..rows {
+            k[(i, i)] += 1.0;
+        }
+        if let Some(chol) = k.cholesky() {
+            let dual = chol.solve(&target_y);
+            let w: Vec<f64> = idx
+                .iter()
+                .zip(&weights)
+                .map(|(&j, c)| c * theta.column(j).dot(&dual.column(0)))
+                .collect();
+            if w.iter().all(|v| v.is_finite()) {
+                return w;
+            }
+        }
+        if lambda > 1.0 {
+            return vec![0.0; idx.len()];
+        }
+        lambda *= 100.0;
+    }
 }
 
 // ---- the model ----

@@ -208,8 +208,8 @@ fn sindy_threshold_above_every_coefficient_drops_every_term_and_load_rejects_oth
     // entries up to 3, and a threshold of 1e6 leaves none.
     let g = DMatrix::from_row_slice(2, 2, &[2.0, 0.5, 0.5, 1.0]);
     let c = DMatrix::from_row_slice(2, 1, &[3.0, -1.0]);
-    assert!(stlsq(&g, &c, 1e-9).iter().any(|v| *v != 0.0));
-    assert!(stlsq(&g, &c, 1e6).iter().all(|v| *v == 0.0));
+    assert!(stlsq_gram(&g, &c, 1e-9).iter().any(|v| *v != 0.0));
+    assert!(stlsq_gram(&g, &c, 1e6).iter().all(|v| *v == 0.0));
     let data = cartpole(5, 30, 2);
     let model = Sindy.fit_checked(&data, &config(&[], &[]), 0).unwrap();
     let other = config(&[("poly_basis", "true")], &[("poly_degree", 2.0)]);
@@ -218,4 +218,58 @@ fn sindy_threshold_above_every_coefficient_drops_every_term_and_load_rejects_oth
         .err()
         .unwrap();
     assert!(err.to_string().contains("terms"), "{err}");
+}
+
+/// The dual ridge solve (more terms than rows) equals the Gram-matrix solve it replaces.
+#[test]
+fn dual_ridge_equals_the_gram_solve() {
+    use crate::linalg::solve_spd;
+    use nalgebra::DMatrix;
+    let (rows, p) = (9, 30);
+    let mut rng = mpcfolio_core::rng::seeded(7);
+    use rand::Rng;
+    let theta = DMatrix::from_fn(rows, p, |_, j| {
+        if j == 4 {
+            0.0 // a column that is zero throughout
+        } else {
+            rng.random_range(-2.0..2.0)
+        }
+    });
+    let y = DMatrix::from_fn(rows, 2, |_, _| rng.random_range(-1.0..1.0));
+    let norms: Vec<f64> = theta.column_iter().map(|c| c.norm_squared()).collect();
+    let g = theta.transpose() * &theta;
+    let c = theta.transpose() * &y;
+    let support: Vec<usize> = (0..p).filter(|j| j % 3 != 1).collect();
+    for alpha in [0.05, 0.0] {
+        for target in 0..2 {
+            let gs = DMatrix::from_fn(support.len(), support.len(), |a, b| {
+                g[(support[a], support[b])]
+            });
+            let cs = DMatrix::from_fn(support.len(), 1, |a, _| c[(support[a], target)]);
+            let primal: Vec<f64> = solve_spd(&gs, &cs, alpha)
+                .column(0)
+                .iter()
+                .copied()
+                .collect();
+            let dual = super::dual_ridge(&theta, &y, &norms, &support, target, alpha);
+            // The fitted values Θ_S w, which the unbias step's least squares pins down (its
+            // coefficients are those of a 1e-12 ridge), and the coefficients themselves.
+            let fit = |w: &[f64]| -> Vec<f64> {
+                (0..rows)
+                    .map(|i| support.iter().zip(w).map(|(&j, v)| theta[(i, j)] * v).sum())
+                    .collect()
+            };
+            for (a, b) in fit(&primal).iter().zip(fit(&dual)) {
+                assert!((a - b).abs() < 1e-6, "alpha {alpha}: fit {a} vs {b}");
+            }
+            if alpha > 0.0 {
+                for (a, b) in primal.iter().zip(&dual) {
+                    assert!(
+                        (a - b).abs() < 1e-9 * (1.0 + a.abs()),
+                        "alpha {alpha}: {a} vs {b}"
+                    );
+                }
+            }
+        }
+    }
 }
