@@ -344,6 +344,56 @@ struct Options {
     basis: Basis,
 }
 
+/// Terms of the library `Basis::new` builds, counted without building it.
+pub(crate) fn term_count(
+    inputs: usize,
+    constant: bool,
+    poly: PolyOption,
+    trig: Option<u32>,
+) -> u128 {
+    let q = inputs as u128;
+    let binomial = |n: u128, k: u128| (1..=k).fold(1u128, |acc, i| acc * (n + 1 - i) / i);
+    let mut count = u128::from(constant) + q + trig.map_or(0, |f| 2 * q * u128::from(f));
+    if let Some((degree, cross)) = poly {
+        for d in 2..=u128::from(degree) {
+            count += if cross { binomial(q + d - 1, d) } else { q };
+        }
+    }
+    count
+}
+
+/// The most memory one fit may take: a library beyond it (degree-8 cross terms over 24
+/// inputs have 10.5 million terms) is a failed trial at once, not a worker the kernel kills.
+const MAX_FIT_BYTES: u128 = 4 << 30;
+
+fn check_library_size(system: &System, config: &ValidConfig, rows: usize) -> Result<()> {
+    let h = SindyHyperparameters::from_configuration(config)?;
+    let (poly, trig) = basis_options(h.poly_degree, h.poly_cross_terms, h.trig_freq);
+    let p = term_count(system.n() + system.m(), true, poly, trig);
+    let rows = rows as u128;
+    // The design matrix and a scaled copy (dual form), or the Gram matrix, a sub-block and
+    // its factor; about 100 bytes per term for the library itself.
+    let bytes = 100 * p
+        + if p > rows {
+            2 * 8 * rows * p
+        } else {
+            3 * 8 * p * p
+        };
+    if bytes > MAX_FIT_BYTES {
+        return Err(Error::invalid(
+            "SINDy",
+            "library",
+            format!(
+                "{p} terms on {rows} transitions need about {:.1} GB, more than the {} GB one \
+                 fit may use: lower poly_degree or trig_freq, or turn poly_cross_terms off",
+                bytes as f64 / f64::from(1u32 << 30),
+                MAX_FIT_BYTES >> 30
+            ),
+        ));
+    }
+    Ok(())
+}
+
 fn options(system: &System, config: &ValidConfig) -> Result<Options> {
     let h = SindyHyperparameters::from_configuration(config)?;
     let (poly, trig) = basis_options(h.poly_degree, h.poly_cross_terms, h.trig_freq);
@@ -382,8 +432,14 @@ impl ModelClass for Sindy {
 
     fn fit(&self, train: &Dataset, config: &ValidConfig, _seed: u64) -> Result<Box<dyn Model>> {
         let system = train.system();
-        let opts = options(system, config)?;
         let (n, m) = (system.n(), system.m());
+        let transitions: usize = train
+            .trajectories()
+            .iter()
+            .map(|t| t.len().saturating_sub(1))
+            .sum();
+        check_library_size(system, config, transitions)?;
+        let opts = options(system, config)?;
         let p = opts.basis.len();
         let dt = system.dt;
         let lin = opts.basis.linear_offset();

@@ -273,3 +273,35 @@ fn dual_ridge_equals_the_gram_solve() {
         }
     }
 }
+
+#[test]
+fn term_count_matches_the_library_and_huge_libraries_fail_at_once() {
+    for (inputs, constant, poly, trig) in [
+        (2, true, Some((3, true)), Some(1)),
+        (3, false, Some((2, false)), None),
+        (5, true, Some((5, true)), Some(2)),
+        (4, true, None, Some(3)),
+    ] {
+        let b = Basis::new(inputs, constant, poly, trig);
+        assert_eq!(term_count(inputs, constant, poly, trig), b.len() as u128);
+    }
+    assert_eq!(term_count(24, true, Some((8, true)), None), 10_518_300);
+    // Degree-8 cross terms over cart-pole's 5 inputs fit; over 24 inputs they are refused.
+    let data = cartpole(4, 30, 0);
+    let c = config(
+        &[("poly_basis", "true"), ("poly_cross_terms", "true")],
+        &[("poly_degree", 8.0)],
+    );
+    let valid = Sindy.space().check(&c).unwrap();
+    assert!(Sindy.fit(&data, &valid, 0).is_ok());
+    let names: Vec<String> = (0..24).map(|i| format!("s{i}")).collect();
+    let refs: Vec<&str> = names.iter().map(String::as_str).collect();
+    let wide = mpcfolio_core::data::System::new(&refs[..18], &refs[18..], 0.05).unwrap();
+    let err = check_library_size(&wide, &valid, 171)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("10518300 terms") && err.contains("poly_degree"),
+        "{err}"
+    );
+}
