@@ -522,7 +522,13 @@ pub fn experiment(dir: &Path) -> Result<String> {
     let mut charts = Vec::new();
     for d in &spec.datasets {
         let mut c = Chart::new(d.name(), "trial", "best validation RMSE so far");
-        for (k, m) in spec.methods_of(d).iter().enumerate() {
+        for m in spec.methods_of(d) {
+            // A method keeps its colour on every dataset.
+            let k = spec
+                .methods
+                .iter()
+                .position(|x| x.name == m.name)
+                .unwrap_or(0);
             let Some(row) = summary
                 .rows
                 .iter()
