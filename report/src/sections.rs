@@ -3,14 +3,14 @@
 use crate::html::{escape, figures, num, page, table};
 use crate::plot::{colour, heat_map, Chart, Series};
 use crate::Options;
-use mpcfolio_core::control::closed_loop::{self, Episode, Rollout, SimulatorPlant};
+use mpcfolio_core::control::closed_loop::{self, Rollout};
 use mpcfolio_core::control::controller_file::{ControllerFile, Weights};
 use mpcfolio_core::data::{read_npz, Dataset, Trajectory};
 use mpcfolio_core::experiment::run::{cell_dir, read_manifest, CellResult};
 use mpcfolio_core::experiment::summary::Summary;
 use mpcfolio_core::plugin::{Model, Registry};
 use mpcfolio_core::portfolio::{CsvOptions, FailedCells, GreedyOptions, PerformanceMatrix};
-use mpcfolio_core::tune::bo_run::read_json;
+use mpcfolio_core::tune::bo_run::{best_so_far, read_json};
 use mpcfolio_core::tune::control_tuner::{ControlIncumbent, ControlTrialRecord};
 use mpcfolio_core::tune::evaluate::rmse;
 use mpcfolio_core::tune::model_tuner::{load_model, Incumbent, ModelRunManifest, TrialRecord};
@@ -26,19 +26,6 @@ fn short(v: f64) -> String {
     } else {
         format!("{v:.4}")
     }
-}
-
-/// Best-so-far of a score sequence (`None` until the first finite score).
-fn best_so_far(scores: impl Iterator<Item = Option<f64>>) -> Vec<Option<f64>> {
-    let mut best = f64::INFINITY;
-    scores
-        .map(|s| {
-            if let Some(s) = s.filter(|s| s.is_finite()) {
-                best = best.min(s);
-            }
-            best.is_finite().then_some(best)
-        })
-        .collect()
 }
 
 /// Points of a curve indexed from trial 1.
@@ -367,22 +354,9 @@ pub fn control_run(dir: &Path, registry: &Registry) -> Result<String> {
 fn episode(path: &Path, registry: &Registry) -> Result<String> {
     let file = ControllerFile::read(path)?;
     let bench = registry.benchmark(&file.benchmark)?;
-    let sim = bench.simulator()?;
-    let system = sim.system().clone();
+    let dt = bench.simulator()?.system().dt;
     let mut built = file.build(registry, bench.clone(), path)?;
-    let task = bench.task();
-    let mut plant = SimulatorPlant::new(system.clone(), sim.session()?);
-    let mut reward = bench.step_reward()?;
-    let r = closed_loop::run(
-        &mut plant,
-        built.controller.as_mut(),
-        Episode {
-            task: &task,
-            model: built.model.as_ref(),
-            state_bounds: built.state_bounds.as_deref(),
-            reward: reward.as_deref_mut(),
-        },
-    )?;
+    let r = built.run_on(bench.as_ref(), &bench.task())?;
     let goal = match &file.cost.goal {
         Some(Weights::List(g)) => Some(g.clone()),
         _ => None,
@@ -396,7 +370,7 @@ fn episode(path: &Path, registry: &Registry) -> Result<String> {
         "<p>Score <b>{:.4}</b>: the episode {}.</p>{}",
         r.penalised_score(),
         r.termination,
-        figures(&trajectory_charts(&r, system.dt, goal.as_deref(), &bounds))
+        figures(&trajectory_charts(&r, dt, goal.as_deref(), &bounds))
     ))
 }
 

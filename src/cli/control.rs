@@ -1,9 +1,7 @@
 //! `mpcfolio control eval`: run a controller in closed loop on a benchmark's true dynamics.
 
 use clap::Subcommand;
-use mpcfolio_core::control::closed_loop::{
-    self, Episode, Rollout, SimulatorPlant, INFEASIBLE_PENALTY,
-};
+use mpcfolio_core::control::closed_loop::{Rollout, INFEASIBLE_PENALTY};
 use mpcfolio_core::control::controller_file::ControllerFile;
 use mpcfolio_core::control::Task;
 use mpcfolio_core::data::{self, Dataset, Provenance, Trajectory};
@@ -120,15 +118,7 @@ pub fn run(cmd: ControlCommand) -> Result<()> {
                 if e > 0 {
                     bench.sample_data_initial_state(&mut rng, &mut task.initial_state);
                 }
-                let mut plant = SimulatorPlant::new(system.clone(), sim.session()?);
-                let mut reward = bench.step_reward()?;
-                let episode = Episode {
-                    task: &task,
-                    model: built.model.as_ref(),
-                    state_bounds: built.state_bounds.as_deref(),
-                    reward: reward.as_deref_mut(),
-                };
-                let r = closed_loop::run(&mut plant, built.controller.as_mut(), episode)?;
+                let r = built.run_on(bench.as_ref(), &task)?;
                 rollouts.push(r);
             }
             let out = out_path;

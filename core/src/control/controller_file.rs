@@ -1,7 +1,7 @@
 //! The controller file: a model, a cost and an optimizer configuration for one benchmark —
 //! what `control eval` runs and what the control tuner writes for its incumbent.
 
-use crate::control::closed_loop::TrueDynamics;
+use crate::control::closed_loop::{self, Episode, Rollout, SimulatorPlant, TrueDynamics};
 use crate::control::cost::{Cost, GaussRegCost, QuadraticCost};
 use crate::control::rounded::Rounded;
 use crate::control::Ocp;
@@ -186,6 +186,27 @@ pub struct BuiltController {
     pub controller: Box<dyn Controller>,
     /// The task's state bounds, for the episode's feasibility.
     pub state_bounds: Option<Vec<(f64, f64)>>,
+}
+
+impl BuiltController {
+    /// One episode of `task` on the benchmark's true dynamics (its simulator, scored with its
+    /// step reward where it has one).
+    pub fn run_on(
+        &mut self,
+        benchmark: &dyn Benchmark,
+        task: &crate::control::Task,
+    ) -> Result<Rollout> {
+        let sim = benchmark.simulator()?;
+        let mut plant = SimulatorPlant::new(sim.system().clone(), sim.session()?);
+        let mut reward = benchmark.step_reward()?;
+        let episode = Episode {
+            task,
+            model: self.model.as_ref(),
+            state_bounds: self.state_bounds.as_deref(),
+            reward: reward.as_deref_mut(),
+        };
+        closed_loop::run(&mut plant, self.controller.as_mut(), episode)
+    }
 }
 
 impl ControllerFile {

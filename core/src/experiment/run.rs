@@ -12,7 +12,6 @@
 use super::spec::{CellKey, ControlTable, DatasetEntry, DatasetOverrides, ExperimentSpec};
 use super::summary::{summarise, Summary};
 use crate::bo::optimizer::{InitialDesign, Status};
-use crate::control::closed_loop::{self, Episode, SimulatorPlant};
 use crate::control::controller_file::{ControllerFile, ModelSource};
 use crate::data::{read_npz, train_validation_test, write_npz, ThreeWaySplit};
 use crate::plugin::Registry;
@@ -20,7 +19,7 @@ use crate::portfolio::warm_start::{warm_start, PortfolioSource};
 use crate::portfolio::Portfolio;
 use crate::space::Configuration;
 use crate::tune::autoselect::autoselect_space;
-use crate::tune::bo_run::{read_json, write_json};
+use crate::tune::bo_run::{best_so_far, read_json, write_json};
 use crate::tune::evaluate::{rmse, Protocol};
 use crate::tune::model_tuner::{load_model, select_classes, tune_models, ModelTuningSpec};
 use crate::tune::store::{read_records, DirLock};
@@ -607,17 +606,7 @@ fn run_cell(
             return Ok(result);
         }
     };
-    let mut best = f64::INFINITY;
-    let curve = summary
-        .trials
-        .iter()
-        .map(|t| {
-            if let Some(s) = t.score {
-                best = best.min(s);
-            }
-            best.is_finite().then_some(best)
-        })
-        .collect();
+    let curve = best_so_far(summary.trials.iter().map(|t| t.score));
     let model_rmse = load_model(registry, &run_dir, &tuning)
         .and_then(|(_, model)| rmse(model.as_ref(), &test, spec.horizon));
     let (test_rmse, per_dim, reason, status) = match model_rmse {
@@ -678,19 +667,10 @@ fn control_cell(
             .map_err(|e| Error::io(dir.join("run/model.json"), e))?;
         file.model = ModelSource::File { path: model };
         let bench = registry.benchmark(benchmark)?;
-        let sim = bench.simulator()?;
-        let system = sim.system().clone();
         let mut built = file.build(registry, bench.clone(), &table.controller)?;
-        let task = bench.task();
-        let mut plant = SimulatorPlant::new(system, sim.session()?);
-        let mut reward = bench.step_reward()?;
-        let episode = Episode {
-            task: &task,
-            model: built.model.as_ref(),
-            state_bounds: built.state_bounds.as_deref(),
-            reward: reward.as_deref_mut(),
-        };
-        Ok(closed_loop::run(&mut plant, built.controller.as_mut(), episode)?.penalised_score())
+        Ok(built
+            .run_on(bench.as_ref(), &bench.task())?
+            .penalised_score())
     })();
     match score {
         Ok(s) => {

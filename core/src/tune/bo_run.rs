@@ -317,6 +317,19 @@ pub fn best<'a, R: LoggedTrial>(records: impl Iterator<Item = &'a R>) -> Option<
         })
 }
 
+/// The best score so far after each trial, in order (`None` until the first finite score).
+pub fn best_so_far(scores: impl Iterator<Item = Option<f64>>) -> Vec<Option<f64>> {
+    let mut best = f64::INFINITY;
+    scores
+        .map(|s| {
+            if let Some(s) = s.filter(|s| s.is_finite()) {
+                best = best.min(s);
+            }
+            best.is_finite().then_some(best)
+        })
+        .collect()
+}
+
 /// Seconds of trial time spent: the sum of the finished trials' wall times.
 pub fn time_spent<'a, R: LoggedTrial + 'a>(trials: impl IntoIterator<Item = &'a R>) -> f64 {
     trials.into_iter().map(LoggedTrial::wall_s).sum()

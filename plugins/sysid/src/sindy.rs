@@ -457,11 +457,7 @@ impl ModelClass for Sindy {
                 copy(y, next);
             }
         };
-        let rows: usize = train
-            .trajectories()
-            .iter()
-            .map(|t| t.len().saturating_sub(1))
-            .sum();
+        let rows = transitions;
         if rows == 0 {
             return Err(Error::invalid(
                 "SINDy",
