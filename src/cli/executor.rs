@@ -1,6 +1,6 @@
 //! `--executor local|slurm` and its options, shared by every command that runs units of work.
 
-use crate::cli::tune::worker_pool;
+use crate::cli::tune::{worker_pool, worker_pool_sharing};
 use clap::Args;
 use mpcfolio_core::tune::slurm::{SlurmExecutor, SlurmSettings};
 use mpcfolio_core::tune::worker::Executor;
@@ -44,7 +44,7 @@ pub fn executor(
     jobs: usize,
     timeout: f64,
     args: &ExecutorArgs,
-) -> Result<Box<dyn Executor>> {
+) -> Result<Box<dyn Executor + Send>> {
     match args.executor {
         ExecutorKind::Local => Ok(Box::new(worker_pool(out, jobs, timeout)?)),
         ExecutorKind::Slurm => {
@@ -75,5 +75,39 @@ pub fn executor(
                 batch: args.slurm_batch,
             })?))
         }
+    }
+}
+
+/// The executors of an experiment's lanes: `lanes` cells at once, `jobs` workers in all, shared
+/// out evenly. Slurm runs one lane (its trials `jobs` wide): lanes would share one ledger.
+pub fn lane_executors(
+    out: &Path,
+    jobs: usize,
+    lanes: usize,
+    timeout: f64,
+    args: &ExecutorArgs,
+) -> Result<Vec<Box<dyn Executor + Send>>> {
+    if lanes == 0 || lanes > jobs.max(1) {
+        return Err(Error::invalid(
+            "--parallel-cells",
+            lanes.to_string(),
+            format!("must be between 1 and --jobs ({jobs})"),
+        ));
+    }
+    match args.executor {
+        ExecutorKind::Slurm if lanes > 1 => Err(Error::invalid(
+            "--parallel-cells",
+            lanes.to_string(),
+            "the Slurm executor runs one cell at a time, its trials --jobs wide; use 1",
+        )),
+        ExecutorKind::Slurm => Ok(vec![executor(out, jobs, timeout, args)?]),
+        ExecutorKind::Local => (0..lanes)
+            .map(|lane| {
+                // The first lanes take the remainder, so that all `jobs` workers run.
+                let own = jobs / lanes + usize::from(lane < jobs % lanes);
+                Ok(Box::new(worker_pool_sharing(out, own, jobs, timeout)?)
+                    as Box<dyn Executor + Send>)
+            })
+            .collect(),
     }
 }

@@ -2,7 +2,7 @@
 //! (run, paper, status).
 
 use clap::{Args, Subcommand, ValueEnum};
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use mpcfolio_core::experiment::run::{read_manifest, run_experiment, CellStatus, Context, Event};
 use mpcfolio_core::experiment::spec::{
     ControlTable, DatasetEntry, DatasetOverrides, ExperimentSpec, Method, MethodKind, SplitSpec,
@@ -37,6 +37,12 @@ pub struct Common {
     /// Parallel trials (worker processes, or Slurm tasks in flight).
     #[arg(long, default_value_t = 2)]
     jobs: usize,
+    /// Cells run at once, the workers shared out over them. The default for the local
+    /// executor is one cell per worker: each cell's BO is then sequential (its trials do not
+    /// depend on timing) and no worker idles while a cell refits its incumbent. Slurm runs
+    /// one cell at a time, its trials --jobs wide.
+    #[arg(long = "parallel-cells")]
+    parallel_cells: Option<usize>,
     #[command(flatten)]
     executor: crate::cli::executor::ExecutorArgs,
 }
@@ -116,11 +122,30 @@ fn absolute(p: &Path) -> Result<PathBuf> {
 fn execute(out: &Path, spec: &ExperimentSpec, common: &Common) -> Result<()> {
     let registry = crate::wiring::registry()?;
     let timeout = spec.timeout_s;
-    let mut executor = crate::cli::executor::executor(out, common.jobs, timeout, &common.executor)?;
-    let bar = ProgressBar::new(0).with_style(
+    let lanes = common
+        .parallel_cells
+        .unwrap_or(match common.executor.executor {
+            crate::cli::executor::ExecutorKind::Local => common.jobs.max(1),
+            crate::cli::executor::ExecutorKind::Slurm => 1,
+        });
+    let executors =
+        crate::cli::executor::lane_executors(out, common.jobs, lanes, timeout, &common.executor)?;
+    // One bar per lane.
+    let bars = MultiProgress::new();
+    let style =
         ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} trials, {msg} ({elapsed})")
-            .expect("template"),
-    );
+            .expect("template");
+    let lane_bars: Vec<ProgressBar> = (0..executors.len())
+        .map(|_| bars.add(ProgressBar::new(0).with_style(style.clone())))
+        .collect();
+    // Lines above the bars on a terminal; plain lines in a log.
+    let say = |line: String| {
+        if bars.is_hidden() {
+            println!("{line}");
+        } else {
+            bars.println(line).unwrap_or(());
+        }
+    };
     let started = std::time::Instant::now();
     let summary = run_experiment(
         out,
@@ -128,16 +153,18 @@ fn execute(out: &Path, spec: &ExperimentSpec, common: &Common) -> Result<()> {
         Context {
             registry: &registry,
             default_portfolio: crate::cli::tune::default_portfolio()?,
-            executor: &mut *executor,
+            lanes: executors,
         },
         &mut |e| match e {
-            Event::Note(n) => bar.println(n),
+            Event::Note(n) => say(n),
             Event::CellStarted {
+                lane,
                 index,
                 total,
                 key,
                 iterations,
             } => {
+                let bar = &lane_bars[lane];
                 bar.reset();
                 bar.set_length(iterations as u64);
                 bar.set_message("");
@@ -149,13 +176,19 @@ fn execute(out: &Path, spec: &ExperimentSpec, common: &Common) -> Result<()> {
                     key.seed
                 ));
             }
-            Event::Trial { finished, best, .. } => {
-                bar.set_position(finished as u64);
+            Event::Trial {
+                lane,
+                finished,
+                best,
+                ..
+            } => {
+                lane_bars[lane].set_position(finished as u64);
                 if let Some(b) = best {
-                    bar.set_message(format!("best {b:.6}"));
+                    lane_bars[lane].set_message(format!("best {b:.6}"));
                 }
             }
             Event::CellFinished {
+                lane,
                 key,
                 result,
                 resumed,
@@ -163,7 +196,8 @@ fn execute(out: &Path, spec: &ExperimentSpec, common: &Common) -> Result<()> {
                 if resumed {
                     return;
                 }
-                bar.finish_and_clear();
+                lane_bars[lane].set_prefix("");
+                lane_bars[lane].set_message("waiting for a cell");
                 let what = match (result.status, result.test_rmse) {
                     (CellStatus::Done, Some(r)) => format!(
                         "test RMSE {r:.6} (validation {:.6}, {})",
@@ -172,24 +206,26 @@ fn execute(out: &Path, spec: &ExperimentSpec, common: &Common) -> Result<()> {
                     ),
                     _ => format!("failed: {}", result.reason),
                 };
-                println!(
+                say(format!(
                     "{} / {} / seed {}: {what}",
                     key.dataset, key.method, key.seed
-                );
+                ));
             }
-            Event::ControlFinished { key, result } => match result.score {
-                Some(s) => println!(
+            Event::ControlFinished { key, result } => say(match result.score {
+                Some(s) => format!(
                     "{} / {} / seed {}: control score {s:.4} on {}",
                     key.dataset, key.method, key.seed, result.benchmark
                 ),
-                None => println!(
+                None => format!(
                     "{} / {} / seed {}: control failed: {}",
                     key.dataset, key.method, key.seed, result.reason
                 ),
-            },
+            }),
         },
     )?;
-    bar.finish_and_clear();
+    for bar in &lane_bars {
+        bar.finish_and_clear();
+    }
     println!();
     print!("{}", summary.markdown());
     println!(

@@ -241,6 +241,17 @@ pub(crate) fn check_workers(jobs: usize, timeout: f64) -> Result<std::time::Dura
 /// surrogates, MPPI's rollouts), so `--jobs` workers do not oversubscribe the cores; an
 /// explicit `RAYON_NUM_THREADS` is passed on unchanged.
 pub(crate) fn worker_pool(out: &std::path::Path, jobs: usize, timeout: f64) -> Result<WorkerPool> {
+    worker_pool_sharing(out, jobs, jobs, timeout)
+}
+
+/// A pool of `jobs` workers, one of several that run `all_workers` in all on this machine:
+/// the cores are shared out over all of them.
+pub(crate) fn worker_pool_sharing(
+    out: &std::path::Path,
+    jobs: usize,
+    all_workers: usize,
+    timeout: f64,
+) -> Result<WorkerPool> {
     let limit = check_workers(jobs, timeout)?;
     // Only now, with the arguments checked, is anything created.
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
@@ -254,7 +265,7 @@ pub(crate) fn worker_pool(out: &std::path::Path, jobs: usize, timeout: f64) -> R
         std::env::current_exe().map_err(|e| Error::io("mpcfolio", e))?
     };
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let threads = (cores / jobs.max(1)).max(1);
+    let threads = (cores / all_workers.max(jobs).max(1)).max(1);
     WorkerPool::new(
         jobs,
         limit,

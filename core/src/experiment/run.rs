@@ -107,17 +107,20 @@ pub struct ControlResult {
 pub enum Event<'a> {
     Note(String),
     CellStarted {
+        lane: usize,
         index: usize,
         total: usize,
         key: &'a CellKey,
         iterations: usize,
     },
     Trial {
+        lane: usize,
         finished: usize,
         total: usize,
         best: Option<f64>,
     },
     CellFinished {
+        lane: usize,
         key: &'a CellKey,
         result: &'a CellResult,
         resumed: bool,
@@ -128,11 +131,14 @@ pub enum Event<'a> {
     },
 }
 
-/// The host's part: the plugins, the shipped portfolio, and an executor for each cell's trials.
+/// The host's part: the plugins, the shipped portfolio, and the executors cells run on. Each
+/// executor is a lane: as many cells run at once as there are lanes, each cell's trials on its
+/// lane's executor. One worker per lane makes every cell's BO sequential, so its trials do
+/// not depend on timing, and keeps both workers busy through a cell's refit and its tail.
 pub struct Context<'a> {
     pub registry: &'a Registry,
     pub default_portfolio: Option<Portfolio>,
-    pub executor: &'a mut dyn Executor,
+    pub lanes: Vec<Box<dyn Executor + Send + 'a>>,
 }
 
 pub fn cell_dir(exp: &Path, key: &CellKey) -> PathBuf {
@@ -142,14 +148,35 @@ pub fn cell_dir(exp: &Path, key: &CellKey) -> PathBuf {
         .join(format!("seed-{}", key.seed))
 }
 
+/// What every lane shares while the experiment runs.
+struct Shared<'a, 'p> {
+    exp: &'a Path,
+    spec: &'a ExperimentSpec,
+    registry: &'a Registry,
+    manifest: &'a ExperimentManifest,
+    split_files: &'a SplitFiles,
+    portfolios: &'a Portfolios,
+    controllers: &'a [(ControllerFile, String)],
+    /// The host's callback; also serialises the tables' rewrites.
+    progress: std::sync::Mutex<&'p mut (dyn FnMut(Event) + Send)>,
+    total: usize,
+}
+
 /// Runs (or resumes) the experiment in `exp`; returns its summary.
 pub fn run_experiment(
     exp: &Path,
     spec: &ExperimentSpec,
     cx: Context,
-    progress: &mut dyn FnMut(Event),
+    progress: &mut (dyn FnMut(Event) + Send),
 ) -> Result<Summary> {
     spec.check()?;
+    if cx.lanes.is_empty() {
+        return Err(Error::invalid(
+            "experiment",
+            "lanes",
+            "0: at least one executor",
+        ));
+    }
     let datasets = resolve_datasets(spec)?;
     let portfolios = check_portfolios(spec, cx.default_portfolio.as_ref())?;
     let controllers = check_controls(spec, cx.registry)?;
@@ -168,54 +195,121 @@ pub fn run_experiment(
     let split_files = write_split_files(exp, &manifest)?;
 
     let cells = spec.cells();
-    let total = cells.len();
-    for (index, (key, iterations)) in cells.iter().enumerate() {
-        let dir = cell_dir(exp, key);
+    let shared = Shared {
+        exp,
+        spec,
+        registry: cx.registry,
+        manifest: &manifest,
+        split_files: &split_files,
+        portfolios: &portfolios,
+        controllers: &controllers,
+        progress: std::sync::Mutex::new(progress),
+        total: cells.len(),
+    };
+    // Lanes take the next cell in spec order; the first error stops them taking more (a
+    // cell already running finishes, and stays on disk).
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    let errors = std::sync::Mutex::new(Vec::new());
+    std::thread::scope(|scope| {
+        for (lane, mut executor) in cx.lanes.into_iter().enumerate() {
+            let (shared, cells, next, stop, errors) = (&shared, &cells, &next, &stop, &errors);
+            scope.spawn(move || loop {
+                use std::sync::atomic::Ordering::SeqCst;
+                let index = next.fetch_add(1, SeqCst);
+                if index >= cells.len() || stop.load(SeqCst) {
+                    break;
+                }
+                let (key, iterations) = &cells[index];
+                if let Err(e) = shared.cell(lane, index, key, *iterations, executor.as_mut()) {
+                    stop.store(true, SeqCst);
+                    errors.lock().expect("no lane panics holding it").push(e);
+                    break;
+                }
+            });
+        }
+    });
+    // An interruption is the reason to report when one lane saw it and another failed after.
+    let mut errors = errors.into_inner().expect("the lanes have ended");
+    if let Some(i) = errors
+        .iter()
+        .position(|e| matches!(e, Error::Interrupted { .. }))
+    {
+        return Err(errors.swap_remove(i));
+    }
+    if let Some(e) = errors.into_iter().next() {
+        return Err(e);
+    }
+    write_summary(exp, spec)
+}
+
+impl Shared<'_, '_> {
+    fn emit(&self, event: Event) {
+        let mut callback = self.progress.lock().expect("no callback panics holding it");
+        (*callback)(event)
+    }
+
+    /// One cell on one lane: its tuning run (or its finished record), then its control cells,
+    /// then the tables rewritten.
+    fn cell(
+        &self,
+        lane: usize,
+        index: usize,
+        key: &CellKey,
+        iterations: usize,
+        executor: &mut dyn Executor,
+    ) -> Result<()> {
+        let dir = cell_dir(self.exp, key);
         let cell_file = dir.join("cell.json");
-        let (tuning, test) = &split_files[&key.dataset];
+        let (tuning, test) = &self.split_files[&key.dataset];
         let result = if cell_file.exists() {
             let result: CellResult = read_json(&cell_file)?;
-            progress(Event::CellFinished {
+            self.emit(Event::CellFinished {
+                lane,
                 key,
                 result: &result,
                 resumed: true,
             });
             result
         } else {
-            progress(Event::CellStarted {
+            self.emit(Event::CellStarted {
+                lane,
                 index,
-                total,
+                total: self.total,
                 key,
-                iterations: *iterations,
+                iterations,
             });
-            let info = manifest
+            let info = self
+                .manifest
                 .datasets
                 .iter()
                 .find(|d| d.name == key.dataset)
                 .expect("resolved");
             let result = run_cell(
                 &dir,
-                spec,
+                self.spec,
                 key,
-                *iterations,
+                iterations,
                 info,
                 tuning,
                 test,
-                portfolios.get(&key.method).cloned().flatten(),
-                cx.registry,
-                &mut *cx.executor,
-                progress,
+                self.portfolios.get(&key.method).cloned().flatten(),
+                self.registry,
+                executor,
+                &mut |event| self.emit(event),
+                lane,
             )?;
             std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
             write_json(&cell_file, &result)?;
-            progress(Event::CellFinished {
+            self.emit(Event::CellFinished {
+                lane,
                 key,
                 result: &result,
                 resumed: false,
             });
             result
         };
-        for (table, controller) in spec.control.iter().zip(&controllers) {
+        for (table, controller) in self.spec.control.iter().zip(self.controllers) {
             if table.dataset != key.dataset
                 || !table
                     .methods
@@ -229,16 +323,18 @@ pub fn run_experiment(
             if file.exists() {
                 continue;
             }
-            let control = control_cell(&dir, &result, table, controller, cx.registry);
+            let control = control_cell(&dir, &result, table, controller, self.registry);
             write_json(&file, &control)?;
-            progress(Event::ControlFinished {
+            self.emit(Event::ControlFinished {
                 key,
                 result: &control,
             });
         }
-        write_summary(exp, spec)?;
+        // Under the callback's lock, so that two lanes never write the tables at once.
+        let _tables = self.progress.lock().expect("no callback panics holding it");
+        write_summary(self.exp, self.spec)?;
+        Ok(())
     }
-    write_summary(exp, spec)
 }
 
 /// Reads every finished cell and writes `results.json` and `table.md`.
@@ -518,6 +614,7 @@ fn run_cell(
     registry: &Registry,
     executor: &mut dyn Executor,
     progress: &mut dyn FnMut(Event),
+    lane: usize,
 ) -> Result<CellResult> {
     let method = spec.method(&key.method);
     let failed = |reason: String| CellResult {
@@ -584,6 +681,7 @@ fn run_cell(
         executor,
         &mut |p| {
             progress(Event::Trial {
+                lane,
                 finished: p.finished,
                 total: p.total,
                 best: p.incumbent.and_then(|b| b.score),
