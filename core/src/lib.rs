@@ -11,6 +11,7 @@ pub mod meta;
 pub mod number;
 pub mod plugin;
 pub mod rng;
+pub mod stats;
 
 pub use error::{Error, Result};
 pub mod bo;

@@ -130,6 +130,10 @@ pub struct ControlArgs {
     /// Trials of the surrogate's tuning (3-fold CV on the surrogate half).
     #[arg(long, default_value_t = 100)]
     surrogate_iters: usize,
+    /// The surrogate's tuning (and a two-stage model's) scores h-step open-loop RMSE instead
+    /// of one-step (1, the reference's).
+    #[arg(long = "surrogate-horizon", default_value_t = 1)]
+    surrogate_horizon: usize,
     /// Two-stage: trials of the model's tuning on the SysID half (default: --surrogate-iters).
     #[arg(long)]
     model_iters: Option<usize>,
@@ -140,6 +144,12 @@ pub struct ControlArgs {
     /// Initial design of the controller's BO: sobol (SMAC's size rule) or default.
     #[arg(long, default_value = "sobol", value_parser = super::names_of::<Init>())]
     init: Init,
+    /// λ of BO's objective, score + λ·progress, where progress is the time-integrated scaled
+    /// distance to the task's goal set (README: "Control tuning"). The tables show the task
+    /// score alone. 0 is the reference's objective. Default: 0.1 where the task has a goal set,
+    /// 0 for reward-scored tasks (their reward is dense already).
+    #[arg(long = "progress-weight")]
+    progress_weight: Option<f64>,
     /// Parallel evaluations (worker processes).
     #[arg(long, default_value_t = 2)]
     jobs: usize,
@@ -203,6 +213,8 @@ const MODEL_FLAGS: &[(&str, &str)] = &[
 const CONTROL_FLAGS: &[(&str, &str)] = &[
     ("iterations", "--iters"),
     ("surrogate_iterations", "--surrogate-iters"),
+    ("surrogate_horizon", "--surrogate-horizon"),
+    ("progress_weight", "--progress-weight"),
     ("model_iterations", "--model-iters"),
     ("classes", "--models"),
     ("optimizers", "--optimizers"),
@@ -319,6 +331,7 @@ fn tune_control_command(a: ControlArgs) -> Result<()> {
             .map(|c| c.name().to_string())
             .collect(),
         surrogate_iterations: a.surrogate_iters,
+        surrogate_horizon: a.surrogate_horizon,
         model_iterations: a.model_iters.unwrap_or(a.surrogate_iters),
         bootstraps: a.bootstraps,
         init,
@@ -352,6 +365,11 @@ fn tune_control_command(a: ControlArgs) -> Result<()> {
         model_portfolio: portfolio
             .map(|p| p.members.into_iter().map(|(_, c)| c).collect())
             .unwrap_or_default(),
+        progress_weight: a.progress_weight.unwrap_or(if bench.task().has_goal() {
+            mpcfolio_core::tune::control_tuner::DEFAULT_PROGRESS_WEIGHT
+        } else {
+            0.0
+        }),
     };
     let mut pool = crate::cli::executor::executor(&a.out, a.jobs, a.timeout, &a.executor)?;
     let style =

@@ -30,34 +30,51 @@ pub enum TaskScore {
 }
 
 impl TaskScore {
-    /// The score's contribution of one visited state; None for reward-scored tasks, whose
-    /// stages need the controls and the next state (`Task::score_rollout`).
-    pub fn stage(&self, x: &[f64], dt: f64) -> Option<f64> {
+    /// Whether a visited state counts against the score: outside the threshold (seconds) or
+    /// the box (steps). None for reward-scored tasks, whose stages need the controls and the
+    /// next state (`Task::score_rollout`).
+    pub fn outside(&self, x: &[f64]) -> Option<bool> {
         Some(match self {
             TaskScore::ThresholdSeconds {
                 dims,
                 goal,
                 threshold,
-            } => {
-                let outside = dims
-                    .iter()
-                    .zip(goal)
-                    .any(|(&i, g)| (x[i] - g).abs() > *threshold);
-                if outside {
-                    dt
-                } else {
-                    0.0
-                }
-            }
-            TaskScore::StepsOutsideBox { lower, upper } => {
-                let outside = x
-                    .iter()
-                    .zip(lower.iter().zip(upper))
-                    .any(|(v, (lo, hi))| v < lo || v > hi);
-                f64::from(u8::from(outside))
-            }
+            } => dims
+                .iter()
+                .zip(goal)
+                .any(|(&i, g)| (x[i] - g).abs() > *threshold),
+            TaskScore::StepsOutsideBox { lower, upper } => x
+                .iter()
+                .zip(lower.iter().zip(upper))
+                .any(|(v, (lo, hi))| v < lo || v > hi),
             TaskScore::RewardSum { .. } => return None,
         })
+    }
+
+    /// Distance of a state to the goal set, each state dimension divided by its scale (its
+    /// data range): ‖e‖₂ with e_i = (|x_i − g_i| − threshold)₊ / s_i over a threshold score's
+    /// dims, or e_i = (lo_i − x_i)₊ + (x_i − hi_i)₊ over s_i for a box. 0 exactly when the
+    /// state does not count against the score. None for reward-scored tasks (no goal set).
+    pub fn goal_distance(&self, x: &[f64], scale: &[f64]) -> Option<f64> {
+        let squared: f64 = match self {
+            TaskScore::ThresholdSeconds {
+                dims,
+                goal,
+                threshold,
+            } => dims
+                .iter()
+                .zip(goal)
+                .map(|(&i, g)| (((x[i] - g).abs() - threshold).max(0.0) / scale[i]).powi(2))
+                .sum(),
+            TaskScore::StepsOutsideBox { lower, upper } => x
+                .iter()
+                .zip(lower.iter().zip(upper))
+                .zip(scale)
+                .map(|((v, (lo, hi)), s)| (((lo - v).max(0.0) + (v - hi).max(0.0)) / s).powi(2))
+                .sum(),
+            TaskScore::RewardSum { .. } => return None,
+        };
+        Some(squared.sqrt())
     }
 
     pub fn describe(&self, state_names: &[String]) -> String {
@@ -101,13 +118,42 @@ pub struct Task {
 
 impl Task {
     /// Score of visited states x_0..x_{steps−1} (row-major, n per row): the first `steps` rows.
-    /// None for reward-scored tasks (use `score_rollout`).
+    /// The states outside are counted, then a threshold score multiplies the count by dt once,
+    /// so that 200 steps of 0.05 s score exactly 10. None for reward-scored tasks (use
+    /// `score_rollout`).
     pub fn score_states(&self, states: &[f64], n: usize, dt: f64) -> Option<f64> {
-        states
-            .chunks(n)
-            .take(self.steps)
-            .map(|x| self.score.stage(x, dt))
-            .sum()
+        let mut outside = 0usize;
+        for x in states.chunks(n).take(self.steps) {
+            outside += usize::from(self.score.outside(x)?);
+        }
+        Some(match self.score {
+            TaskScore::ThresholdSeconds { .. } => outside as f64 * dt,
+            _ => outside as f64,
+        })
+    }
+
+    /// The dense companion of the score: the time-integrated scaled distance to the goal set,
+    /// dt · Σ_{t<steps} d(x_t) with d = [`TaskScore::goal_distance`]. An episode that ended
+    /// early counts its missing steps at its last state's distance, so that among episodes
+    /// that all fail the one that came closer costs less. None for reward-scored tasks.
+    pub fn progress(&self, states: &[f64], n: usize, dt: f64, scale: &[f64]) -> Option<f64> {
+        if !self.has_goal() {
+            return None;
+        }
+        let mut total = 0.0;
+        let mut last = 0.0;
+        let mut visited = 0;
+        for x in states.chunks(n).take(self.steps) {
+            last = self.score.goal_distance(x, scale)?;
+            total += last;
+            visited += 1;
+        }
+        Some(dt * (total + last * (self.steps - visited) as f64))
+    }
+
+    /// Whether the task has a goal set for [`Task::progress`] to measure against.
+    pub fn has_goal(&self) -> bool {
+        !matches!(self.score, TaskScore::RewardSum { .. })
     }
 
     /// Score of a rollout: states x_0..x_T (T+1 rows) and controls u_0..u_{T−1}. A reward-scored
@@ -189,8 +235,54 @@ mod tests {
             lower: vec![-0.2, f64::NEG_INFINITY],
             upper: vec![0.2, 1.0],
         };
-        assert_eq!(s.stage(&[0.0, -100.0], 0.05), Some(0.0));
-        assert_eq!(s.stage(&[0.3, 0.0], 0.05), Some(1.0));
-        assert_eq!(s.stage(&[0.0, 1.5], 0.05), Some(1.0));
+        assert_eq!(s.outside(&[0.0, -100.0]), Some(false));
+        assert_eq!(s.outside(&[0.3, 0.0]), Some(true));
+        assert_eq!(s.outside(&[0.0, 1.5]), Some(true));
+        // Scaled distance outside the box: 0.1 / 0.5 in the first dimension, 0.5 / 2 in the
+        // second.
+        let d = s.goal_distance(&[0.3, 1.5], &[0.5, 2.0]).unwrap();
+        assert!((d - (0.2f64.powi(2) + 0.25f64.powi(2)).sqrt()).abs() < 1e-12);
+        assert_eq!(s.goal_distance(&[0.1, 0.0], &[0.5, 2.0]), Some(0.0));
+    }
+
+    #[test]
+    fn a_threshold_score_is_a_step_count_times_dt() {
+        let task = Task {
+            initial_state: vec![1.0],
+            steps: 200,
+            score: TaskScore::ThresholdSeconds {
+                dims: vec![0],
+                goal: vec![0.0],
+                threshold: 0.1,
+            },
+        };
+        let states = vec![1.0; 201];
+        // Summing 0.05 two hundred times gives 10.000000000000007.
+        assert_eq!(task.score_states(&states, 1, 0.05), Some(10.0));
+    }
+
+    #[test]
+    fn progress_integrates_the_scaled_distance_to_the_goal_set() {
+        let task = Task {
+            initial_state: vec![0.0, 0.0],
+            steps: 4,
+            score: TaskScore::ThresholdSeconds {
+                dims: vec![0],
+                goal: vec![1.0],
+                threshold: 0.5,
+            },
+        };
+        let scale = [2.0, 1.0];
+        // Distances (|x − 1| − 0.5)₊ / 2: 0.25, 0.0 (inside), 0.5; the episode ended after
+        // three states, so the fourth step counts the last distance again.
+        let states = [-0.0, 9.0, 1.2, 9.0, 2.5, 9.0];
+        let p = task.progress(&states, 2, 0.1, &scale).unwrap();
+        assert!((p - 0.1 * (0.25 + 0.0 + 0.5 + 0.5)).abs() < 1e-12);
+        let reward = Task {
+            score: TaskScore::RewardSum { offset: 1.0 },
+            ..task
+        };
+        assert_eq!(reward.progress(&states, 2, 0.1, &scale), None);
+        assert!(!reward.has_goal());
     }
 }

@@ -1,7 +1,6 @@
 //! Experiments: grids of datasets × methods × seeds under the paper's protocol (reference §6),
-//! their tables and statistics.
+//! and their tables (statistics in `crate::stats`).
 
 pub mod run;
 pub mod spec;
-pub mod stats;
 pub mod summary;

@@ -194,7 +194,7 @@ pub fn run_experiment(
     let manifest = open_manifest(exp, spec, &datasets)?;
     let split_files = write_split_files(exp, &manifest)?;
 
-    let cells = spec.cells();
+    let cells = longest_first(spec.cells(), &split_files);
     let shared = Shared {
         exp,
         spec,
@@ -335,6 +335,21 @@ impl Shared<'_, '_> {
         write_summary(self.exp, self.spec)?;
         Ok(())
     }
+}
+
+/// The cells in the order lanes take them: the most work first (longest-processing-time
+/// order), so that the cells still running at the end are short ones and no lane idles long
+/// while another finishes. A cell's work is estimated as its iterations times the size of its
+/// tuning file (rows × dimensions); ties keep the spec's order.
+fn longest_first(
+    mut cells: Vec<(CellKey, usize)>,
+    split_files: &SplitFiles,
+) -> Vec<(CellKey, usize)> {
+    let size = |dataset: &str| std::fs::metadata(&split_files[dataset].0).map_or(0, |m| m.len());
+    cells.sort_by_cached_key(|(key, iterations)| {
+        std::cmp::Reverse(size(&key.dataset).saturating_mul(*iterations as u64))
+    });
+    cells
 }
 
 /// Reads every finished cell and writes `results.json` and `table.md`.

@@ -5,7 +5,7 @@
 
 use super::run::{CellResult, CellStatus, ControlResult};
 use super::spec::ExperimentSpec;
-use super::stats::{gain_percent, mean, median, std, welch};
+use crate::stats::{gain_percent, mean, median, std, welch};
 use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -110,7 +110,7 @@ pub fn leave_one_out(
 }
 
 fn median(v: Vec<f64>) -> f64 {
-    crate::experiment::stats::median(&v)
+    crate::stats::median(&v)
 }
 
 #[cfg(test)]

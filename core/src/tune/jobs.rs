@@ -173,6 +173,18 @@ pub struct ControlJob {
     pub seed: u64,
     #[serde(default)]
     pub transformers: Transformers,
+    /// The dense term of the BO objective; None: the objective is the task score alone.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub progress: Option<ProgressCost>,
+}
+
+/// BO minimises score + weight · progress on each surrogate, where progress is the task's
+/// time-integrated scaled distance to its goal set (`Task::progress`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ProgressCost {
+    pub weight: f64,
+    /// Each state's scale: its range over the tuning data (1 where the data do not vary).
+    pub scale: Vec<f64>,
 }
 
 /// One closed-loop episode of a trial.
@@ -183,6 +195,9 @@ pub struct EpisodeSummary {
     /// The task score plus the penalty when infeasible; None when not finite.
     pub score: Option<f64>,
     pub task_score: Option<f64>,
+    /// `Task::progress` of the episode, when the job asked for it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub progress: Option<f64>,
     pub infeasible: bool,
     /// How the episode ended (`closed_loop::Termination` as JSON).
     pub termination: serde_json::Value,

@@ -56,6 +56,37 @@ fn bad_inputs_are_refused_before_any_trial() {
     assert!(err(&s, &data, "pair").contains("needs a linear model"));
     let e = err(&spec(2), &dataset(4), "few");
     assert!(e.contains("at least 6 trajectories"), "{e}");
+    let mut s = spec(2);
+    s.progress_weight = -0.5;
+    let e = err(&s, &data, "lambda");
+    assert!(e.contains("progress_weight") && e.contains("-0.5"), "{e}");
+}
+
+#[test]
+fn a_progress_cost_needs_a_goal_set() {
+    let data = dataset(8);
+    let reward = Task {
+        initial_state: vec![0.0, 0.0],
+        steps: 10,
+        score: TaskScore::RewardSum { offset: 10.0 },
+    };
+    let mut s = spec(2);
+    s.progress_weight = 0.1;
+    let e = progress_cost(&s, &reward, &data).unwrap_err().to_string();
+    assert!(
+        e.contains("progress_weight") && e.contains("0.1") && e.contains("no goal set"),
+        "{e}"
+    );
+    s.progress_weight = 0.0;
+    assert_eq!(progress_cost(&s, &reward, &data).unwrap(), None);
+    // Scales are the data's state ranges.
+    s.progress_weight = 0.1;
+    let di = registry().benchmark("di").unwrap().task();
+    let cost = progress_cost(&s, &di, &data).unwrap().unwrap();
+    let (ranges, _) = data.ranges();
+    for (scale, (lo, hi)) in cost.scale.iter().zip(&ranges) {
+        assert!(*scale > 0.0 && (scale - (hi - lo)).abs() < 1e-12);
+    }
 }
 
 fn all_transformers() -> Transformers {
@@ -163,6 +194,7 @@ fn transformers_extend_the_space_and_reach_the_controller_file() {
         }],
         true_dynamics: true,
         seed: 0,
+        progress: None,
         transformers: all_transformers(),
     };
     let (outcome, _) = evaluate_control(&registry, &job, &data);

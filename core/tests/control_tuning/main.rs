@@ -17,9 +17,9 @@ use mpcfolio_core::plugin::{
 use mpcfolio_core::rng::Rng;
 use mpcfolio_core::space::{ConfigSpace, Domain, Hyperparameter, ValidConfig, Value};
 use mpcfolio_core::tune::control_tuner::{
-    control_space, control_space_with, evaluate_control, sanitise_names, split_config,
-    tune_control, ControlJob, ControlTrialRecord, ControlTuningSpec, GoalRange, Init, Mode,
-    ModelPart, SurrogateRef, SurrogateSet, Transformers, GAUSS_REG, GAUSS_REG_WEIGHT,
+    control_space, control_space_with, evaluate_control, progress_cost, sanitise_names,
+    split_config, tune_control, ControlJob, ControlTrialRecord, ControlTuningSpec, GoalRange, Init,
+    Mode, ModelPart, SurrogateRef, SurrogateSet, Transformers, GAUSS_REG, GAUSS_REG_WEIGHT,
     INFEASIBLE_PENALTY, STATE_BOUNDS,
 };
 use mpcfolio_core::tune::dispatch::InProcess;
@@ -506,6 +506,8 @@ fn spec(iterations: usize) -> ControlTuningSpec {
         transformers: Default::default(),
         warm_start: Vec::new(),
         model_portfolio: Vec::new(),
+        progress_weight: 0.0,
+        surrogate_horizon: 1,
     }
 }
 

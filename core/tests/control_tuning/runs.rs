@@ -346,6 +346,7 @@ fn failing_controllers_and_fits_are_failed_trials_with_reasons() {
         }],
         true_dynamics: true,
         seed: 0,
+        progress: None,
         transformers: Default::default(),
     };
     let (outcome, measured) = evaluate_control(&registry, &job, &data);
@@ -371,4 +372,49 @@ fn failing_controllers_and_fits_are_failed_trials_with_reasons() {
     let m = measured.unwrap();
     assert_eq!(m.surrogates.len(), 1);
     assert_eq!(m.true_dynamics.unwrap().plant, "true-dynamics");
+}
+
+#[test]
+fn with_a_progress_weight_bo_minimises_score_plus_weighted_progress() {
+    let tmp = tempfile::tempdir().unwrap();
+    let registry = registry();
+    let data = dataset(8);
+    let data_path = write_data(tmp.path(), &data);
+    let dir = tmp.path().join("run");
+    let mut s = spec(6);
+    s.progress_weight = 0.5;
+    let summary = run(&dir, false, &s, &registry, &data, &data_path).unwrap();
+    let mut checked = 0;
+    for t in trials(&dir).iter().filter(|t| t.status == Status::Success) {
+        // Per surrogate: the task score plus λ·progress; the trial's objective is their
+        // median, its score the median of the task scores alone.
+        let objectives: Vec<f64> = t
+            .surrogates
+            .iter()
+            .map(|e| e.score.unwrap() + 0.5 * e.progress.unwrap())
+            .collect();
+        let median = mpcfolio_core::stats::median;
+        assert_eq!(t.objective, Some(median(&objectives)), "trial {}", t.id);
+        assert_eq!(t.score, Some(median(&t.surrogate_scores)), "trial {}", t.id);
+        // Progress is 0 only for an episode that never counts against the score.
+        for e in &t.surrogates {
+            assert!(e.progress.unwrap() >= 0.0);
+            if e.progress.unwrap() == 0.0 {
+                assert_eq!(e.task_score, Some(0.0));
+            }
+        }
+        assert!(t.true_dynamics.as_ref().unwrap().progress.is_some());
+        checked += 1;
+    }
+    assert!(checked > 0);
+    // The incumbent is the best objective; the report shows its task score.
+    let best = trials(&dir)
+        .into_iter()
+        .filter(|t| t.objective.is_some())
+        .min_by(|a, b| a.objective.unwrap().total_cmp(&b.objective.unwrap()))
+        .unwrap();
+    assert_eq!(summary.incumbent.trial, best.id);
+    assert_eq!(summary.incumbent.score, best.score.unwrap());
+    let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(report.contains("Spearman"), "{report}");
 }

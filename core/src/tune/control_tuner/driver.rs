@@ -220,6 +220,7 @@ pub fn tune_control(
         if surrogates.len() == 1 { "" } else { "s" }
     )));
 
+    let progress_term = progress_cost(spec, &bench.task(), data)?;
     let mut opt = BoOptimizer::new(space, Settings::new(spec.seed, initial_design))?;
     let fixed_name = fixed_class.as_ref().map(|c| c.name().to_string());
     let objective = ControllerObjective {
@@ -229,6 +230,7 @@ pub fn tune_control(
         fixed_model: fixed_model.as_ref(),
         fixed_class: fixed_name.as_deref(),
         surrogates: &surrogates,
+        progress: progress_term.as_ref(),
     };
     let budget = Budget {
         iterations: spec.iterations,
@@ -343,6 +345,7 @@ struct ControllerObjective<'a> {
     fixed_model: Option<&'a PathBuf>,
     fixed_class: Option<&'a str>,
     surrogates: &'a [SurrogateRef],
+    progress: Option<&'a ProgressCost>,
 }
 
 impl Objective for ControllerObjective<'_> {
@@ -359,6 +362,7 @@ impl Objective for ControllerObjective<'_> {
             true_dynamics: true,
             seed: self.spec.seed,
             transformers: self.spec.transformers.clone(),
+            progress: self.progress.cloned(),
         }))
     }
 
@@ -443,6 +447,7 @@ pub(super) fn report(
             fmt(b.and_then(|b| b.true_score))
         ));
     }
+    out.push_str(&ranking_line(trials));
     out.push_str("\nBest surrogate score so far by trial: ");
     let mut best = f64::INFINITY;
     let curve: Vec<String> = trials
@@ -455,4 +460,27 @@ pub(super) fn report(
     out.push_str(&curve.join(" "));
     out.push('\n');
     out
+}
+
+/// Spearman's ρ between the surrogate and the true-dynamics score over the trials that have
+/// both: whether the surrogate ranks controllers as the real system does.
+pub fn surrogate_ranking(trials: &[ControlTrialRecord]) -> (Option<f64>, usize) {
+    let (surrogate, truth): (Vec<f64>, Vec<f64>) = trials
+        .iter()
+        .filter_map(|t| Some((t.score?, t.true_score?)))
+        .unzip();
+    (crate::stats::spearman(&surrogate, &truth), surrogate.len())
+}
+
+fn ranking_line(trials: &[ControlTrialRecord]) -> String {
+    match surrogate_ranking(trials) {
+        (Some(rho), n) => format!(
+            "\n**Ranking**: Spearman's ρ between surrogate and true-dynamics scores over {n} \
+             trials: {rho:.3}\n"
+        ),
+        (None, n) => format!(
+            "\n**Ranking**: Spearman's ρ is undefined over {n} trials (fewer than two, or one \
+             side scored every trial the same)\n"
+        ),
+    }
 }

@@ -53,13 +53,23 @@ pub(super) fn finite(x: f64) -> Option<f64> {
     x.is_finite().then_some(x)
 }
 
-pub(super) fn summarise(plant: String, r: &Rollout) -> EpisodeSummary {
+pub(super) fn summarise(
+    plant: String,
+    r: &Rollout,
+    task: &Task,
+    dt: f64,
+    progress: Option<&ProgressCost>,
+) -> EpisodeSummary {
     let infeasible = r.termination.infeasible();
     let score = r.penalised_score();
+    let n = r.state_names.len();
     EpisodeSummary {
         plant,
         score: finite(score),
         task_score: finite(r.score),
+        progress: progress
+            .and_then(|p| task.progress(&r.states, n, dt, &p.scale))
+            .and_then(finite),
         infeasible,
         termination: serde_json::to_value(&r.termination).expect("terminations serialise"),
         steps: r.steps(),
@@ -266,7 +276,13 @@ pub fn evaluate_control(
         };
         match r {
             Ok(rollout) => {
-                let summary = summarise(name.clone(), &rollout);
+                let summary = summarise(
+                    name.clone(),
+                    &rollout,
+                    &task,
+                    system.dt,
+                    job.progress.as_ref(),
+                );
                 if i < job.surrogates.len() {
                     solve_total += rollout.solve_seconds.iter().sum::<f64>();
                     steps_total += rollout.steps();
@@ -300,7 +316,28 @@ pub fn evaluate_control(
     if let Some((status, message)) = first_failure {
         return failed(status, message, Some(measured));
     }
-    let scores: Vec<f64> = measured.surrogates.iter().filter_map(|s| s.score).collect();
+    // What BO minimises: per surrogate, the score plus the weighted progress (a job with a
+    // progress cost whose episode has none is an error, never a silent drop of the term).
+    let scores: Vec<f64> = match &job.progress {
+        None => measured.surrogates.iter().filter_map(|s| s.score).collect(),
+        Some(p) => {
+            let objective: Option<Vec<f64>> = measured
+                .surrogates
+                .iter()
+                .map(|s| Some(s.score? + p.weight * s.progress?))
+                .collect();
+            match objective {
+                Some(o) => o,
+                None => {
+                    return failed(
+                        Status::Crashed,
+                        "a surrogate episode has no finite progress for the objective".into(),
+                        Some(measured),
+                    )
+                }
+            }
+        }
+    };
     match median(&scores) {
         Some(score) => (
             Outcome::Scored {

@@ -84,7 +84,8 @@ pub const RUN_FORMAT: &str = "mpcfolio-control-tuning";
 /// Added to an episode's task score when it ends before the task's last step.
 pub use crate::control::closed_loop::INFEASIBLE_PENALTY;
 pub use crate::tune::jobs::{
-    ControlJob, ControlMeasurements, EpisodeSummary, GoalRange, SurrogateRef, Transformers,
+    ControlJob, ControlMeasurements, EpisodeSummary, GoalRange, ProgressCost, SurrogateRef,
+    Transformers,
 };
 
 /// Cross-validation folds of the surrogate's (and, two-stage, the model's) tuning.
@@ -173,7 +174,27 @@ pub struct ControlTuningSpec {
     /// space are left out of that space's design.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub model_portfolio: Vec<serde_json::Value>,
+    /// The surrogate's (and a two-stage model's) tuning scores h-step open-loop RMSE: a
+    /// controller exploits a model's multi-step errors, which one-step RMSE (h = 1, the
+    /// reference) does not see. Runs from before it was offered read 1.
+    #[serde(default = "one_step")]
+    pub surrogate_horizon: usize,
+    /// λ of the BO objective score + λ·progress (see [`DEFAULT_PROGRESS_WEIGHT`]); 0 is the
+    /// reference's objective, the task score alone. Runs from before it was offered read 0.
+    #[serde(default)]
+    pub progress_weight: f64,
 }
+
+fn one_step() -> usize {
+    1
+}
+
+/// The default λ: progress is in seconds × scaled distance, so λ = 0.1 moves a trial's
+/// objective by a tenth of a second per second spent one data range away from the goal set.
+/// That ranks controllers that all fail by how close they came (cart-pole: from ≈ 5 for one
+/// that never leaves the bottom to ≈ 1 for a near swing-up) while the threshold score, in steps
+/// of dt = 0.05 s, still decides between controllers that succeed by more than a few steps.
+pub const DEFAULT_PROGRESS_WEIGHT: f64 = 0.1;
 
 /// A warm-start member completed to a configuration of `space`: its values over the default
 /// configuration, then every hyperparameter its choices leave inactive dropped and every one
@@ -253,6 +274,10 @@ pub struct ControlTrialRecord {
     /// The median over surrogates of the (penalised) task score.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub score: Option<f64>,
+    /// What BO minimised: the median over surrogates of score + λ·progress (absent when λ is
+    /// 0: then it is `score`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub objective: Option<f64>,
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub surrogate_scores: Vec<f64>,
     /// On the true dynamics (logged, not used for selection).
@@ -277,8 +302,9 @@ impl LoggedTrial for ControlTrialRecord {
     fn status(&self) -> Status {
         self.status
     }
+    /// BO's objective (the task score when the run has no progress term).
     fn score(&self) -> Option<f64> {
-        self.score
+        self.objective.or(self.score)
     }
     fn wall_s(&self) -> f64 {
         self.wall_s

@@ -70,10 +70,65 @@ pub(super) fn check_spec(spec: &ControlTuningSpec) -> Result<()> {
     };
     positive("iterations", spec.iterations)?;
     positive("surrogate_iterations", spec.surrogate_iterations)?;
+    positive("surrogate_horizon", spec.surrogate_horizon)?;
     if spec.mode == Mode::TwoStage {
         positive("model_iterations", spec.model_iterations)?;
     }
+    if !(spec.progress_weight >= 0.0 && spec.progress_weight.is_finite()) {
+        return Err(Error::invalid(
+            CONTEXT,
+            "progress_weight",
+            format!("{}: λ must be a finite number ≥ 0", spec.progress_weight),
+        ));
+    }
     Ok(())
+}
+
+/// The progress term of a run's jobs: None when λ is 0; an error when λ > 0 and the task has
+/// no goal set to measure progress against (a reward-scored task, whose reward is dense
+/// already).
+pub fn progress_cost(
+    spec: &ControlTuningSpec,
+    task: &Task,
+    data: &Dataset,
+) -> Result<Option<ProgressCost>> {
+    if spec.progress_weight == 0.0 {
+        return Ok(None);
+    }
+    if !task.has_goal() {
+        return Err(Error::invalid(
+            CONTEXT,
+            "progress_weight",
+            format!(
+                "{}: the task of {} is scored by its reward ({}) and has no goal set for a \
+                 progress cost; use 0",
+                spec.progress_weight,
+                spec.benchmark,
+                task.score.describe(&data.system().state_names)
+            ),
+        ));
+    }
+    Ok(Some(ProgressCost {
+        weight: spec.progress_weight,
+        scale: state_ranges(data),
+    }))
+}
+
+/// Each state's range (max − min) over the data; 1 where it does not vary, so that a
+/// constant state never divides by 0.
+pub fn state_ranges(data: &Dataset) -> Vec<f64> {
+    data.ranges()
+        .0
+        .iter()
+        .map(|(lo, hi)| {
+            let range = hi - lo;
+            if range.is_finite() && range > 0.0 {
+                range
+            } else {
+                1.0
+            }
+        })
+        .collect()
 }
 
 /// The run's split of `data`: seeded 50/50 by trajectory, with the checks of the stages.

@@ -8,6 +8,7 @@ pub(super) fn model_spec(
     iterations: usize,
     seed: u64,
     portfolio: &[serde_json::Value],
+    horizon: usize,
 ) -> Result<ModelTuningSpec> {
     let space = autoselect::autoselect_space(classes)?;
     let names: Vec<String> = classes.iter().map(|c| c.name().to_string()).collect();
@@ -16,6 +17,7 @@ pub(super) fn model_spec(
         seed,
     };
     let mut spec = ModelTuningSpec::sobol(&space, &names, iterations, protocol, seed);
+    spec.horizon = horizon;
     let (fit, _) = crate::tune::model_tuner::fit_portfolio(&space, portfolio);
     if !fit.is_empty() {
         spec.portfolio = Some(format!("{} members of the model portfolio", fit.len()));
@@ -111,6 +113,7 @@ pub(super) fn surrogate_stage(
             spec.surrogate_iterations,
             spec.seed,
             &spec.model_portfolio,
+            spec.surrogate_horizon,
         )?,
         classes,
         half,
@@ -218,6 +221,7 @@ pub(super) fn sysid_model_stage(
             spec.model_iterations,
             spec.seed,
             &spec.model_portfolio,
+            spec.surrogate_horizon,
         )?,
         classes,
         half,
@@ -273,6 +277,13 @@ pub(super) fn record_of(
         ),
     };
     let m = measured.unwrap_or_default();
+    // The objective is what BO was told; the score stays the reference's task score.
+    let task_scores: Vec<f64> = m.surrogates.iter().filter_map(|s| s.score).collect();
+    let with_progress = m.surrogates.iter().any(|s| s.progress.is_some());
+    let (score, objective) = match score {
+        Some(objective) if with_progress => (median(&task_scores), Some(objective)),
+        other => (other, None),
+    };
     Ok(ControlTrialRecord {
         id: result.id,
         config: trial.config.clone(),
@@ -281,6 +292,7 @@ pub(super) fn record_of(
         optimizer: choice.optimizer,
         status,
         score,
+        objective,
         surrogate_scores: m.surrogates.iter().filter_map(|s| s.score).collect(),
         true_score: m.true_dynamics.as_ref().and_then(|t| t.score),
         mean_solve_s: (!m.surrogates.is_empty()).then_some(m.mean_solve_s),

@@ -1,5 +1,6 @@
-//! Summary statistics of an experiment's table: mean, sample standard deviation, the gain of a
-//! method over the baseline, and Welch's two-sample t-test (reference §6).
+//! Summary statistics: mean, sample standard deviation and median; an experiment table's gain
+//! of a method over the baseline and Welch's two-sample t-test (reference §6); and Spearman's
+//! rank correlation (how well a surrogate ranks controllers).
 
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
@@ -65,6 +66,44 @@ pub fn welch(a: &[f64], b: &[f64]) -> Option<Welch> {
     Some(Welch { t, df, p })
 }
 
+/// Ranks 1..n, ties given the mean of the ranks they span (SciPy's `rankdata`, "average").
+pub fn ranks(x: &[f64]) -> Vec<f64> {
+    let mut order: Vec<usize> = (0..x.len()).collect();
+    order.sort_by(|&a, &b| x[a].total_cmp(&x[b]));
+    let mut out = vec![0.0; x.len()];
+    let mut i = 0;
+    while i < order.len() {
+        let mut j = i;
+        while j + 1 < order.len() && x[order[j + 1]] == x[order[i]] {
+            j += 1;
+        }
+        let rank = (i + j) as f64 / 2.0 + 1.0;
+        for &k in &order[i..=j] {
+            out[k] = rank;
+        }
+        i = j + 1;
+    }
+    out
+}
+
+/// Spearman's ρ: Pearson's correlation of the ranks (SciPy's `spearmanr`). None for fewer than
+/// two pairs or when either side is constant (SciPy gives NaN).
+pub fn spearman(a: &[f64], b: &[f64]) -> Option<f64> {
+    assert_eq!(a.len(), b.len(), "paired samples");
+    if a.len() < 2 {
+        return None;
+    }
+    let (ra, rb) = (ranks(a), ranks(b));
+    let (ma, mb) = (mean(&ra), mean(&rb));
+    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+    for (x, y) in ra.iter().zip(&rb) {
+        sab += (x - ma) * (y - mb);
+        saa += (x - ma).powi(2);
+        sbb += (y - mb).powi(2);
+    }
+    (saa > 0.0 && sbb > 0.0).then(|| sab / (saa * sbb).sqrt())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -106,6 +145,32 @@ mod tests {
         }
         assert!(welch(&[1.0, 1.0], &[1.0, 1.0]).is_none());
         assert!(welch(&[1.0], &[1.0, 2.0]).is_none());
+    }
+
+    /// Values from SciPy 1.17's `scipy.stats.spearmanr(a, b).statistic`.
+    #[test]
+    fn spearman_matches_scipy_fixtures() {
+        type Case = (&'static [f64], &'static [f64], f64);
+        let cases: [Case; 3] = [
+            (
+                &[10.0, 10.0, 2.4, 3.1, 10.0, 2.9, 5.0],
+                &[10.0, 9.5, 2.45, 4.0, 10.0, 2.5, 3.3],
+                0.9349469900084572,
+            ),
+            (
+                &[1.0, 2.0, 3.0, 4.0, 5.0],
+                &[5.0, 6.0, 7.0, 8.0, 7.0],
+                0.8207826816681233,
+            ),
+            (&[3.0, 1.0, 2.0], &[1.0, 2.0, 3.0], -0.5),
+        ];
+        for (a, b, rho) in cases {
+            let r = spearman(a, b).unwrap();
+            assert!((r - rho).abs() < 1e-12, "{r} vs {rho}");
+        }
+        assert_eq!(ranks(&[2.0, 1.0, 2.0, 0.5]), vec![3.5, 2.0, 3.5, 1.0]);
+        assert_eq!(spearman(&[1.0, 1.0, 1.0], &[1.0, 2.0, 3.0]), None);
+        assert_eq!(spearman(&[1.0], &[1.0]), None);
     }
 
     #[test]
