@@ -89,6 +89,9 @@ pub struct Chart {
     pub series: Vec<Series>,
     /// `None`: log scale when the positive values span more than two decades.
     pub log_y: Option<bool>,
+    /// Values above it are drawn at it (the title says so): a first trial far above the
+    /// rest would otherwise flatten every curve.
+    pub y_max: Option<f64>,
     pub size: (u32, u32),
 }
 
@@ -104,12 +107,19 @@ impl Chart {
             y_label: y_label.into(),
             series: Vec::new(),
             log_y: None,
+            y_max: None,
             size: (640, 360),
         }
     }
 
     pub fn with(mut self, s: Series) -> Self {
         self.series.push(s);
+        self
+    }
+
+    /// Clips the y axis at `max` when some value lies above it.
+    pub fn clip_y(mut self, max: f64) -> Self {
+        self.y_max = Some(max);
         self
     }
 
@@ -120,11 +130,21 @@ impl Chart {
 
     /// The chart as an `<svg>` element; a chart with nothing finite to draw says so instead.
     pub fn svg(&self) -> String {
+        let clip = self.y_max.filter(|&m| {
+            m.is_finite()
+                && self
+                    .series
+                    .iter()
+                    .flat_map(|s| &s.points)
+                    .any(|p| p.1.is_finite() && p.1 > m)
+        });
+        let clipped = |y: f64| clip.map_or(y, |m| y.min(m));
         let finite: Vec<(f64, f64)> = self
             .series
             .iter()
             .flat_map(|s| s.points.iter().copied())
             .filter(|(x, y)| x.is_finite() && y.is_finite())
+            .map(|(x, y)| (x, clipped(y)))
             .collect();
         if finite.is_empty() {
             return format!(
@@ -142,12 +162,16 @@ impl Chart {
         let ty = |y: f64| if log { y.log10() } else { y };
         let (x0, x1) = pad(min_max(finite.iter().map(|p| p.0)), 0.0);
         let (y0, y1) = pad(min_max(finite.iter().map(|p| ty(p.1))), 0.05);
+        let caption = match clip {
+            Some(m) => format!("{} (y clipped at {})", self.title, tick(m)),
+            None => self.title.clone(),
+        };
         let mut out = String::new();
         {
             let root = SVGBackend::with_string(&mut out, self.size).into_drawing_area();
             let _ = root.fill(&WHITE);
             let mut chart = match ChartBuilder::on(&root)
-                .caption(&self.title, ("sans-serif", 17))
+                .caption(&caption, ("sans-serif", 17))
                 .margin(12)
                 .x_label_area_size(42)
                 .y_label_area_size(70)
@@ -161,6 +185,7 @@ impl Chart {
             } else {
                 self.y_label.clone()
             };
+
             // Trials and sizes are counts: ticks on whole numbers.
             let counts = finite.iter().all(|p| p.0.fract() == 0.0);
             let x_ticks = if counts {
@@ -187,7 +212,7 @@ impl Chart {
                     .points
                     .iter()
                     .filter(|(x, y)| x.is_finite() && y.is_finite() && (!log || *y > 0.0))
-                    .map(|&(x, y)| (x, ty(y)))
+                    .map(|&(x, y)| (x, ty(clipped(y))))
                     .collect();
                 let drawn = match s.mark {
                     Mark::Line | Mark::Dashed => chart.draw_series(LineSeries::new(pts, style)),
@@ -386,6 +411,19 @@ mod tests {
         assert!(log.contains("log scale"));
         let empty = Chart::new("t", "x", "y").svg();
         assert!(empty.contains("nothing to plot"));
+        // A first value far above the rest: clipped, and the title says where.
+        let points = vec![(1.0, 180.0), (2.0, 8.0), (3.0, 7.0)];
+        let clipped = Chart::new("w", "x", "y")
+            .with(Series::line("a", points.clone(), colour(0)))
+            .clip_y(10.0)
+            .svg();
+        assert!(clipped.contains("w (y clipped at 10)"), "{clipped}");
+        assert!(!clipped.contains(">180<") && !clipped.contains(">150<"));
+        let unclipped = Chart::new("w", "x", "y")
+            .with(Series::line("a", points, colour(0)))
+            .clip_y(500.0)
+            .svg();
+        assert!(!unclipped.contains("clipped"));
     }
 
     #[test]

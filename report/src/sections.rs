@@ -496,6 +496,17 @@ pub fn experiment(dir: &Path) -> Result<String> {
     let mut charts = Vec::new();
     for d in &spec.datasets {
         let mut c = Chart::new(d.name(), "trial", "best validation RMSE so far");
+        // The y axis from the third trial on: a first trial far above the rest (a diverging
+        // model) would flatten every curve.
+        let after_start = summary
+            .rows
+            .iter()
+            .filter(|r| r.dataset == d.name())
+            .flat_map(|r| r.curves.iter().flat_map(|c| c.iter().skip(2).flatten()))
+            .fold(f64::NEG_INFINITY, |a, &b| a.max(b));
+        if after_start.is_finite() && after_start > 0.0 {
+            c = c.clip_y(after_start * 1.25);
+        }
         for m in spec.methods_of(d) {
             // A method keeps its colour on every dataset.
             let k = spec

@@ -145,7 +145,7 @@ pub struct ControlArgs {
     #[arg(long, default_value = "sobol", value_parser = super::names_of::<Init>())]
     init: Init,
     /// λ of BO's objective, score + λ·progress, where progress is the time-integrated scaled
-    /// distance to the task's goal set (README: "Control tuning"). The tables show the task
+    /// distance to the task's goal set (README: "The objective"). The tables show the task
     /// score alone. 0 is the reference's objective. Default: 0.1 where the task has a goal set,
     /// 0 for reward-scored tasks (their reward is dense already).
     #[arg(long = "progress-weight")]
