@@ -115,6 +115,9 @@ pub struct SlurmExecutor {
     squeue_failures: u32,
     /// The shared-directory probe, until it is settled.
     probe: Option<Probe>,
+    /// Whether the probe was sent: with the first unit, so that a driver refused by the run's
+    /// lock has sent nothing.
+    probe_sent: bool,
 }
 
 struct Probe {
@@ -144,9 +147,9 @@ fn median(values: &[f64]) -> Option<f64> {
 }
 
 impl SlurmExecutor {
-    /// Checks that Slurm answers, sends the probe that must show its tasks see the run
-    /// directory (settled while the first units run), and adopts what an earlier driver of
-    /// this run left queued or running.
+    /// Checks that Slurm answers and adopts what an earlier driver of this run left queued or
+    /// running. The probe that must show its tasks see the run directory goes with the first
+    /// unit (settled while the first units run).
     pub fn new(settings: SlurmSettings) -> Result<Self> {
         commands::preflight()?;
         let slurm_dir = settings.run_dir.join("slurm");
@@ -174,9 +177,9 @@ impl SlurmExecutor {
             last_squeue: None,
             squeue_failures: 0,
             probe: None,
+            probe_sent: false,
             settings,
         };
-        executor.submit_probe()?;
         if !submissions.is_empty() {
             let live = commands::squeue(&executor.name)?;
             for s in &submissions {
@@ -636,6 +639,10 @@ impl Executor for SlurmExecutor {
     }
 
     fn submit(&mut self, job: Job) -> Result<()> {
+        if !self.probe_sent {
+            self.probe_sent = true;
+            self.submit_probe()?;
+        }
         let key = self
             .files
             .write_job(&job, self.settings.timeout.as_secs_f64())?;
