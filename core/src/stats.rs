@@ -32,7 +32,12 @@ pub fn median(x: &[f64]) -> f64 {
     }
 }
 
-/// Gain in % of `method`'s mean over `baseline`'s (lower is better, so positive is a gain).
+/// The median, or None for no values.
+pub fn try_median(x: &[f64]) -> Option<f64> {
+    (!x.is_empty()).then(|| median(x))
+}
+
+/// Gain in % `method`'s mean over `baseline`'s (lower is better, so positive is a gain).
 pub fn gain_percent(baseline: f64, method: f64) -> f64 {
     100.0 * (baseline - method) / baseline
 }

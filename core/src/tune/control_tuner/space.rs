@@ -413,16 +413,4 @@ pub fn task_goal(task: &Task, n: usize) -> Vec<f64> {
 }
 
 /// numpy's quantile 0.5 (linear): the middle value, or the mean of the middle two.
-pub fn median(values: &[f64]) -> Option<f64> {
-    if values.is_empty() {
-        return None;
-    }
-    let mut v = values.to_vec();
-    v.sort_by(f64::total_cmp);
-    let k = v.len();
-    Some(if k % 2 == 1 {
-        v[k / 2]
-    } else {
-        0.5 * (v[k / 2 - 1] + v[k / 2])
-    })
-}
+pub use crate::stats::try_median as median;

@@ -23,6 +23,7 @@ use self::commands::{FinalState, TaskState};
 use self::files::{unix_now, JobDir};
 use crate::bo::optimizer::Status;
 use crate::fsutil::write_atomic_bytes;
+use crate::stats::try_median as median;
 use crate::tune::store::JsonLog;
 use crate::tune::worker::{Executor, Job, JobResult, Outcome};
 use crate::{Error, Result};
@@ -135,15 +136,6 @@ fn is_active(state: &str) -> bool {
         state,
         "PENDING" | "RUNNING" | "CONFIGURING" | "COMPLETING" | "SUSPENDED" | "RESIZING"
     )
-}
-
-fn median(values: &[f64]) -> Option<f64> {
-    if values.is_empty() {
-        return None;
-    }
-    let mut v = values.to_vec();
-    v.sort_by(f64::total_cmp);
-    Some(v[v.len() / 2])
 }
 
 impl SlurmExecutor {
