@@ -108,6 +108,17 @@ impl TaskScore {
     }
 }
 
+/// `steps` steps of `dt` in seconds, rounded once: divided by the rate when 1/dt is a whole
+/// number (28 steps of 0.05 s are 1.4, where 28 × 0.05 is 1.4000000000000001), else multiplied.
+fn seconds(steps: usize, dt: f64) -> f64 {
+    let rate = 1.0 / dt;
+    if (rate - rate.round()).abs() < 1e-9 * rate {
+        steps as f64 / rate.round()
+    } else {
+        steps as f64 * dt
+    }
+}
+
 /// Where a closed loop starts, how long it runs and how it is scored.
 #[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct Task {
@@ -127,7 +138,7 @@ impl Task {
             outside += usize::from(self.score.outside(x)?);
         }
         Some(match self.score {
-            TaskScore::ThresholdSeconds { .. } => outside as f64 * dt,
+            TaskScore::ThresholdSeconds { .. } => seconds(outside, dt),
             _ => outside as f64,
         })
     }
@@ -259,6 +270,11 @@ mod tests {
         let states = vec![1.0; 201];
         // Summing 0.05 two hundred times gives 10.000000000000007.
         assert_eq!(task.score_states(&states, 1, 0.05), Some(10.0));
+        // 28 × 0.05 is 1.4000000000000001; 28 / 20 is 1.4.
+        let mut inside = vec![0.0; 201];
+        inside[..28].fill(1.0);
+        assert_eq!(task.score_states(&inside, 1, 0.05), Some(1.4));
+        assert_eq!(seconds(3, 0.3), 3.0 * 0.3);
     }
 
     #[test]
