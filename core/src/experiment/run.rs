@@ -206,7 +206,7 @@ pub fn run_experiment(
         progress: std::sync::Mutex::new(progress),
         total: cells.len(),
     };
-    // Lanes take the next cell in spec order; the first error stops them taking more (a
+    // Lanes take the next cell in that order; the first error stops them taking more (a
     // cell already running finishes, and stays on disk).
     let next = std::sync::atomic::AtomicUsize::new(0);
     let stop = std::sync::atomic::AtomicBool::new(false);

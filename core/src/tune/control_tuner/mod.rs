@@ -191,9 +191,10 @@ fn one_step() -> usize {
 
 /// The default λ: progress is in seconds × scaled distance, so λ = 0.1 moves a trial's
 /// objective by a tenth of a second per second spent one data range away from the goal set.
-/// That ranks controllers that all fail by how close they came (cart-pole: from ≈ 5 for one
-/// that never leaves the bottom to ≈ 1 for a near swing-up) while the threshold score, in steps
-/// of dt = 0.05 s, still decides between controllers that succeed by more than a few steps.
+/// Controllers that all fail are then ranked by how close they came, while the threshold
+/// score, in steps of dt, still decides between controllers that succeed. On cart-pole a
+/// pole left hanging has progress ≈ 1.74 (the data's angle spans 16.9 rad), so the term is
+/// weak there (BENCHMARKS.md, "A dense objective").
 pub const DEFAULT_PROGRESS_WEIGHT: f64 = 0.1;
 
 /// A warm-start member completed to a configuration of `space`: its values over the default

@@ -278,10 +278,10 @@ pub(super) fn record_of(
     };
     let m = measured.unwrap_or_default();
     // The objective is what BO was told; the score stays the reference's task score.
-    let task_scores: Vec<f64> = m.surrogates.iter().filter_map(|s| s.score).collect();
+    let surrogate_scores: Vec<f64> = m.surrogates.iter().filter_map(|s| s.score).collect();
     let with_progress = m.surrogates.iter().any(|s| s.progress.is_some());
     let (score, objective) = match score {
-        Some(objective) if with_progress => (median(&task_scores), Some(objective)),
+        Some(objective) if with_progress => (median(&surrogate_scores), Some(objective)),
         other => (other, None),
     };
     Ok(ControlTrialRecord {
@@ -293,7 +293,7 @@ pub(super) fn record_of(
         status,
         score,
         objective,
-        surrogate_scores: m.surrogates.iter().filter_map(|s| s.score).collect(),
+        surrogate_scores,
         true_score: m.true_dynamics.as_ref().and_then(|t| t.score),
         mean_solve_s: (!m.surrogates.is_empty()).then_some(m.mean_solve_s),
         surrogates: m.surrogates,
