@@ -3,7 +3,7 @@
 
 Trains AutoMPC's MLP set-up on the standardised arrays the Rust benchmark wrote (x.npy:
 inputs [x, u], y.npy: standardised state changes): Linear -> [BatchNorm1d] -> activation per
-hidden layer, a Linear output, float64, Adam, SmoothL1Loss (beta = 1), batch 64 with
+hidden layer, a Linear output, float32 (AutoMPC's; --dtype float64 for the double trainer), Adam, SmoothL1Loss (beta = 1), batch 64 with
 shuffling and the last partial batch kept, one CPU thread. Prints one JSON object per seed.
 
 Modes:
@@ -41,7 +41,7 @@ class SimpleDataset(Dataset):
         return self.x[idx], self.y[idx]
 
 
-def network(n_in, n_out, hidden, nonlin, batchnorm):
+def network(n_in, n_out, hidden, nonlin, batchnorm, dtype):
     act = {"relu": torch.nn.ReLU, "tanh": torch.nn.Tanh,
            "sigmoid": torch.nn.Sigmoid, "selu": torch.nn.SELU}[nonlin]
     layers, last = [], n_in
@@ -52,19 +52,21 @@ def network(n_in, n_out, hidden, nonlin, batchnorm):
         layers.append(act())
         last = size
     layers.append(torch.nn.Linear(last, n_out))
-    return torch.nn.Sequential(*layers).double()
+    return torch.nn.Sequential(*layers).to(dtype)
 
 
 def run(args, seed, x_np, y_np):
     torch.manual_seed(seed)
-    net = network(x_np.shape[1], y_np.shape[1], args.hidden, args.nonlin, args.batchnorm)
+    dtype = getattr(torch, args.dtype)
+    net = network(x_np.shape[1], y_np.shape[1], args.hidden, args.nonlin, args.batchnorm, dtype)
     opt = torch.optim.Adam(net.parameters(), lr=args.lr)
     lossfun = torch.nn.SmoothL1Loss()
-    x, y = torch.from_numpy(x_np), torch.from_numpy(y_np)
+    x, y = torch.from_numpy(x_np).to(dtype), torch.from_numpy(y_np).to(dtype)
     rows = x.shape[0]
     loader = None
     if args.mode == "dataloader":
-        loader = DataLoader(SimpleDataset(x_np, y_np), batch_size=args.batch, shuffle=True)
+        rows_x, rows_y = x_np.astype(args.dtype), y_np.astype(args.dtype)
+        loader = DataLoader(SimpleDataset(rows_x, rows_y), batch_size=args.batch, shuffle=True)
     net.train()
     epoch_loss, epoch_s = [], []
     start = time.perf_counter()
@@ -92,7 +94,7 @@ def run(args, seed, x_np, y_np):
     return {
         "impl": "torch", "mode": args.mode, "seed": seed, "epochs": args.epochs,
         "rows": rows, "hidden": args.hidden, "nonlin": args.nonlin,
-        "batchnorm": args.batchnorm, "lr": args.lr, "batch": args.batch,
+        "batchnorm": args.batchnorm, "lr": args.lr, "batch": args.batch, "dtype": args.dtype,
         "train_s": train_s, "samples_per_s": args.epochs * rows / train_s,
         "epoch_s": epoch_s, "epoch_loss": epoch_loss, "final_loss": final,
         "torch": torch.__version__, "threads": torch.get_num_threads(),
@@ -112,6 +114,7 @@ def main():
     p.add_argument("--batch", type=int, default=64)
     p.add_argument("--mode", default="tensor", choices=["tensor", "dataloader"])
     p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--dtype", default="float32", choices=["float32", "float64"])
     args = p.parse_args()
     args.hidden = [int(h) for h in args.hidden.split(",")]
     torch.set_num_threads(args.threads)

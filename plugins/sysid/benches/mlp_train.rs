@@ -1,17 +1,19 @@
 //! MLP training throughput, side by side with PyTorch on the CPU (bench/peers/torch_mlp.py).
 //!
-//! Both train AutoMPC's default MLP (2 × 128 relu, float64, batch 64, Adam lr 1e-3, SmoothL1)
+//! Both train AutoMPC's default MLP (2 × 128 relu, float32, batch 64, Adam lr 1e-3, SmoothL1)
 //! on the same standardised cart-pole arrays (100 trajectories × 200 steps), one thread, the
 //! same number of epochs and seeds, and report samples per second and the training loss.
 //!
 //! cargo bench -p mpcfolio-sysid --bench mlp_train -- [--epochs 20] [--seeds 0,1,2]
 //!     [--hidden 128,128] [--nonlin relu] [--batchnorm] [--lr 1e-3] [--out DIR]
 //!     [--torch-python PATH | --no-torch] [--dataloader] [--no-full | --full-epochs N]
+//!     [--double]
 //!
 //! The peer's python defaults to $TORCH_PEER_PYTHON, else the venv that
 //! scripts/setup-torch-peer.sh makes. `--dataloader` also runs AutoMPC's DataLoader loop
 //! (slow; first seed only). `--no-full` skips timing the full default fit (200 epochs, or
-//! `--full-epochs N`) and the inference timings that use its model.
+//! `--full-epochs N`) and the inference timings that use its model. `--double` trains both
+//! in float64.
 
 use mpcfolio_core::data::Dataset;
 use mpcfolio_core::plugin::{Benchmark, ModelClass};
@@ -88,6 +90,16 @@ fn main() {
     let nonlin = arg(&args, "--nonlin").unwrap_or("relu");
     let activation = Activation::parse(nonlin).expect("relu, tanh, sigmoid or selu");
     let batchnorm = flag(&args, "--batchnorm");
+    // The MLP class trains in f32; `--double` times the f64 trainer instead.
+    let precision = if flag(&args, "--double") {
+        nn::Precision::Double
+    } else {
+        nn::Precision::Single
+    };
+    let dtype = match precision {
+        nn::Precision::Single => "float32",
+        nn::Precision::Double => "float64",
+    };
     let lr: f64 = arg(&args, "--lr").unwrap_or("1e-3").parse().unwrap();
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let out = arg(&args, "--out")
@@ -122,6 +134,7 @@ fn main() {
         epochs,
         batch_size: BATCH_SIZE,
         lr,
+        precision,
     };
     let mut results: Vec<Value> = Vec::new();
     for &seed in &seeds {
@@ -136,7 +149,7 @@ fn main() {
         results.push(json!({
             "impl": "mpcfolio", "seed": seed, "epochs": epochs, "rows": rows,
             "hidden": hidden, "nonlin": nonlin, "batchnorm": batchnorm, "lr": lr,
-            "batch": BATCH_SIZE, "train_s": train_s,
+            "batch": BATCH_SIZE, "dtype": dtype, "train_s": train_s,
             "samples_per_s": (epochs * rows) as f64 / train_s,
             "epoch_loss": report.epoch_loss, "final_loss": final_loss,
         }));
@@ -166,7 +179,7 @@ fn main() {
             .args(["--data", &out.display().to_string()])
             .args(["--epochs", &epochs.to_string(), "--seeds", seeds])
             .args(["--hidden", hidden_arg, "--nonlin", nonlin, "--mode", mode])
-            .args(["--lr", &lr.to_string()])
+            .args(["--lr", &lr.to_string(), "--dtype", dtype])
             .env("OMP_NUM_THREADS", "1")
             .env("MKL_NUM_THREADS", "1");
         if batchnorm {
@@ -207,7 +220,7 @@ fn main() {
             .collect()
     };
     println!(
-        "\nMLP {hidden:?} {nonlin}{}, batch {BATCH_SIZE}, Adam lr {lr}, SmoothL1, float64, one \
+        "\nMLP {hidden:?} {nonlin}{}, batch {BATCH_SIZE}, Adam lr {lr}, SmoothL1, {dtype}, one \
          thread, {epochs} epochs, seeds {seeds:?}",
         if batchnorm { " + batchnorm" } else { "" }
     );

@@ -4,10 +4,11 @@
 //! standardised Δx = x_{t+1} − x_t, and the model predicts x_t + Δx. The MLP's model state is
 //! the observation (s = x_t); ARMLP's is `common::history_state`, the k latest states and the
 //! k−1 controls before u_t, so it predicts x_{t+1} from that history and u_t. Training is
-//! `nn::train` with the reference's fixed settings (200 epochs, batch 64, Adam, SmoothL1).
+//! `nn::train` with the reference's fixed settings (200 epochs, batch 64, Adam, SmoothL1,
+//! single precision).
 
 use crate::common::{history_state, Standardizer};
-use crate::nn::{self, Activation, Architecture, Inference, Network, TrainSettings};
+use crate::nn::{self, Activation, Architecture, Inference, Network, Precision, TrainSettings};
 use mpcfolio_core::data::{Dataset, System};
 use mpcfolio_core::plugin::{scratch, Model, ModelCapabilities, ModelClass, Transitions};
 use mpcfolio_core::space::{ConfigSpace, FromValid, ValidConfig};
@@ -216,7 +217,8 @@ impl ModelClass for MlpClass {
     fn version(&self) -> &str {
         // 2: Adam's moments in single precision, subnormals flushed, the gemm crate's kernels
         // (results differ from 1 in the last bits: matrices of 1 and 2 are not mixed).
-        "2"
+        // 3: training in single precision, as PyTorch trains (the saved layout is unchanged).
+        "3"
     }
 
     fn description(&self) -> &str {
@@ -262,6 +264,7 @@ impl ModelClass for MlpClass {
             epochs: self.epochs,
             batch_size: BATCH_SIZE,
             lr: cfg.lr,
+            precision: Precision::Single,
         };
         nn::train(&mut net, &data.x, &data.y, &settings, &mut rng);
         if !net.is_finite() {

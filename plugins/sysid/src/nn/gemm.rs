@@ -4,17 +4,27 @@
 //! fixed shapes, so it needs no row independence. Products of a few rows skip the crate,
 //! whose setup would cost more than the product.
 
+use super::scalar::Scalar;
+
 /// A strided view of a matrix: element (i, j) is `data[i * rs + j * cs]`.
-#[derive(Clone, Copy)]
-pub struct View<'a> {
-    pub data: &'a [f64],
+pub struct View<'a, T> {
+    pub data: &'a [T],
     pub rs: usize,
     pub cs: usize,
 }
 
-impl<'a> View<'a> {
+// By hand: derives would require T: Clone, which a shared view does not need.
+impl<T> Clone for View<'_, T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+
+impl<T> Copy for View<'_, T> {}
+
+impl<'a, T> View<'a, T> {
     /// Row-major with `cols` columns.
-    pub fn rows(data: &'a [f64], cols: usize) -> Self {
+    pub fn rows(data: &'a [T], cols: usize) -> Self {
         View {
             data,
             rs: cols,
@@ -23,7 +33,7 @@ impl<'a> View<'a> {
     }
 
     /// The transpose of a row-major matrix with `cols` columns.
-    pub fn transposed(data: &'a [f64], cols: usize) -> Self {
+    pub fn transposed(data: &'a [T], cols: usize) -> Self {
         View {
             data,
             rs: 1,
@@ -40,14 +50,14 @@ impl<'a> View<'a> {
 /// β = 0, C's old contents are never read. A row's result may depend on the product's shape
 /// (inference uses `infer::rows_product`, where it does not).
 #[allow(clippy::too_many_arguments)]
-pub fn gemm_train(
+pub fn gemm_train<T: Scalar>(
     m: usize,
     k: usize,
     n: usize,
-    a: View,
-    b: View,
-    beta: f64,
-    c: &mut [f64],
+    a: View<T>,
+    b: View<T>,
+    beta: T,
+    c: &mut [T],
     ldc: usize,
 ) {
     if trivial(m, k, n, a, b, beta, c, ldc) {
@@ -64,7 +74,7 @@ pub fn gemm_train(
             c.as_mut_ptr(),
             1,
             ldc as isize,
-            beta != 0.0,
+            beta != T::ZERO,
             a.data.as_ptr(),
             a.cs as isize,
             a.rs as isize,
@@ -72,7 +82,7 @@ pub fn gemm_train(
             b.cs as isize,
             b.rs as isize,
             beta,
-            1.0,
+            T::ONE,
             false,
             false,
             false,
@@ -84,14 +94,14 @@ pub fn gemm_train(
 /// Checks the operands' bounds, then does the products that need no packing (empty, k = 0,
 /// or a few rows); true when nothing is left to do.
 #[allow(clippy::too_many_arguments)]
-fn trivial(
+fn trivial<T: Scalar>(
     m: usize,
     k: usize,
     n: usize,
-    a: View,
-    b: View,
-    beta: f64,
-    c: &mut [f64],
+    a: View<T>,
+    b: View<T>,
+    beta: T,
+    c: &mut [T],
     ldc: usize,
 ) -> bool {
     if m == 0 || n == 0 {
@@ -109,7 +119,7 @@ fn trivial(
     if k == 0 {
         for row in c.chunks_mut(ldc).take(m) {
             for v in &mut row[..n] {
-                *v = if beta == 0.0 { 0.0 } else { beta * *v };
+                *v = if beta == T::ZERO { T::ZERO } else { beta * *v };
             }
         }
         return true;
@@ -124,13 +134,13 @@ multiversioned! {
     /// Without packing. When B's rows are contiguous, C's rows are built together in
     /// register blocks of 8 columns (each B element loaded once); otherwise each entry is
     /// a dot product.
-    fn small_gemm(m: usize, k: usize, n: usize, a: View, b: View, beta: f64, c: &mut [f64], ldc: usize) {
+    fn small_gemm<T: Scalar>(m: usize, k: usize, n: usize, a: View<T>, b: View<T>, beta: T, c: &mut [T], ldc: usize) {
         if b.cs == 1 {
             match m {
-                1 => row_block::<1>(k, n, a, b, beta, c, ldc),
-                2 => row_block::<2>(k, n, a, b, beta, c, ldc),
-                3 => row_block::<3>(k, n, a, b, beta, c, ldc),
-                _ => row_block::<4>(k, n, a, b, beta, c, ldc),
+                1 => row_block::<T, 1>(k, n, a, b, beta, c, ldc),
+                2 => row_block::<T, 2>(k, n, a, b, beta, c, ldc),
+                3 => row_block::<T, 3>(k, n, a, b, beta, c, ldc),
+                _ => row_block::<T, 4>(k, n, a, b, beta, c, ldc),
             }
             return;
         }
@@ -142,7 +152,7 @@ multiversioned! {
                 } else {
                     (0..k).map(|p| a.data[i * a.rs + p * a.cs] * b.data[p * b.rs + j * b.cs]).sum()
                 };
-                *v = if beta == 0.0 { s } else { s + beta * *v };
+                *v = if beta == T::ZERO { s } else { s + beta * *v };
             }
         }
     }
@@ -150,22 +160,22 @@ multiversioned! {
 
 /// C's M rows (M ≤ 4) for B with contiguous rows, 8 columns at a time held in registers.
 #[inline(always)]
-fn row_block<const M: usize>(
+fn row_block<T: Scalar, const M: usize>(
     k: usize,
     n: usize,
-    a: View,
-    b: View,
-    beta: f64,
-    c: &mut [f64],
+    a: View<T>,
+    b: View<T>,
+    beta: T,
+    c: &mut [T],
     ldc: usize,
 ) {
     const W: usize = 8;
-    let store = |v: &mut f64, s: f64| *v = if beta == 0.0 { s } else { s + beta * *v };
+    let store = |v: &mut T, s: T| *v = if beta == T::ZERO { s } else { s + beta * *v };
     let full = n / W * W;
     for j0 in (0..full).step_by(W) {
-        let mut acc = [[0.0f64; W]; M];
+        let mut acc = [[T::ZERO; W]; M];
         for p in 0..k {
-            let brow: &[f64; W] = b.data[p * b.rs + j0..][..W].try_into().expect("W columns");
+            let brow: &[T; W] = b.data[p * b.rs + j0..][..W].try_into().expect("W columns");
             for (i, acc) in acc.iter_mut().enumerate() {
                 let x = a.data[i * a.rs + p * a.cs];
                 for l in 0..W {
@@ -189,21 +199,21 @@ fn row_block<const M: usize>(
 }
 
 #[inline(always)]
-fn dot(x: &[f64], y: &[f64]) -> f64 {
-    let mut acc = [0.0; 8];
+fn dot<T: Scalar>(x: &[T], y: &[T]) -> T {
+    let mut acc = [T::ZERO; 8];
     let (xc, yc) = (x.chunks_exact(8), y.chunks_exact(8));
-    let tail: f64 = xc
+    let tail: T = xc
         .remainder()
         .iter()
         .zip(yc.remainder())
-        .map(|(a, b)| a * b)
+        .map(|(&a, &b)| a * b)
         .sum();
     for (xs, ys) in xc.zip(yc) {
         for l in 0..8 {
             acc[l] += xs[l] * ys[l];
         }
     }
-    acc.iter().sum::<f64>() + tail
+    acc.into_iter().sum::<T>() + tail
 }
 
 #[cfg(test)]
@@ -214,6 +224,40 @@ mod tests {
     fn mlp_gemm_matches_naive_product_for_every_layout() {
         for (m, k, n) in [(7, 5, 3), (3, 19, 6), (1, 4, 2)] {
             check(m, k, n);
+        }
+    }
+
+    #[test]
+    fn mlp_gemm_in_single_precision_matches_double() {
+        let (m, k, n) = (70, 37, 29);
+        let a: Vec<f64> = (0..m * k).map(|i| (i as f64 * 0.7).sin()).collect();
+        let b: Vec<f64> = (0..k * n).map(|i| (i as f64 * 0.3).cos()).collect();
+        let mut c = vec![0.0; m * n];
+        gemm_train(
+            m,
+            k,
+            n,
+            View::rows(&a, k),
+            View::rows(&b, n),
+            0.0,
+            &mut c,
+            n,
+        );
+        let to32 = |v: &[f64]| v.iter().map(|&v| v as f32).collect::<Vec<f32>>();
+        let (a32, b32) = (to32(&a), to32(&b));
+        let mut c32 = vec![1.0f32; m * n];
+        gemm_train(
+            m,
+            k,
+            n,
+            View::rows(&a32, k),
+            View::rows(&b32, n),
+            0.0,
+            &mut c32,
+            n,
+        );
+        for (x, y) in c.iter().zip(&c32) {
+            assert!((x - f64::from(*y)).abs() < 1e-5, "{x} vs {y}");
         }
     }
 

@@ -1,10 +1,13 @@
-//! A small float64 multilayer perceptron, written for the MLP and ARMLP model classes:
+//! A small multilayer perceptron, written for the MLP and ARMLP model classes:
 //! dense layers, optional batch normalisation, relu/tanh/sigmoid/selu, the Huber (SmoothL1)
 //! loss, Adam, PyTorch's default initialisation, and analytic input Jacobians for iLQR/LQR.
 //!
-//! Why not an ML framework crate: none is lean, float64 end to end, fast on one thread for
-//! tiny batches and light on dependencies at once (burn and candle bring large dependency
-//! trees and f32-first kernels, tch needs libtorch). These networks are a few dense layers
+//! Training runs in f32 as PyTorch trains AutoMPC's networks (or in f64, for checks); the
+//! saved parameters, inference and Jacobians are f64.
+//!
+//! Why not an ML framework crate: none is lean, able to train and run in f64 as well as
+//! f32, fast on one thread for tiny batches and light on dependencies at once (burn and
+//! candle bring large dependency trees, tch needs libtorch). These networks are a few dense layers
 //! of at most 256 units; their cost is a handful of small GEMMs per step (the `gemm` crate for
 //! training, `infer`'s unpacked kernels for inference), so a direct implementation with
 //! preallocated buffers beats a framework's per-operation overhead by a wide margin.
@@ -42,17 +45,44 @@ macro_rules! multiversioned {
             imp($($arg),*)
         }
     };
+    // The same for a function generic over one element type.
+    ($(#[$m:meta])* $vis:vis fn $name:ident<$t:ident: $bound:path>($($arg:ident: $ty:ty),* $(,)?) $body:block) => {
+        $(#[$m])*
+        #[allow(clippy::too_many_arguments)]
+        $vis fn $name<$t: $bound>($($arg: $ty),*) {
+            #[inline(always)]
+            #[allow(clippy::too_many_arguments)]
+            fn imp<$t: $bound>($($arg: $ty),*) $body
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx2,fma")]
+                #[allow(clippy::too_many_arguments)]
+                unsafe fn avx2<$t: $bound>($($arg: $ty),*) {
+                    imp::<$t>($($arg),*)
+                }
+                if std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma")
+                {
+                    // SAFETY: the CPU supports AVX2 and FMA, as just checked.
+                    return unsafe { avx2::<$t>($($arg),*) };
+                }
+            }
+            imp::<$t>($($arg),*)
+        }
+    };
 }
 
 pub mod gemm;
 pub mod infer;
 mod kernels;
 pub mod net;
+pub mod scalar;
 pub mod train;
 
 pub use infer::Inference;
 pub use net::{Activation, Architecture, Network};
-pub use train::{huber_loss, train, TrainReport, TrainSettings};
+pub use scalar::Scalar;
+pub use train::{huber_loss, train, Precision, TrainReport, TrainSettings};
 
 #[cfg(test)]
 mod tests;

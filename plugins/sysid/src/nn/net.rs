@@ -62,6 +62,17 @@ pub(crate) struct Layer {
     pub bn: Option<(usize, usize)>,
 }
 
+impl Layer {
+    /// The weight in a parameter vector laid out as `Network::params` (of any element type).
+    pub(crate) fn weight<'a, T>(&self, params: &'a [T]) -> &'a [T] {
+        &params[self.w..self.w + self.outputs * self.inputs]
+    }
+
+    pub(crate) fn bias<'a, T>(&self, params: &'a [T]) -> &'a [T] {
+        &params[self.b..self.b + self.outputs]
+    }
+}
+
 /// A multilayer perceptron: `hidden.len()` blocks of Linear → [BatchNorm1d] → activation,
 /// then a Linear output layer (AutoMPC's `ForwardNet`). All trainable parameters live in one
 /// flat vector so the optimiser is a single loop.
@@ -157,11 +168,11 @@ impl Network {
     }
 
     pub(crate) fn weight(&self, layer: &Layer) -> &[f64] {
-        &self.params[layer.w..layer.w + layer.outputs * layer.inputs]
+        layer.weight(&self.params)
     }
 
     pub(crate) fn bias(&self, layer: &Layer) -> &[f64] {
-        &self.params[layer.b..layer.b + layer.outputs]
+        layer.bias(&self.params)
     }
 
     /// Eval-mode batch normalisation as an affine map per channel, as PyTorch's CPU kernel

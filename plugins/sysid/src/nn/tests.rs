@@ -2,6 +2,7 @@
 
 use super::net::BN_MOMENTUM;
 use super::train::{Adam, Workspace};
+use super::Precision;
 use super::*;
 use mpcfolio_core::rng::{seeded, Rng};
 use rand_distr::{Distribution, StandardNormal};
@@ -41,25 +42,60 @@ fn mlp_backward_matches_finite_differences() {
                 }
             }
             let rows = 7;
-            let mut ws = Workspace::new(&net, rows);
+            let mut ws = Workspace::<f64>::new(&net, rows);
             ws.x.copy_from_slice(&normal(&mut rng, rows * 3, 1.5));
             // Targets far enough to put some residuals past the Huber threshold.
             ws.y.copy_from_slice(&normal(&mut rng, rows * 2, 2.0));
-            ws.loss_and_grad(&net, rows);
+            ws.loss_and_grad(&net, &net.params, rows);
             let grad = ws.grad.clone();
             let h = 1e-6;
             for (i, &analytic) in grad.iter().enumerate() {
                 let orig = net.params[i];
                 net.params[i] = orig + h;
-                let plus = ws.loss_and_grad(&net, rows);
+                let plus = ws.loss_and_grad(&net, &net.params, rows);
                 net.params[i] = orig - h;
-                let minus = ws.loss_and_grad(&net, rows);
+                let minus = ws.loss_and_grad(&net, &net.params, rows);
                 net.params[i] = orig;
                 let fd = (plus - minus) / (2.0 * h);
                 assert!(
                     (fd - analytic).abs() < 1e-7 + 1e-5 * fd.abs(),
                     "{activation:?}, batchnorm {batchnorm}: parameter {i}: backward \
                      {analytic} vs finite differences {fd}"
+                );
+            }
+        }
+    }
+}
+
+/// Training's single-precision pass computes the gradient the double one does, to f32's
+/// rounding: for every activation, with and without batch normalisation.
+#[test]
+fn mlp_single_precision_gradient_matches_double() {
+    for batchnorm in [false, true] {
+        for activation in Activation::ALL {
+            let mut rng = seeded(12);
+            let net = Network::new(&arch(activation, batchnorm), &mut rng);
+            let rows = 9;
+            let x = normal(&mut rng, rows * 3, 1.5);
+            let y = normal(&mut rng, rows * 2, 2.0);
+            let mut double = Workspace::<f64>::new(&net, rows);
+            double.x.copy_from_slice(&x);
+            double.y.copy_from_slice(&y);
+            let loss = double.loss_and_grad(&net, &net.params, rows);
+            let mut single = Workspace::<f32>::new(&net, rows);
+            let to32 = |v: &[f64]| v.iter().map(|&v| v as f32).collect::<Vec<f32>>();
+            single.x.copy_from_slice(&to32(&x));
+            single.y.copy_from_slice(&to32(&y));
+            let loss32 = single.loss_and_grad(&net, &to32(&net.params), rows);
+            assert!(
+                (loss - loss32).abs() < 1e-5 * (1.0 + loss),
+                "loss {loss} vs {loss32}"
+            );
+            let scale = double.grad.iter().fold(0.0f64, |m, g| m.max(g.abs()));
+            for (i, (&g, &g32)) in double.grad.iter().zip(&single.grad).enumerate() {
+                assert!(
+                    (g - f64::from(g32)).abs() < 1e-4 * scale,
+                    "{activation:?}, batchnorm {batchnorm}: parameter {i}: {g} vs {g32}"
                 );
             }
         }
@@ -80,6 +116,7 @@ fn mlp_network_jacobian_matches_finite_differences() {
                 epochs: 3,
                 batch_size: 8,
                 lr: 1e-2,
+                precision: Precision::Double,
             };
             train(&mut net, &x, &y, &settings, &mut rng);
             let point = normal(&mut rng, 3, 1.0);
@@ -116,10 +153,10 @@ fn mlp_training_forward_equals_inference_without_batchnorm() {
     let mut rng = seeded(5);
     let net = Network::new(&arch(Activation::Tanh, false), &mut rng);
     let rows = 9;
-    let mut ws = Workspace::new(&net, rows);
+    let mut ws = Workspace::<f64>::new(&net, rows);
     ws.x.copy_from_slice(&normal(&mut rng, rows * 3, 1.0));
     ws.y.copy_from_slice(&normal(&mut rng, rows * 2, 1.0));
-    let loss = ws.loss_and_grad(&net, rows);
+    let loss = ws.loss_and_grad(&net, &net.params, rows);
     let mut out = vec![0.0; rows * 2];
     net.predict(&ws.x, rows, &mut out);
     assert!((huber_loss(&out, &ws.y) - loss).abs() < 1e-14);
@@ -149,6 +186,7 @@ fn mlp_learns_a_smooth_function() {
         epochs: 150,
         batch_size: 64,
         lr: 1e-2,
+        precision: Precision::Single,
     };
     let report = train(&mut net, &x, &y, &settings, &mut rng);
     assert_eq!(report.epoch_loss.len(), 150);
@@ -207,9 +245,9 @@ fn mlp_batchnorm_running_statistics_follow_pytorch() {
     };
     let mut net = Network::new(&a, &mut rng);
     let rows = 5;
-    let mut ws = Workspace::new(&net, rows);
+    let mut ws = Workspace::<f64>::new(&net, rows);
     ws.x.copy_from_slice(&normal(&mut rng, rows * 2, 1.0));
-    ws.loss_and_grad(&net, rows);
+    ws.loss_and_grad(&net, &net.params, rows);
     ws.update_running_stats(&mut net, rows);
     let layer = &net.layers[0];
     for j in 0..3 {
@@ -264,6 +302,7 @@ fn mlp_network_json_round_trip_is_exact() {
         epochs: 2,
         batch_size: 8,
         lr: 1e-2,
+        precision: Precision::Double,
     };
     train(&mut net, &x, &y, &settings, &mut rng);
     let text = serde_json::to_string(&net.to_json()).unwrap();
@@ -288,6 +327,7 @@ fn mlp_batches_keep_the_last_partial_one() {
         epochs: 2,
         batch_size: 64,
         lr: 1e-3,
+        precision: Precision::Double,
     };
     // 64 + 64 + 1 rows; batch normalisation cannot use the batch of one.
     for (batchnorm, steps) in [(false, 3), (true, 2)] {

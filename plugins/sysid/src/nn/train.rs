@@ -1,19 +1,31 @@
 //! Minibatch training: shuffled batches, the Huber (SmoothL1) loss, backpropagation through
 //! dense, batch-normalisation and activation layers, and Adam. Every buffer is allocated once
-//! per fit, before the first epoch.
+//! per fit, before the first epoch. A fit runs in the precision its settings name, on a copy
+//! of the parameters in that type, and writes them back to the network (f64) at the end.
 
 use super::gemm::{gemm_train, View};
 use super::kernels::{self, AdamStep, BatchStats};
 use super::net::{Network, BN_MOMENTUM};
+use super::scalar::Scalar;
 use mpcfolio_core::rng::Rng;
 use rand::seq::SliceRandom;
 
-/// The fixed training settings (AutoMPC's: 200 epochs, batch 64, Adam at the tuned rate).
+/// The fixed training settings (AutoMPC's: 200 epochs, batch 64, Adam at the tuned rate,
+/// single precision).
 #[derive(Clone, Debug, PartialEq)]
 pub struct TrainSettings {
     pub epochs: usize,
     pub batch_size: usize,
     pub lr: f64,
+    pub precision: Precision,
+}
+
+/// The element type of training's products and activations.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Precision {
+    /// f32, as PyTorch trains: twice the SIMD width of f64 in every product.
+    Single,
+    Double,
 }
 
 /// What training reports: the mean minibatch loss of each epoch.
@@ -29,17 +41,18 @@ pub fn huber_loss(prediction: &[f64], target: &[f64]) -> f64 {
     let sum: f64 = prediction
         .iter()
         .zip(target)
-        .map(|(p, t)| huber(p - t))
+        .map(|(&p, &t)| huber(p - t))
         .sum();
     sum / prediction.len().max(1) as f64
 }
 
 #[inline]
-fn huber(d: f64) -> f64 {
-    if d.abs() < 1.0 {
-        0.5 * d * d
+fn huber<T: Scalar>(d: T) -> T {
+    let half = T::of(0.5);
+    if d.abs() < T::ONE {
+        half * d * d
     } else {
-        d.abs() - 0.5
+        d.abs() - half
     }
 }
 
@@ -67,7 +80,7 @@ impl Adam {
         }
     }
 
-    pub(crate) fn step(&mut self, params: &mut [f64], grad: &[f64]) {
+    pub(crate) fn step<T: Scalar>(&mut self, params: &mut [T], grad: &[T]) {
         self.t = self.t.saturating_add(1);
         let step = AdamStep {
             one_minus_beta1: (1.0 - BETA1) as f32,
@@ -81,28 +94,28 @@ impl Adam {
     }
 }
 
-/// The buffers of one training step for batches of up to `batch` rows.
-pub(crate) struct Workspace {
+/// The buffers of one training step for batches of up to `batch` rows, in type T.
+pub(crate) struct Workspace<T> {
     batch: usize,
-    pub(crate) x: Vec<f64>,
-    pub(crate) y: Vec<f64>,
+    pub(crate) x: Vec<T>,
+    pub(crate) y: Vec<T>,
     /// Per hidden layer: the activation output (batch × width).
-    acts: Vec<Vec<f64>>,
+    acts: Vec<Vec<T>>,
     /// Per hidden layer with batch normalisation: x̂ = (z − μ)/σ, the batch mean and
     /// biased variance, and 1/σ.
-    xhat: Vec<Vec<f64>>,
-    mean: Vec<Vec<f64>>,
-    var: Vec<Vec<f64>>,
-    invstd: Vec<Vec<f64>>,
-    out: Vec<f64>,
+    xhat: Vec<Vec<T>>,
+    mean: Vec<Vec<T>>,
+    var: Vec<Vec<T>>,
+    invstd: Vec<Vec<T>>,
+    out: Vec<T>,
     /// Gradient w.r.t. the current layer's output, and the next one down.
-    g: Vec<f64>,
-    g_next: Vec<f64>,
+    g: Vec<T>,
+    g_next: Vec<T>,
     /// ∂loss/∂parameters, laid out as `Network::params`.
-    pub(crate) grad: Vec<f64>,
+    pub(crate) grad: Vec<T>,
 }
 
-impl Workspace {
+impl<T: Scalar> Workspace<T> {
     pub(crate) fn new(net: &Network, batch: usize) -> Self {
         let arch = &net.arch;
         let widest = arch
@@ -112,8 +125,11 @@ impl Workspace {
             .chain([arch.outputs])
             .max()
             .unwrap_or(0);
-        let per_hidden = |rows: usize| -> Vec<Vec<f64>> {
-            arch.hidden.iter().map(|&h| vec![0.0; rows * h]).collect()
+        let per_hidden = |rows: usize| -> Vec<Vec<T>> {
+            arch.hidden
+                .iter()
+                .map(|&h| vec![T::ZERO; rows * h])
+                .collect()
         };
         let bn = |rows: usize| {
             if arch.batchnorm {
@@ -124,24 +140,24 @@ impl Workspace {
         };
         Workspace {
             batch,
-            x: vec![0.0; batch * arch.inputs],
-            y: vec![0.0; batch * arch.outputs],
+            x: vec![T::ZERO; batch * arch.inputs],
+            y: vec![T::ZERO; batch * arch.outputs],
             acts: per_hidden(batch),
             xhat: bn(batch),
             mean: bn(1),
             var: bn(1),
             invstd: bn(1),
-            out: vec![0.0; batch * arch.outputs],
-            g: vec![0.0; batch * widest],
-            g_next: vec![0.0; batch * widest],
-            grad: vec![0.0; net.params.len()],
+            out: vec![T::ZERO; batch * arch.outputs],
+            g: vec![T::ZERO; batch * widest],
+            g_next: vec![T::ZERO; batch * widest],
+            grad: vec![T::ZERO; net.params.len()],
         }
     }
 
     /// Training-mode forward pass, loss and backward pass on the first `rows` rows of `x`
-    /// and `y`; leaves ∂loss/∂params in `grad` and the batch statistics for
-    /// `update_running_stats`. Returns the loss.
-    pub(crate) fn loss_and_grad(&mut self, net: &Network, rows: usize) -> f64 {
+    /// and `y`, with `net`'s layout and the parameter values `params`; leaves ∂loss/∂params
+    /// in `grad` and the batch statistics for `update_running_stats`. Returns the loss.
+    pub(crate) fn loss_and_grad(&mut self, net: &Network, params: &[T], rows: usize) -> f64 {
         assert!(rows > 0 && rows <= self.batch);
         let hidden = net.arch.hidden.len();
         let activation = net.arch.activation;
@@ -156,7 +172,7 @@ impl Workspace {
                 &done[l - 1][..]
             };
             let act = &mut rest[0][..rows * h];
-            let (weight, bias) = (net.weight(layer), net.bias(layer));
+            let (weight, bias) = (layer.weight(params), layer.bias(params));
             match layer.bn {
                 None => {
                     linear(input, weight, rows, layer.inputs, act);
@@ -171,7 +187,7 @@ impl Workspace {
                         var: &mut self.var[l],
                         invstd: &mut self.invstd[l],
                     };
-                    let (gamma, beta) = (&net.params[g..g + h], &net.params[b..b + h]);
+                    let (gamma, beta) = (&params[g..g + h], &params[b..b + h]);
                     kernels::batchnorm_forward(z, bias, stats, gamma, beta, act, activation);
                 }
             }
@@ -184,9 +200,10 @@ impl Workspace {
             &self.acts[hidden - 1][..]
         };
         let out = &mut self.out[..rows * n];
-        linear(last, net.weight(layer), rows, layer.inputs, out);
-        kernels::add_bias(out, net.bias(layer));
-        let count = (rows * n) as f64;
+        linear(last, layer.weight(params), rows, layer.inputs, out);
+        kernels::add_bias(out, layer.bias(params));
+        let count = T::of((rows * n) as f64);
+        let (lo, hi) = (-T::ONE, T::ONE);
         let mut loss = 0.0;
         for ((orow, yrow), grow) in out
             .chunks_exact_mut(n)
@@ -195,12 +212,19 @@ impl Workspace {
         {
             for j in 0..n {
                 let d = orow[j] - yrow[j];
-                loss += huber(d);
-                grow[j] = d.clamp(-1.0, 1.0) / count;
+                loss += huber(d).to_f64();
+                let clamped = if d < lo {
+                    lo
+                } else if d > hi {
+                    hi
+                } else {
+                    d
+                };
+                grow[j] = clamped / count;
             }
         }
         // ---- backward ----
-        self.dense_backward(net, hidden, rows);
+        self.dense_backward(net, params, hidden, rows);
         for l in (0..hidden).rev() {
             let layer = &net.layers[l];
             let h = layer.outputs;
@@ -211,20 +235,20 @@ impl Workspace {
                 kernels::batchnorm_backward(
                     dy,
                     &self.xhat[l][..rows * h],
-                    &net.params[g..g + h],
+                    &params[g..g + h],
                     &self.invstd[l],
                     dgamma,
                     dbeta,
                 );
             }
-            self.dense_backward(net, l, rows);
+            self.dense_backward(net, params, l, rows);
         }
-        loss / count
+        loss / (rows * n) as f64
     }
 
     /// Layer `l`'s weight and bias gradients from `g` (∂loss/∂z of that layer, rows × outputs),
     /// and ∂loss/∂input into `g` (skipped for the first layer, whose input is data).
-    fn dense_backward(&mut self, net: &Network, l: usize, rows: usize) {
+    fn dense_backward(&mut self, net: &Network, params: &[T], l: usize, rows: usize) {
         let layer = &net.layers[l];
         let (k, h) = (layer.inputs, layer.outputs);
         let dz = &self.g[..rows * h];
@@ -240,7 +264,7 @@ impl Workspace {
             k,
             View::transposed(dz, h),
             View::rows(input, k),
-            0.0,
+            T::ZERO,
             &mut self.grad[layer.w..layer.b],
             k,
         );
@@ -252,8 +276,8 @@ impl Workspace {
                 h,
                 k,
                 View::rows(dz, h),
-                View::rows(net.weight(layer), k),
-                0.0,
+                View::rows(layer.weight(params), k),
+                T::ZERO,
                 &mut self.g_next,
                 k,
             );
@@ -270,17 +294,17 @@ impl Workspace {
         let unbias = rows as f64 / (rows - 1) as f64;
         for l in 0..net.arch.hidden.len() {
             for (r, m) in net.running_mean[l].iter_mut().zip(&self.mean[l]) {
-                *r = (1.0 - BN_MOMENTUM) * *r + BN_MOMENTUM * m;
+                *r = (1.0 - BN_MOMENTUM) * *r + BN_MOMENTUM * m.to_f64();
             }
             for (r, v) in net.running_var[l].iter_mut().zip(&self.var[l]) {
-                *r = (1.0 - BN_MOMENTUM) * *r + BN_MOMENTUM * v * unbias;
+                *r = (1.0 - BN_MOMENTUM) * *r + BN_MOMENTUM * v.to_f64() * unbias;
             }
         }
     }
 }
 
 /// z (rows × outputs) = input (rows × inputs) · Wᵀ, with W outputs × inputs (row-major).
-fn linear(input: &[f64], w: &[f64], rows: usize, inputs: usize, z: &mut [f64]) {
+fn linear<T: Scalar>(input: &[T], w: &[T], rows: usize, inputs: usize, z: &mut [T]) {
     let h = w.len() / inputs;
     gemm_train(
         rows,
@@ -288,7 +312,7 @@ fn linear(input: &[f64], w: &[f64], rows: usize, inputs: usize, z: &mut [f64]) {
         h,
         View::rows(input, inputs),
         View::transposed(w, inputs),
-        0.0,
+        T::ZERO,
         z,
         h,
     );
@@ -305,12 +329,27 @@ pub fn train(
     settings: &TrainSettings,
     rng: &mut Rng,
 ) -> TrainReport {
+    match settings.precision {
+        Precision::Single => train_in::<f32>(net, x, y, settings, rng),
+        Precision::Double => train_in::<f64>(net, x, y, settings, rng),
+    }
+}
+
+fn train_in<T: Scalar>(
+    net: &mut Network,
+    x: &[f64],
+    y: &[f64],
+    settings: &TrainSettings,
+    rng: &mut Rng,
+) -> TrainReport {
     let (inputs, outputs) = (net.arch.inputs, net.arch.outputs);
     let rows = x.len() / inputs.max(1);
     assert_eq!(x.len(), rows * inputs, "x is not rows × inputs");
     assert_eq!(y.len(), rows * outputs, "y does not match x");
+    let convert = |v: &[f64]| -> Vec<T> { v.iter().map(|&v| T::of(v)).collect() };
+    let (x, y, mut params) = (convert(x), convert(y), convert(&net.params));
     let batch = settings.batch_size.clamp(1, rows.max(1));
-    let mut ws = Workspace::new(net, batch);
+    let mut ws = Workspace::<T>::new(net, batch);
     let mut adam = Adam::new(settings.lr, net.params.len());
     let mut order: Vec<usize> = (0..rows).collect();
     let mut report = TrainReport {
@@ -331,10 +370,10 @@ pub fn train(
                 ws.y[i * outputs..(i + 1) * outputs]
                     .copy_from_slice(&y[r * outputs..(r + 1) * outputs]);
             }
-            total += ws.loss_and_grad(net, b);
+            total += ws.loss_and_grad(net, &params, b);
             batches += 1;
             ws.update_running_stats(net, b);
-            adam.step(&mut net.params, &ws.grad);
+            adam.step(&mut params, &ws.grad);
         }
         report.steps += batches;
         report.epoch_loss.push(if batches > 0 {
@@ -342,6 +381,9 @@ pub fn train(
         } else {
             f64::NAN
         });
+    }
+    for (p, v) in net.params.iter_mut().zip(&params) {
+        *p = v.to_f64();
     }
     report
 }
