@@ -4,7 +4,7 @@ CARGO ?= cargo
 DEMO_DIR ?= demo-out
 BIN := target/release/mpcfolio
 
-.PHONY: setup assets build demo test lint fuzz
+.PHONY: setup assets build demo test lint fuzz python-test
 
 setup:
 	@bash scripts/setup.sh
@@ -42,6 +42,12 @@ lint:
 # Simulation and training code is only meaningful optimised, so tests run in release.
 test: setup lint
 	$(CARGO) test --workspace --release --locked
+	@bash scripts/python-test.sh
+
+# The Python package alone: built into a venv and its pytest suite run (needs the release
+# binary, which `cargo test --release` or `make build` makes).
+python-test:
+	@bash scripts/python-test.sh
 
 # Long: every parser harness for FUZZ_SECONDS (default 600) each; not part of `make test`.
 fuzz:

@@ -6,7 +6,9 @@ set -euo pipefail
 # compiler for our shim and the C peer of the benchmarks; a single-node Slurm for the cluster
 # executor's tests (scripts/slurm-local.sh starts it in a private directory); headless Chromium
 # to screenshot the HTML reports in the tests.
-APT_PACKAGES=(pkg-config libmujoco-dev gcc slurmctld slurmd slurm-client munge chromium)
+# python3-venv and python3-dev: the Python package (built into a venv for its tests; the
+# workspace build links its extension against libpython).
+APT_PACKAGES=(pkg-config libmujoco-dev gcc slurmctld slurmd slurm-client munge chromium python3-venv python3-dev)
 # Python packages the tests use to check our files from the Python side.
 PIP_PACKAGES=(numpy scipy)
 

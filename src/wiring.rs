@@ -29,10 +29,16 @@ pub fn add_plugin_dirs(dirs: &[PathBuf]) -> Result<()> {
     Ok(())
 }
 
+static LOADED: OnceLock<(Vec<Library>, Vec<LoadError>)> = OnceLock::new();
+
 /// The plugin libraries, loaded once per process (libraries are never unloaded).
 fn libraries() -> &'static (Vec<Library>, Vec<LoadError>) {
-    static LOADED: OnceLock<(Vec<Library>, Vec<LoadError>)> = OnceLock::new();
     LOADED.get_or_init(|| load_dirs(&plugin_dirs(&[])))
+}
+
+/// Whether this process has loaded its plugin libraries (later directories are not read).
+pub fn plugins_loaded() -> bool {
+    LOADED.get().is_some()
 }
 
 /// Every plugin, built-in and loaded, with the errors of the libraries that failed to load

@@ -62,14 +62,25 @@ pub fn executor(
             }
             std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
             let absolute = |p: &Path| std::fs::canonicalize(p).map_err(|e| Error::io(p, e));
-            let exe = std::env::current_exe().map_err(|e| Error::io("mpcfolio", e))?;
+            let (exe, leading) = crate::self_command()?;
+            let exe_args: Vec<String> = leading
+                .iter()
+                .map(|a| a.to_string_lossy().into_owned())
+                .collect();
             Ok(Box::new(SlurmExecutor::new(SlurmSettings {
                 run_dir: absolute(out)?,
                 jobs,
                 timeout: limit,
                 slurm_args,
                 retries: args.retries,
-                exe: absolute(&exe)?,
+                // The binary's own path is resolved (tasks cannot use /proc/self/exe); a
+                // host's command (a venv's python) must stay as given, links and all.
+                exe: if exe_args.is_empty() {
+                    absolute(&exe)?
+                } else {
+                    exe
+                },
+                exe_args,
                 workdir: absolute(Path::new("."))?,
                 interrupted,
                 batch: args.slurm_batch,

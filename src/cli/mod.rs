@@ -13,6 +13,8 @@ mod space;
 mod tune;
 mod variants;
 
+pub use plugins::table as plugin_table;
+
 use clap::{Parser, Subcommand};
 use mpcfolio_core::{Error, Result};
 
@@ -175,10 +177,11 @@ fn worker(w: WorkerArgs) -> Result<()> {
     }
     // Each unit runs in a worker process of this binary, as locally; its stderr goes to the
     // task's log.
-    let exe = std::env::current_exe().map_err(|e| Error::io("mpcfolio", e))?;
+    let (exe, leading) = crate::self_command()?;
     let spawn = std::sync::Arc::new(move || {
         let mut c = std::process::Command::new(&exe);
-        c.arg("worker")
+        c.args(&leading)
+            .arg("worker")
             .env(WORKER_PARENT, std::process::id().to_string());
         c
     });

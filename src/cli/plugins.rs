@@ -24,6 +24,53 @@ struct Row {
 pub fn run(cmd: PluginsCommand) -> Result<()> {
     let PluginsCommand::List { json } = cmd;
     let (registry, errors, libraries) = crate::wiring::registry_and_errors()?;
+    let rows = rows(&registry);
+    for r in &rows {
+        if json {
+            println!("{}", r.to_json());
+        } else {
+            let space = r.space.map_or("-".to_string(), |n| n.to_string());
+            println!(
+                "{:<12} {:<34} {:<8} {:>5}  {}",
+                r.kind, r.name, r.version, space, r.source
+            );
+        }
+    }
+    if !json {
+        for lib in libraries {
+            let count = lib.plugins.len();
+            eprintln!(
+                "loaded {} ({} {}): {count} plugin{}",
+                lib.path.display(),
+                lib.crate_name,
+                lib.version,
+                if count == 1 { "" } else { "s" }
+            );
+        }
+    }
+    for e in &errors {
+        eprintln!("error: {e}");
+    }
+    Ok(())
+}
+
+/// What `plugins list --json` prints, as one JSON array, and the load errors' messages.
+pub fn table() -> Result<(serde_json::Value, Vec<String>)> {
+    let (registry, errors, _) = crate::wiring::registry_and_errors()?;
+    let rows = rows(&registry).iter().map(Row::to_json).collect();
+    Ok((rows, errors.iter().map(|e| e.to_string()).collect()))
+}
+
+impl Row {
+    fn to_json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "kind": self.kind, "name": self.name, "version": self.version,
+            "space_size": self.space, "source": self.source,
+        })
+    }
+}
+
+fn rows(registry: &mpcfolio_core::plugin::Registry) -> Vec<Row> {
     let source = |s: &Source| s.to_string();
     let mut rows = Vec::new();
     for (c, s) in registry.model_classes() {
@@ -67,35 +114,5 @@ pub fn run(cmd: PluginsCommand) -> Result<()> {
             source: source(s),
         });
     }
-    for r in &rows {
-        if json {
-            let line = serde_json::json!({
-                "kind": r.kind, "name": r.name, "version": r.version,
-                "space_size": r.space, "source": r.source,
-            });
-            println!("{line}");
-        } else {
-            let space = r.space.map_or("-".to_string(), |n| n.to_string());
-            println!(
-                "{:<12} {:<34} {:<8} {:>5}  {}",
-                r.kind, r.name, r.version, space, r.source
-            );
-        }
-    }
-    if !json {
-        for lib in libraries {
-            let count = lib.plugins.len();
-            eprintln!(
-                "loaded {} ({} {}): {count} plugin{}",
-                lib.path.display(),
-                lib.crate_name,
-                lib.version,
-                if count == 1 { "" } else { "s" }
-            );
-        }
-    }
-    for e in &errors {
-        eprintln!("error: {e}");
-    }
-    Ok(())
+    rows
 }

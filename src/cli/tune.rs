@@ -268,14 +268,7 @@ pub(crate) fn worker_pool_sharing(
     // Only now, with the arguments checked, is anything created.
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let log_path = out.join("workers.log");
-    // /proc/self/exe names the running binary even after it was replaced on disk (a rebuild
-    // or reinstall during a long run); elsewhere the path it was started from.
-    let proc_exe = std::path::Path::new("/proc/self/exe");
-    let exe = if proc_exe.exists() {
-        proc_exe.to_path_buf()
-    } else {
-        std::env::current_exe().map_err(|e| Error::io("mpcfolio", e))?
-    };
+    let (exe, leading) = crate::self_command()?;
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let threads = (cores / all_workers.max(jobs).max(1)).max(1);
     WorkerPool::new(
@@ -283,7 +276,8 @@ pub(crate) fn worker_pool_sharing(
         limit,
         Box::new(move || {
             let mut c = std::process::Command::new(&exe);
-            c.arg("worker")
+            c.args(&leading)
+                .arg("worker")
                 .env(crate::cli::WORKER_PARENT, std::process::id().to_string());
             if std::env::var_os("RAYON_NUM_THREADS").is_none() {
                 c.env("RAYON_NUM_THREADS", threads.to_string());

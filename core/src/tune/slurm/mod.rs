@@ -48,8 +48,10 @@ pub struct SlurmSettings {
     pub slurm_args: Vec<String>,
     /// Resubmissions of a unit whose task Slurm ended (`--retries`).
     pub retries: u32,
-    /// The mpcfolio binary the tasks run.
+    /// The mpcfolio binary the tasks run, and arguments before the command (a host other
+    /// than the binary: `python -m mpcfolio`).
     pub exe: PathBuf,
+    pub exe_args: Vec<String>,
     /// The tasks' working directory (the driver's), so relative paths mean the same.
     pub workdir: PathBuf,
     /// A signal number the host's handler stores (0: none).
@@ -150,7 +152,7 @@ impl SlurmExecutor {
         }
         let tag = run_tag(&slurm_dir)?;
         let name = format!("mpcfolio-{tag}");
-        write_task_script(&slurm_dir, &settings.exe)?;
+        write_task_script(&slurm_dir, &settings.command_line())?;
         let (ledger, submissions) =
             JsonLog::open::<Submission>(&slurm_dir.join("submissions.jsonl"))?;
         let mut executor = SlurmExecutor {
@@ -529,7 +531,7 @@ impl SlurmExecutor {
         args.extend(self.settings.slurm_args.iter().cloned());
         args.push(format!(
             "--wrap={} worker --probe {}",
-            shell_quote(&self.settings.exe.display().to_string()),
+            self.settings.command_line(),
             shell_quote(&input.display().to_string())
         ));
         let job = commands::sbatch(&args)?;
@@ -728,13 +730,23 @@ fn run_tag(slurm_dir: &Path) -> Result<String> {
     Ok(tag)
 }
 
-fn write_task_script(slurm_dir: &Path, exe: &Path) -> Result<()> {
+impl SlurmSettings {
+    /// The program and its leading arguments, quoted for sh.
+    fn command_line(&self) -> String {
+        std::iter::once(self.exe.display().to_string())
+            .chain(self.exe_args.iter().cloned())
+            .map(|a| shell_quote(&a))
+            .collect::<Vec<_>>()
+            .join(" ")
+    }
+}
+
+fn write_task_script(slurm_dir: &Path, command: &str) -> Result<()> {
     let script = format!(
         "#!/bin/sh\n\
          # One array task of an mpcfolio run: the units on line $SLURM_ARRAY_TASK_ID of the list.\n\
          export RAYON_NUM_THREADS=\"${{RAYON_NUM_THREADS:-${{SLURM_CPUS_PER_TASK:-1}}}}\"\n\
-         exec {} worker --job-list \"$1\" --index \"$SLURM_ARRAY_TASK_ID\"\n",
-        shell_quote(&exe.display().to_string())
+         exec {command} worker --job-list \"$1\" --index \"$SLURM_ARRAY_TASK_ID\"\n"
     );
     let path = slurm_dir.join("task.sh");
     write_atomic_bytes(&path, script.as_bytes())?;

@@ -1,0 +1,130 @@
+"""mpcfolio's robots as Gymnasium environments: every benchmark and variant (MuJoCo robots,
+URDF robots on Rapier, the analytic systems), e.g. ``mpcfolio.gym.make("HopperBigThigh")``
+or ``gymnasium.make("mpcfolio/HopperBigThigh-v0")`` (registered when mpcfolio is imported
+with gymnasium installed).
+
+Observation: the benchmark's full state (its ``state_names``); action: its controls within
+their bounds. ``reset(seed=...)`` draws from the data's initial-state distribution (for the
+MuJoCo robots, Gym's reset noise); ``options={"task_start": True}`` starts from the task's
+fixed initial state instead. The reward is the task's per-step share (the benchmark's own
+reward for reward-scored tasks, else −dt or −1 per step outside the goal set), and the
+episode is truncated after the task's steps; ``info["score"]`` at its end is the task score
+exactly as mpcfolio's tables report it (lower is better). An unstable simulation step
+terminates the episode with ``info["unstable"]``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Dict, List, Optional, Tuple
+
+import numpy as np
+
+from . import _mpcfolio
+
+try:
+    import gymnasium
+    from gymnasium import spaces
+except ImportError as e:  # pragma: no cover - exercised only without gymnasium
+    raise ImportError("mpcfolio.gym needs gymnasium: pip install gymnasium") from e
+
+NAMESPACE = "mpcfolio"
+
+
+class MpcfolioEnv(gymnasium.Env):
+    """One mpcfolio benchmark as a Gymnasium environment."""
+
+    metadata: Dict[str, Any] = {"render_modes": []}
+
+    def __init__(self, benchmark: str, render_mode: Optional[str] = None) -> None:
+        if render_mode is not None:
+            raise ValueError(f"render_mode {render_mode!r}: mpcfolio's environments do not render")
+        self.benchmark = benchmark
+        self._sim = _mpcfolio.Simulation(benchmark, 0)
+        self.state_names: List[str] = self._sim.state_names
+        self.control_names: List[str] = self._sim.control_names
+        self.dt: float = self._sim.dt
+        self.max_steps: int = self._sim.steps
+        low, high = zip(*self._sim.control_bounds) if self.control_names else ((), ())
+        self.action_space = spaces.Box(
+            np.array(low, dtype=np.float64), np.array(high, dtype=np.float64), dtype=np.float64
+        )
+        n = len(self.state_names)
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n,), dtype=np.float64)
+        self.metadata = {"render_modes": [], "render_fps": 1.0 / self.dt}
+        self._x = np.zeros(n)
+        self._states: List[np.ndarray] = []
+        self._controls: List[np.ndarray] = []
+
+    def reset(
+        self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None
+    ) -> Tuple[np.ndarray, Dict[str, Any]]:
+        super().reset(seed=seed)
+        if seed is not None:
+            self._sim.seed(int(seed))
+        elif not hasattr(self, "_seeded"):
+            # Unseeded: a draw from NumPy's generator that Env.reset made.
+            self._sim.seed(int(self.np_random.integers(0, 2**63 - 1)))
+        self._seeded = True
+        if options and options.get("task_start"):
+            self._x = self._sim.initial_state()
+        else:
+            self._x = self._sim.sample_initial_state()
+        self._states = [self._x.copy()]
+        self._controls = []
+        return self._x.copy(), {}
+
+    def step(self, action: Any) -> Tuple[np.ndarray, float, bool, bool, Dict[str, Any]]:
+        u = np.clip(
+            np.asarray(action, dtype=np.float64).reshape(self.action_space.shape),
+            self.action_space.low,
+            self.action_space.high,
+        )
+        x_next, unstable = self._sim.step(self._x, u)
+        reward = float(self._sim.reward(self._x, u, x_next))
+        self._controls.append(u)
+        self._states.append(x_next)
+        self._x = x_next
+        info: Dict[str, Any] = {}
+        terminated = unstable is not None or not np.all(np.isfinite(x_next))
+        if terminated:
+            info["unstable"] = unstable or "non-finite state"
+        truncated = len(self._controls) >= self.max_steps and not terminated
+        if truncated:
+            score = self._sim.score(np.array(self._states), np.array(self._controls))
+            info["score"] = score
+        return x_next.copy(), reward, terminated, truncated, info
+
+    def task_score(self) -> Optional[float]:
+        """The task score of the episode so far (None if the task cannot score it)."""
+        if not self._controls:
+            return None
+        return self._sim.score(np.array(self._states), np.array(self._controls))
+
+
+def names() -> List[str]:
+    """Every benchmark an environment can be made for."""
+    return [name for name, _ in _mpcfolio.benchmarks()]
+
+
+def make(name: str, **kwargs: Any) -> MpcfolioEnv:
+    """The environment of benchmark `name` (without Gymnasium's wrappers: use
+    ``gymnasium.make("mpcfolio/NAME-v0")`` for those)."""
+    return MpcfolioEnv(name, **kwargs)
+
+
+def env_id(name: str) -> str:
+    return f"{NAMESPACE}/{name}-v0"
+
+
+def register_all() -> None:
+    """Registers ``mpcfolio/NAME-v0`` for every benchmark (idempotent)."""
+    for name in names():
+        eid = env_id(name)
+        if eid in gymnasium.registry:
+            continue
+        gymnasium.register(
+            id=eid,
+            entry_point="mpcfolio.gym:MpcfolioEnv",
+            kwargs={"benchmark": name},
+            max_episode_steps=None,
+        )

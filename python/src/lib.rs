@@ -1,0 +1,1310 @@
+//! `mpcfolio._mpcfolio`, the Rust half of the Python package: datasets, models, controllers,
+//! ask/tell BO, the simulators behind the Gymnasium environments, and the command line run
+//! in-process. The pure-Python half (python/mpcfolio) gives it its Pythonic shape.
+//!
+//! Arrays cross as NumPy float64, C-contiguous (the Python half makes them so, copying only
+//! when the caller's layout is another); results are built in Rust and handed over without
+//! a copy. Long calls release the GIL.
+
+use mpcfolio_core::bo::optimizer::{BoOptimizer, InitialDesign, Settings, Status};
+use mpcfolio_core::control::controller_file::{BuiltController, ControllerFile};
+use mpcfolio_core::control::{Task, TaskScore};
+use mpcfolio_core::data::{self, Dataset, Provenance, System, Trajectory};
+use mpcfolio_core::plugin::{Benchmark, Model, Registry, SimSession, StepReward, StepStatus};
+use mpcfolio_core::space::{ConfigSpace, Configuration};
+use mpcfolio_core::tune::evaluate::{self, Protocol};
+use mpcfolio_core::tune::model_file::{model_path, ModelFile};
+use numpy::ndarray::Array2;
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
+};
+use pyo3::exceptions::{PyException, PyKeyboardInterrupt, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use std::ffi::OsString;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex, OnceLock};
+
+pyo3::create_exception!(
+    mpcfolio,
+    Error,
+    PyException,
+    "An mpcfolio error: the CLI's message."
+);
+pyo3::create_exception!(
+    mpcfolio,
+    DataError,
+    Error,
+    "Bad data: a dataset, a split or a file."
+);
+pyo3::create_exception!(
+    mpcfolio,
+    SpaceError,
+    Error,
+    "Bad configuration space or configuration."
+);
+pyo3::create_exception!(
+    mpcfolio,
+    PluginError,
+    Error,
+    "An unknown or broken plugin: model class, optimizer, benchmark, simulator or library."
+);
+
+/// The core's error as the Python exception of its kind. The core has one kind for every bad
+/// input (`Invalid`); what it is about is in its context, which names the file or the thing.
+fn to_py(e: mpcfolio_core::Error) -> PyErr {
+    use mpcfolio_core::Error as E;
+    let message = e.to_string();
+    match &e {
+        E::Interrupted { .. } => PyKeyboardInterrupt::new_err(message),
+        E::Io { .. } => DataError::new_err(message),
+        E::Invalid { context, field, .. } | E::NothingSucceeded { context, field, .. } => {
+            match kind_of(context, field) {
+                Kind::Data => DataError::new_err(message),
+                Kind::Space => SpaceError::new_err(message),
+                Kind::Plugin => PluginError::new_err(message),
+                Kind::Other => Error::new_err(message),
+            }
+        }
+    }
+}
+
+enum Kind {
+    Data,
+    Space,
+    Plugin,
+    Other,
+}
+
+fn kind_of(context: &str, field: &str) -> Kind {
+    let c = context.to_ascii_lowercase();
+    let has = |words: &[&str]| words.iter().any(|w| c.contains(w));
+    if has(&[
+        "plugin",
+        "model class",
+        "optimizer",
+        "benchmark",
+        "simulator",
+    ]) || field == "class_version"
+    {
+        Kind::Plugin
+    } else if has(&["configuration", "space", "--config"]) {
+        Kind::Space
+    } else if has(&[
+        "dataset",
+        "trajector",
+        "system",
+        "split",
+        "bootstrap",
+        "cross-validation",
+        "evaluation",
+        ".npz",
+    ]) {
+        Kind::Data
+    } else {
+        Kind::Other
+    }
+}
+
+fn invalid(context: &str, field: &str, message: impl Into<String>) -> PyErr {
+    to_py(mpcfolio_core::Error::invalid(context, field, message))
+}
+
+/// The registry of this process, built once (plugin libraries load once per process).
+fn registry() -> PyResult<&'static Registry> {
+    static REGISTRY: OnceLock<Registry> = OnceLock::new();
+    if let Some(r) = REGISTRY.get() {
+        return Ok(r);
+    }
+    let built = mpcfolio::registry().map_err(to_py)?;
+    Ok(REGISTRY.get_or_init(|| built))
+}
+
+/// A JSON value as the Python object `json.loads` makes of it.
+fn to_python<'py>(py: Python<'py>, value: &serde_json::Value) -> PyResult<Bound<'py, PyAny>> {
+    let text = serde_json::to_string(value).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    py.import("json")?.call_method1("loads", (text,))
+}
+
+/// A Python object (dicts, lists, numbers, strings) as JSON, through `json.dumps`.
+fn from_python(value: &Bound<'_, PyAny>) -> PyResult<serde_json::Value> {
+    let text: String = value
+        .py()
+        .import("json")?
+        .call_method1("dumps", (value,))?
+        .extract()?;
+    serde_json::from_str(&text).map_err(|e| PyValueError::new_err(e.to_string()))
+}
+
+fn matrix<'py>(
+    py: Python<'py>,
+    rows: usize,
+    cols: usize,
+    values: Vec<f64>,
+) -> Bound<'py, PyArray2<f64>> {
+    Array2::from_shape_vec((rows, cols), values)
+        .expect("rows × cols values")
+        .into_pyarray(py)
+}
+
+fn contiguous<'a>(array: &'a PyReadonlyArray2<'_, f64>, what: &str) -> PyResult<&'a [f64]> {
+    array
+        .as_slice()
+        .map_err(|_| PyValueError::new_err(format!("{what}: a C-contiguous float64 array")))
+}
+
+// ---------------------------------------------------------------------------------------------
+// The command line.
+
+/// Sets the program and leading arguments that start this package's worker processes.
+#[pyfunction]
+fn set_self_command(command: Vec<String>) -> bool {
+    mpcfolio::set_self_command(command.into_iter().map(OsString::from).collect())
+}
+
+/// Runs one command as `mpcfolio ARGS...` does, in this process, without the GIL.
+#[pyfunction]
+fn run(py: Python<'_>, args: Vec<String>) -> PyResult<()> {
+    py.detach(|| mpcfolio::run_command(args)).map_err(to_py)
+}
+
+/// The whole command line (`python -m mpcfolio`): argv with the program name; the exit code.
+#[pyfunction]
+fn main(py: Python<'_>, argv: Vec<String>) -> u8 {
+    py.detach(|| mpcfolio::main_with_args(argv.into_iter().map(OsString::from).collect()))
+}
+
+// ---------------------------------------------------------------------------------------------
+// Plugins.
+
+/// Adds a directory of plugin libraries (or one library); before the first use of plugins.
+#[pyfunction]
+fn load_plugins(path: PathBuf) -> PyResult<()> {
+    if mpcfolio::plugins_loaded() {
+        return Err(PluginError::new_err(format!(
+            "{}: plugin libraries load once per process, and this one has loaded them; call \
+             load_plugins before anything that uses a plugin (or set MPCFOLIO_PLUGIN_PATH)",
+            path.display()
+        )));
+    }
+    if !path.exists() {
+        return Err(to_py(mpcfolio_core::Error::io(
+            &path,
+            std::io::Error::from(std::io::ErrorKind::NotFound),
+        )));
+    }
+    mpcfolio::add_plugin_dirs(&[path]).map_err(to_py)
+}
+
+/// Every registered plugin, as `mpcfolio plugins list --json` lists them.
+#[pyfunction]
+fn plugins(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
+    let (table, _) = mpcfolio::plugin_table().map_err(to_py)?;
+    to_python(py, &table)
+}
+
+// ---------------------------------------------------------------------------------------------
+// Data.
+
+/// A trajectory's states and controls.
+type ArrayPair<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>);
+
+#[pyclass(module = "mpcfolio._mpcfolio", name = "Dataset", frozen)]
+#[derive(Clone)]
+struct PyDataset {
+    inner: Arc<Dataset>,
+}
+
+impl PyDataset {
+    fn wrap(dataset: Dataset) -> Self {
+        PyDataset {
+            inner: Arc::new(dataset),
+        }
+    }
+
+    /// Rows of every trajectory stacked, and where each begins (NumPy's `offsets`).
+    fn stacked(&self, states: bool) -> (Vec<f64>, usize) {
+        let system = self.inner.system();
+        let width = if states { system.n() } else { system.m() };
+        let mut out = Vec::with_capacity(self.inner.total_steps() * width);
+        for t in self.inner.trajectories() {
+            out.extend_from_slice(if states { &t.states } else { &t.controls });
+        }
+        (out, width)
+    }
+}
+
+#[pymethods]
+impl PyDataset {
+    #[new]
+    #[pyo3(signature = (states, controls, offsets, state_names, control_names, dt, provenance=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        states: PyReadonlyArray2<'_, f64>,
+        controls: PyReadonlyArray2<'_, f64>,
+        offsets: PyReadonlyArray1<'_, i64>,
+        state_names: Vec<String>,
+        control_names: Vec<String>,
+        dt: f64,
+        provenance: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        fn names(v: &[String]) -> Vec<&str> {
+            v.iter().map(String::as_str).collect()
+        }
+        let system =
+            System::new(&names(&state_names), &names(&control_names), dt).map_err(to_py)?;
+        let (n, m) = (system.n(), system.m());
+        let (sx, su) = (states.shape(), controls.shape());
+        if sx[1] != n {
+            return Err(invalid(
+                "dataset",
+                "states",
+                format!("{} columns for {n} state names", sx[1]),
+            ));
+        }
+        if su[1] != m || su[0] != sx[0] {
+            return Err(invalid(
+                "dataset",
+                "controls",
+                format!(
+                    "shape ({}, {}); the states have {} rows and there are {m} control names",
+                    su[0], su[1], sx[0]
+                ),
+            ));
+        }
+        let (xs, us) = (
+            contiguous(&states, "states")?,
+            contiguous(&controls, "controls")?,
+        );
+        let offsets: Vec<i64> = offsets.as_array().iter().copied().collect();
+        let rows = sx[0] as i64;
+        let valid = offsets.len() >= 2
+            && offsets[0] == 0
+            && offsets[offsets.len() - 1] == rows
+            && offsets.windows(2).all(|w| w[0] < w[1]);
+        if !valid {
+            return Err(invalid(
+                "dataset",
+                "offsets",
+                format!(
+                    "{offsets:?}: must rise strictly from 0 to the row count {rows} (trajectory \
+                     i is rows offsets[i]..offsets[i+1])"
+                ),
+            ));
+        }
+        let trajectories = offsets
+            .windows(2)
+            .map(|w| {
+                let (a, b) = (w[0] as usize, w[1] as usize);
+                Trajectory::new(
+                    &system,
+                    xs[a * n..b * n].to_vec(),
+                    us[a * m..b * m].to_vec(),
+                )
+            })
+            .collect::<mpcfolio_core::Result<Vec<_>>>()
+            .map_err(to_py)?;
+        let provenance = match provenance {
+            Some(p) if !p.is_none() => serde_json::from_value(from_python(p)?)
+                .map_err(|e| invalid("dataset", "provenance", e.to_string()))?,
+            _ => Provenance::default(),
+        };
+        Ok(PyDataset::wrap(
+            Dataset::new(system, trajectories, provenance).map_err(to_py)?,
+        ))
+    }
+
+    /// Reads an mpcfolio .npz dataset.
+    #[staticmethod]
+    fn load(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
+        let dataset = py.detach(|| data::read_npz(&path)).map_err(to_py)?;
+        Ok(PyDataset::wrap(dataset))
+    }
+
+    /// Writes the dataset as an mpcfolio .npz (atomically).
+    fn save(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        let dataset = self.inner.clone();
+        py.detach(|| data::write_npz(&dataset, &path))
+            .map_err(to_py)
+    }
+
+    #[getter]
+    fn states<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let (values, width) = self.stacked(true);
+        matrix(py, values.len() / width.max(1), width, values)
+    }
+
+    #[getter]
+    fn controls<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let (values, width) = self.stacked(false);
+        let rows = self.inner.total_steps();
+        matrix(py, rows, width, values)
+    }
+
+    #[getter]
+    fn offsets<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
+        let mut offsets = vec![0i64];
+        for t in self.inner.trajectories() {
+            offsets.push(offsets[offsets.len() - 1] + t.len() as i64);
+        }
+        offsets.into_pyarray(py)
+    }
+
+    #[getter]
+    fn state_names(&self) -> Vec<String> {
+        self.inner.system().state_names.clone()
+    }
+
+    #[getter]
+    fn control_names(&self) -> Vec<String> {
+        self.inner.system().control_names.clone()
+    }
+
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.inner.system().dt
+    }
+
+    #[getter]
+    fn provenance<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let json = serde_json::to_value(&self.inner.provenance)
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        to_python(py, &json)
+    }
+
+    /// The SHA-256 of the data (names, dt and values; not the provenance).
+    fn content_hash(&self) -> String {
+        self.inner.content_hash()
+    }
+
+    fn total_steps(&self) -> usize {
+        self.inner.total_steps()
+    }
+
+    fn __len__(&self) -> usize {
+        self.inner.trajectories().len()
+    }
+
+    /// Each trajectory as (states T×n, controls T×m).
+    fn trajectories<'py>(&self, py: Python<'py>) -> Vec<ArrayPair<'py>> {
+        let system = self.inner.system();
+        self.inner
+            .trajectories()
+            .iter()
+            .map(|t| {
+                (
+                    matrix(py, t.len(), system.n(), t.states.clone()),
+                    matrix(py, t.len(), system.m(), t.controls.clone()),
+                )
+            })
+            .collect()
+    }
+
+    /// The trajectories at `indices` (repeats allowed), as a new dataset.
+    fn subset(&self, indices: Vec<usize>) -> PyResult<Self> {
+        let count = self.inner.trajectories().len();
+        if let Some(bad) = indices.iter().find(|&&i| i >= count) {
+            return Err(invalid(
+                "dataset",
+                "indices",
+                format!("{bad}: the dataset has {count} trajectories"),
+            ));
+        }
+        Ok(PyDataset::wrap(self.inner.subset(&indices)))
+    }
+
+    /// The paper's split by trajectory: (train, validation, test), seeded.
+    #[pyo3(signature = (validation=0.15, test=0.15, seed=0))]
+    fn split(&self, validation: f64, test: f64, seed: u64) -> PyResult<(Self, Self, Self)> {
+        let count = self.inner.trajectories().len();
+        let s = data::train_validation_test(count, validation, test, seed).map_err(to_py)?;
+        let part = |i: &[usize]| PyDataset::wrap(self.inner.subset(i));
+        Ok((part(&s.train), part(&s.validation), part(&s.test)))
+    }
+
+    fn __repr__(&self) -> String {
+        let s = self.inner.system();
+        format!(
+            "Dataset({} trajectories, {} steps, states {:?}, controls {:?}, dt {})",
+            self.inner.trajectories().len(),
+            self.inner.total_steps(),
+            s.state_names,
+            s.control_names,
+            s.dt
+        )
+    }
+}
+
+/// Generates a dataset as `mpcfolio data generate` does (the same seed gives the same data).
+#[pyfunction]
+#[pyo3(signature = (benchmark, trajs=100, steps=200, seed=100, input="uniform", on_unstable="fail"))]
+fn generate(
+    py: Python<'_>,
+    benchmark: &str,
+    trajs: usize,
+    steps: usize,
+    seed: u64,
+    input: &str,
+    on_unstable: &str,
+) -> PyResult<PyDataset> {
+    use mpcfolio_benchmarks::generate::{generate, GenerateSpec, OnUnstable};
+    use mpcfolio_benchmarks::inputs::InputKind;
+    use std::str::FromStr as _;
+    let bench = registry()?.benchmark(benchmark).map_err(to_py)?;
+    let input = InputKind::from_str(input).map_err(|_| {
+        let names: Vec<&str> = InputKind::ALL.iter().map(|k| k.name()).collect();
+        invalid(
+            "data generate",
+            "input",
+            format!("{input}: one of {names:?}"),
+        )
+    })?;
+    let on_unstable = OnUnstable::from_str(on_unstable).map_err(|_| {
+        invalid(
+            "data generate",
+            "on_unstable",
+            format!("{on_unstable}: one of fail, drop, truncate"),
+        )
+    })?;
+    let spec = GenerateSpec {
+        trajectories: trajs,
+        steps,
+        seed,
+        input,
+        on_unstable,
+    };
+    spec.validate().map_err(to_py)?;
+    let generated = py
+        .detach(|| generate(bench.as_ref(), &spec, &|| {}))
+        .map_err(to_py)?;
+    Ok(PyDataset::wrap(generated.dataset))
+}
+
+/// The dataset of an `mpcfolio.Dataset` (the Python wrapper keeps this class as `_inner`).
+fn dataset_of(object: &Bound<'_, PyAny>) -> PyResult<Arc<Dataset>> {
+    if let Ok(d) = object.cast::<PyDataset>() {
+        return Ok(d.get().inner.clone());
+    }
+    let wrong = || {
+        pyo3::exceptions::PyTypeError::new_err(format!(
+            "expected an mpcfolio.Dataset, got {}",
+            object
+                .get_type()
+                .name()
+                .map_or("?".into(), |n| n.to_string())
+        ))
+    };
+    let inner = object.getattr("_inner").map_err(|_| wrong())?;
+    let d = inner.cast::<PyDataset>().map_err(|_| wrong())?;
+    Ok(d.get().inner.clone())
+}
+
+// ---------------------------------------------------------------------------------------------
+// Models.
+
+/// A fitted model: ``Model.load(run_dir_or_model_json)``.
+///
+/// ``predict(states, controls)`` steps a batch of model states; ``jacobians(state, control)``
+/// gives ``(next, A, B)``; ``score(data, horizon=1)`` the h-step RMSE as ``mpcfolio model
+/// eval``. A class with history (ARX, ARMLP, Koopman) has a model state longer than the
+/// observation: ``model_states(states, controls)`` builds it along a trajectory.
+#[pyclass(module = "mpcfolio", name = "Model", frozen)]
+struct PyModel {
+    model: Arc<dyn Model>,
+    file: ModelFile,
+}
+
+#[pymethods]
+impl PyModel {
+    /// A fitted model: a tuning run's directory or a model.json.
+    #[staticmethod]
+    fn load(path: PathBuf) -> PyResult<Self> {
+        let path = model_path(&path);
+        let file = ModelFile::read(&path).map_err(to_py)?;
+        let model = file.load(registry()?, &path, None).map_err(to_py)?;
+        Ok(PyModel {
+            model: Arc::from(model),
+            file,
+        })
+    }
+
+    #[getter]
+    fn class_name(&self) -> String {
+        self.file.class.clone()
+    }
+
+    #[getter]
+    fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_python(py, &self.file.config.to_json())
+    }
+
+    #[getter]
+    fn state_names(&self) -> Vec<String> {
+        self.model.system().state_names.clone()
+    }
+
+    #[getter]
+    fn control_names(&self) -> Vec<String> {
+        self.model.system().control_names.clone()
+    }
+
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.model.system().dt
+    }
+
+    /// Entries of the model state: the observation's n first, then any history the class
+    /// keeps (ARX, ARMLP, Koopman lifting).
+    #[getter]
+    fn state_dim(&self) -> usize {
+        self.model.state_dim()
+    }
+
+    /// The model state at each row of a trajectory (states T×n, controls T×m): T×state_dim.
+    fn model_states<'py>(
+        &self,
+        py: Python<'py>,
+        states: PyReadonlyArray2<'_, f64>,
+        controls: PyReadonlyArray2<'_, f64>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let system = self.model.system().clone();
+        let rows = states.shape()[0];
+        let traj = Trajectory::new(
+            &system,
+            contiguous(&states, "states")?.to_vec(),
+            contiguous(&controls, "controls")?.to_vec(),
+        )
+        .map_err(to_py)?;
+        let d = self.model.state_dim();
+        let mut out = vec![0.0; rows * d];
+        for (t, z) in out.chunks_exact_mut(d).enumerate() {
+            self.model.state_at(&traj, t, z);
+        }
+        Ok(matrix(py, rows, d, out))
+    }
+
+    /// One step from each row: model states (rows × state_dim, or rows × n for a model
+    /// without history) and controls (rows × m) → next model states.
+    fn predict<'py>(
+        &self,
+        py: Python<'py>,
+        states: PyReadonlyArray2<'_, f64>,
+        controls: PyReadonlyArray2<'_, f64>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let (d, m) = (self.model.state_dim(), self.model.system().m());
+        let (sx, su) = (states.shape(), controls.shape());
+        if sx[1] != d {
+            return Err(invalid(
+                "model",
+                "states",
+                format!(
+                    "{} columns; this {} model's state has {d} entries (see Model.model_states)",
+                    sx[1], self.file.class
+                ),
+            ));
+        }
+        if su[1] != m || su[0] != sx[0] {
+            return Err(invalid(
+                "model",
+                "controls",
+                format!("shape ({}, {}); expected ({}, {m})", su[0], su[1], sx[0]),
+            ));
+        }
+        let (xs, us) = (
+            contiguous(&states, "states")?.to_vec(),
+            contiguous(&controls, "controls")?.to_vec(),
+        );
+        let model = self.model.clone();
+        let out = py.detach(move || {
+            let mut out = vec![0.0; xs.len()];
+            model.predict_batch(&xs, &us, &mut out);
+            out
+        });
+        Ok(matrix(py, sx[0], d, out))
+    }
+
+    /// (next state, A = ∂s⁺/∂s, B = ∂s⁺/∂u) at one model state and control.
+    #[allow(clippy::type_complexity)]
+    fn jacobians<'py>(
+        &self,
+        py: Python<'py>,
+        state: PyReadonlyArray1<'_, f64>,
+        control: PyReadonlyArray1<'_, f64>,
+    ) -> PyResult<(
+        Bound<'py, PyArray1<f64>>,
+        Bound<'py, PyArray2<f64>>,
+        Bound<'py, PyArray2<f64>>,
+    )> {
+        let (d, m) = (self.model.state_dim(), self.model.system().m());
+        let (x, u) = (state.as_array().to_vec(), control.as_array().to_vec());
+        if x.len() != d || u.len() != m {
+            return Err(invalid(
+                "model",
+                "jacobians",
+                format!(
+                    "a state of {} and a control of {} entries; this model takes {d} and {m}",
+                    x.len(),
+                    u.len()
+                ),
+            ));
+        }
+        let (mut next, mut a, mut b) = (vec![0.0; d], vec![0.0; d * d], vec![0.0; d * m]);
+        self.model.jacobians(&x, &u, &mut next, &mut a, &mut b);
+        Ok((
+            next.into_pyarray(py),
+            matrix(py, d, d, a),
+            matrix(py, d, m, b),
+        ))
+    }
+
+    /// The h-step RMSE on a dataset, as `mpcfolio model eval`: {rmse, per_dim, predictions}.
+    #[pyo3(signature = (data, horizon=1))]
+    fn score<'py>(
+        &self,
+        py: Python<'py>,
+        data: &Bound<'py, PyAny>,
+        horizon: usize,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let dataset = dataset_of(data)?;
+        if dataset.system() != self.model.system() {
+            return Err(invalid(
+                "model",
+                "data",
+                "the dataset's states, controls or dt are not the model's",
+            ));
+        }
+        let model = self.model.clone();
+        let r = py
+            .detach(|| evaluate::rmse(model.as_ref(), &dataset, horizon))
+            .map_err(to_py)?;
+        let json = serde_json::json!({
+            "horizon": horizon, "rmse": r.total, "per_dim": r.per_dim, "predictions": r.predictions,
+        });
+        to_python(py, &json)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Model({} {}, states {:?})",
+            self.file.class,
+            self.file.config.to_json(),
+            self.model.system().state_names
+        )
+    }
+}
+
+/// Fits and scores one configuration as `mpcfolio model score` does, in this process:
+/// {score, fold_scores, wall_s}.
+#[pyfunction]
+#[pyo3(signature = (data, config, folds=3, holdout=None, horizon=1, seed=0))]
+fn model_score<'py>(
+    py: Python<'py>,
+    data: &Bound<'py, PyAny>,
+    config: &Bound<'py, PyAny>,
+    folds: usize,
+    holdout: Option<f64>,
+    horizon: usize,
+    seed: u64,
+) -> PyResult<Bound<'py, PyAny>> {
+    use mpcfolio_core::tune::autoselect::{autoselect_space, split};
+    use mpcfolio_core::tune::model_tuner::select_classes;
+    let registry = registry()?;
+    let json = from_python(config)?;
+    let classes = select_classes(registry, &["all".to_string()]).map_err(to_py)?;
+    let space = autoselect_space(&classes).map_err(to_py)?;
+    let config = space.complete_from_json(&json, true).map_err(to_py)?;
+    let (class, own) = split(&config).map_err(to_py)?;
+    let class = registry.model_class(class).map_err(to_py)?;
+    let protocol = match holdout {
+        Some(fraction) => Protocol::Holdout { fraction, seed },
+        None => Protocol::KFold { folds, seed },
+    };
+    let dataset = dataset_of(data)?;
+    let started = std::time::Instant::now();
+    let evaluation = py
+        .detach(|| evaluate::evaluate(class.as_ref(), &own, &dataset, &protocol, horizon, seed))
+        .map_err(to_py)?;
+    let json = serde_json::json!({
+        "config": config.to_json(), "score": evaluation.score,
+        "fold_scores": evaluation.fold_scores, "wall_s": started.elapsed().as_secs_f64(),
+    });
+    to_python(py, &json)
+}
+
+// ---------------------------------------------------------------------------------------------
+// Ask/tell Bayesian optimisation.
+
+#[pyclass(module = "mpcfolio._mpcfolio", name = "Optimizer")]
+struct PyOptimizer {
+    inner: BoOptimizer,
+}
+
+fn status_of(name: &str) -> PyResult<Status> {
+    use std::str::FromStr as _;
+    Status::from_str(name).map_err(|_| {
+        invalid(
+            "tell",
+            "status",
+            format!("{name}: one of success, crashed, timeout, invalid"),
+        )
+    })
+}
+
+fn trial_dict<'py>(
+    py: Python<'py>,
+    trial: &mpcfolio_core::bo::optimizer::Trial,
+) -> PyResult<Bound<'py, PyAny>> {
+    let json = serde_json::json!({
+        "id": trial.id, "config": trial.config.to_json(), "origin": trial.origin,
+        "status": trial.status, "cost": trial.cost,
+    });
+    to_python(py, &json)
+}
+
+#[pymethods]
+impl PyOptimizer {
+    /// `space`: our space JSON or ConfigSpace's (text). `init`: "sobol", "random",
+    /// "default", a list of configurations (a portfolio, evaluated first, in order) or a
+    /// portfolio file's path.
+    #[new]
+    #[pyo3(signature = (space, seed=0, init=None, n_init=None, budget=100))]
+    fn new(
+        space: &str,
+        seed: u64,
+        init: Option<&Bound<'_, PyAny>>,
+        n_init: Option<usize>,
+        budget: usize,
+    ) -> PyResult<Self> {
+        let json: serde_json::Value =
+            serde_json::from_str(space).map_err(|e| invalid("space", "json", e.to_string()))?;
+        let space = ConfigSpace::from_any_json(&json).map_err(to_py)?;
+        let count = |default: usize| n_init.unwrap_or(default);
+        let design = match init {
+            None => match n_init {
+                Some(n) => InitialDesign::Sobol { n },
+                None => InitialDesign::smac_sobol(&space, budget),
+            },
+            Some(init) => {
+                if let Ok(name) = init.extract::<String>() {
+                    match name.as_str() {
+                        "sobol" => match n_init {
+                            Some(n) => InitialDesign::Sobol { n },
+                            None => InitialDesign::smac_sobol(&space, budget),
+                        },
+                        "random" => InitialDesign::Random {
+                            n: count((10 * space.len()).min(budget / 4).max(1)),
+                        },
+                        "default" => InitialDesign::Default,
+                        path => {
+                            let portfolio =
+                                mpcfolio_core::portfolio::Portfolio::read(Path::new(path))
+                                    .map_err(to_py)?;
+                            let configurations = portfolio
+                                .members
+                                .iter()
+                                .filter_map(|m| m.config.as_ref())
+                                .map(|c| space.configuration_from_json(c))
+                                .collect::<mpcfolio_core::Result<Vec<Configuration>>>()
+                                .map_err(to_py)?;
+                            InitialDesign::List { configurations }
+                        }
+                    }
+                } else {
+                    let list = init.cast::<PyList>().map_err(|_| {
+                        SpaceError::new_err(
+                            "init: \"sobol\", \"random\", \"default\", a portfolio file or a \
+                             list of configuration dicts",
+                        )
+                    })?;
+                    // Partial configurations are completed with the defaults, as portfolio
+                    // members are.
+                    let configurations = list
+                        .iter()
+                        .map(|c| {
+                            space
+                                .complete_from_json(&from_python(&c)?, true)
+                                .map_err(to_py)
+                        })
+                        .collect::<PyResult<Vec<Configuration>>>()?;
+                    InitialDesign::List { configurations }
+                }
+            }
+        };
+        let inner = BoOptimizer::new(space, Settings::new(seed, design)).map_err(to_py)?;
+        Ok(PyOptimizer { inner })
+    }
+
+    /// The space as ConfigSpace 1.x JSON (`ConfigurationSpace.from_json` reads it).
+    fn space_configspace_json(&self) -> PyResult<String> {
+        serde_json::to_string(&self.inner.space().to_configspace_json())
+            .map_err(|e| PyValueError::new_err(e.to_string()))
+    }
+
+    /// Up to n new trials (fewer when the space is exhausted): dicts {id, config, origin}.
+    #[pyo3(signature = (n=1))]
+    fn ask<'py>(&mut self, py: Python<'py>, n: usize) -> PyResult<Vec<Bound<'py, PyAny>>> {
+        let mut out = Vec::with_capacity(n);
+        for _ in 0..n {
+            match self.inner.try_ask().map_err(to_py)? {
+                Some(trial) => out.push(trial_dict(py, &trial)?),
+                None => break,
+            }
+        }
+        Ok(out)
+    }
+
+    /// Reports a trial's cost (None for a failed one).
+    #[pyo3(signature = (id, cost, status="success"))]
+    fn tell(&mut self, id: u64, cost: Option<f64>, status: &str) -> PyResult<()> {
+        self.inner.tell(id, status_of(status)?, cost).map_err(to_py)
+    }
+
+    /// Reports a configuration evaluated elsewhere (e.g. a portfolio's known cost); its id.
+    #[pyo3(signature = (config, cost, status="success"))]
+    fn tell_known(
+        &mut self,
+        config: &Bound<'_, PyAny>,
+        cost: Option<f64>,
+        status: &str,
+    ) -> PyResult<u64> {
+        let config = self
+            .inner
+            .space()
+            .configuration_from_json(&from_python(config)?)
+            .map_err(to_py)?;
+        self.inner
+            .tell_known(&config, status_of(status)?, cost)
+            .map_err(to_py)
+    }
+
+    #[getter]
+    fn trials<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, PyAny>>> {
+        self.inner
+            .trials()
+            .iter()
+            .map(|t| trial_dict(py, t))
+            .collect()
+    }
+
+    #[getter]
+    fn incumbent<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
+        self.inner
+            .incumbent()
+            .map(|t| trial_dict(py, t))
+            .transpose()
+    }
+}
+
+/// The configuration space of `tune model` over these model classes, as our JSON text.
+#[pyfunction]
+#[pyo3(signature = (models=vec!["auto".to_string()], configspace=false))]
+fn model_space(models: Vec<String>, configspace: bool) -> PyResult<String> {
+    use mpcfolio_core::tune::autoselect::autoselect_space;
+    use mpcfolio_core::tune::model_tuner::select_classes;
+    let classes = select_classes(registry()?, &models).map_err(to_py)?;
+    let space = autoselect_space(&classes).map_err(to_py)?;
+    let json = if configspace {
+        space.to_configspace_json()
+    } else {
+        space.to_json()
+    };
+    serde_json::to_string(&json).map_err(|e| PyValueError::new_err(e.to_string()))
+}
+
+// ---------------------------------------------------------------------------------------------
+// Controllers.
+
+#[pyclass(module = "mpcfolio._mpcfolio", name = "Controller")]
+struct PyController {
+    built: Mutex<BuiltController>,
+    file: ControllerFile,
+    benchmark: Arc<dyn Benchmark>,
+    /// The episode so far, for models whose state is a history: x_0..x_t and u_0..u_{t−1}.
+    states: Vec<f64>,
+    controls: Vec<f64>,
+}
+
+#[pymethods]
+impl PyController {
+    /// A controller file, or a `tune control` run directory (its controller.json); `model`
+    /// replaces the file's model (a run directory or model.json).
+    #[staticmethod]
+    #[pyo3(signature = (path, model=None, benchmark=None))]
+    fn from_file(
+        path: PathBuf,
+        model: Option<PathBuf>,
+        benchmark: Option<String>,
+    ) -> PyResult<Self> {
+        let path = if path.is_dir() {
+            path.join("controller.json")
+        } else {
+            path
+        };
+        let mut file = ControllerFile::read(&path).map_err(to_py)?;
+        if let Some(model) = model {
+            let absolute = std::path::absolute(&model)
+                .map_err(|e| to_py(mpcfolio_core::Error::io(&model, e)))?;
+            file.model =
+                mpcfolio_core::control::controller_file::ModelSource::File { path: absolute };
+        }
+        let registry = registry()?;
+        let name = benchmark.unwrap_or_else(|| file.benchmark.clone());
+        let bench = registry.benchmark(&name).map_err(to_py)?;
+        let built = file.build(registry, bench.clone(), &path).map_err(to_py)?;
+        Ok(PyController {
+            built: Mutex::new(built),
+            file,
+            benchmark: bench,
+            states: Vec::new(),
+            controls: Vec::new(),
+        })
+    }
+
+    #[getter]
+    fn benchmark(&self) -> String {
+        self.benchmark.name().to_string()
+    }
+
+    #[getter]
+    fn optimizer(&self) -> String {
+        self.file.optimizer.name.clone()
+    }
+
+    /// Starts a new episode: forgets the history and the optimizer's warm starts.
+    fn reset(&mut self) {
+        self.states.clear();
+        self.controls.clear();
+        self.built.lock().expect("controller").controller.reset();
+    }
+
+    /// The control for observation `obs` (the benchmark's state), given the episode so far.
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        obs: PyReadonlyArray1<'_, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let mut built = self.built.lock().expect("controller");
+        let system = built.model.system().clone();
+        let (n, m) = (system.n(), system.m());
+        let x = obs.as_array().to_vec();
+        if x.len() != n {
+            return Err(invalid(
+                "controller",
+                "obs",
+                format!(
+                    "{} values; the model has {n} states {:?}",
+                    x.len(),
+                    system.state_names
+                ),
+            ));
+        }
+        self.states.extend_from_slice(&x);
+        let t = self.states.len() / n - 1;
+        // The model state from the history so far (one spare row: state_at looks back only).
+        let mut rows = self.states.clone();
+        rows.extend_from_slice(&x);
+        let mut us = self.controls.clone();
+        us.resize((t + 2) * m, 0.0);
+        let traj = Trajectory::new(&system, rows, us).map_err(to_py)?;
+        let mut z = vec![0.0; built.model.state_dim()];
+        built.model.state_at(&traj, t, &mut z);
+        let mut u = vec![0.0; m];
+        let controller = &mut built.controller;
+        py.detach(|| controller.control(&z, &mut u));
+        self.controls.extend_from_slice(&u);
+        Ok(u.into_pyarray(py))
+    }
+
+    /// Closed-loop episodes on the benchmark's true dynamics, as `mpcfolio control eval`:
+    /// the first from the task's initial state, the others from seeded draws of the data's
+    /// initial states. Returns [(score, trajectory dict)], the score with the infeasibility
+    /// penalty.
+    #[pyo3(signature = (episodes=1, seed=0))]
+    fn evaluate<'py>(
+        &mut self,
+        py: Python<'py>,
+        episodes: usize,
+        seed: u64,
+    ) -> PyResult<Vec<(f64, Bound<'py, PyAny>)>> {
+        let bench = self.benchmark.clone();
+        let built = &self.built;
+        let rollouts = py
+            .detach(|| {
+                let mut built = built.lock().expect("controller");
+                let mut rng = mpcfolio_core::rng::seeded(seed);
+                (0..episodes.max(1))
+                    .map(|e| {
+                        let mut task: Task = bench.task();
+                        if e > 0 {
+                            bench.sample_data_initial_state(&mut rng, &mut task.initial_state);
+                        }
+                        built.run_on(bench.as_ref(), &task)
+                    })
+                    .collect::<mpcfolio_core::Result<Vec<_>>>()
+            })
+            .map_err(to_py)?;
+        self.reset();
+        rollouts
+            .into_iter()
+            .map(|r| {
+                let (n, m) = (r.state_names.len(), r.control_names.len());
+                let dict = PyDict::new(py);
+                dict.set_item(
+                    "states",
+                    matrix(py, r.states.len() / n, n, r.states.clone()),
+                )?;
+                dict.set_item(
+                    "controls",
+                    matrix(py, r.controls.len() / m.max(1), m, r.controls.clone()),
+                )?;
+                dict.set_item("state_names", r.state_names.clone())?;
+                dict.set_item("control_names", r.control_names.clone())?;
+                dict.set_item("task_score", r.score)?;
+                dict.set_item("termination", format!("{:?}", r.termination))?;
+                dict.set_item("solve_seconds", r.solve_seconds.clone())?;
+                Ok((r.penalised_score(), dict.into_any()))
+            })
+            .collect()
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Simulation, for the Gymnasium environments.
+
+/// One benchmark's simulator, task and reward, stepped from Python. Unsendable: a simulator
+/// session belongs to the thread that made it.
+#[pyclass(module = "mpcfolio._mpcfolio", name = "Simulation", unsendable)]
+struct PySimulation {
+    benchmark: &'static Arc<dyn Benchmark>,
+    session: Box<dyn SimSession + 'static>,
+    reward: Option<Box<dyn StepReward + 'static>>,
+    task: Task,
+    rng: mpcfolio_core::rng::Rng,
+}
+
+#[pymethods]
+impl PySimulation {
+    #[new]
+    #[pyo3(signature = (benchmark, seed=0))]
+    fn new(benchmark: &str, seed: u64) -> PyResult<Self> {
+        let bench = registry()?.benchmark(benchmark).map_err(to_py)?;
+        // A session borrows its simulator: the benchmark is kept for the process's life (a
+        // pointer per environment made; the registry holds the benchmark anyway).
+        let bench: &'static Arc<dyn Benchmark> = Box::leak(Box::new(bench));
+        let sim = bench.simulator().map_err(to_py)?;
+        let session = sim.session().map_err(to_py)?;
+        let reward = bench.step_reward().map_err(to_py)?;
+        Ok(PySimulation {
+            benchmark: bench,
+            session,
+            reward,
+            task: bench.task(),
+            rng: mpcfolio_core::rng::seeded(seed),
+        })
+    }
+
+    #[getter]
+    fn name(&self) -> String {
+        self.benchmark.name().to_string()
+    }
+
+    #[getter]
+    fn description(&self) -> String {
+        self.benchmark.description().to_string()
+    }
+
+    #[getter]
+    fn state_names(&self) -> PyResult<Vec<String>> {
+        Ok(self.system()?.state_names.clone())
+    }
+
+    #[getter]
+    fn control_names(&self) -> PyResult<Vec<String>> {
+        Ok(self.system()?.control_names.clone())
+    }
+
+    #[getter]
+    fn dt(&self) -> PyResult<f64> {
+        Ok(self.system()?.dt)
+    }
+
+    /// (low, high) per control.
+    #[getter]
+    fn control_bounds(&self) -> PyResult<Vec<(f64, f64)>> {
+        Ok(self
+            .benchmark
+            .simulator()
+            .map_err(to_py)?
+            .control_bounds()
+            .to_vec())
+    }
+
+    /// Control steps of the task's episode.
+    #[getter]
+    fn steps(&self) -> usize {
+        self.task.steps
+    }
+
+    /// The task's score, as JSON (its kind and parameters).
+    #[getter]
+    fn task_score<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let json = serde_json::to_value(&self.task.score)
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        to_python(py, &json)
+    }
+
+    /// Reseeds the draws of `sample_initial_state`.
+    fn seed(&mut self, seed: u64) {
+        self.rng = mpcfolio_core::rng::seeded(seed);
+    }
+
+    /// The task's fixed initial state.
+    fn initial_state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.task.initial_state.clone().into_pyarray(py)
+    }
+
+    /// A draw from the data's initial-state distribution (for MuJoCo robots, Gym's reset
+    /// noise).
+    fn sample_initial_state<'py>(&mut self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let mut x = self.task.initial_state.clone();
+        self.benchmark
+            .sample_data_initial_state(&mut self.rng, &mut x);
+        x.into_pyarray(py)
+    }
+
+    /// One transition: (x_next, None) or (x_next, the reason it went unstable).
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        x: PyReadonlyArray1<'_, f64>,
+        u: PyReadonlyArray1<'_, f64>,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Option<String>)> {
+        let system = self.system()?.clone();
+        let (x, u) = (x.as_array().to_vec(), u.as_array().to_vec());
+        if x.len() != system.n() || u.len() != system.m() {
+            return Err(invalid(
+                self.benchmark.name(),
+                "step",
+                format!(
+                    "a state of {} and a control of {} entries; the robot has {} and {}",
+                    x.len(),
+                    u.len(),
+                    system.n(),
+                    system.m()
+                ),
+            ));
+        }
+        let mut next = vec![0.0; x.len()];
+        let status = self.session.step(&x, &u, &mut next);
+        let reason = match status {
+            StepStatus::Ok => None,
+            StepStatus::Unstable(reason) => Some(reason),
+        };
+        Ok((next.into_pyarray(py), reason))
+    }
+
+    /// The stage's share of the task score, as a reward (higher is better): the benchmark's
+    /// own reward for reward-scored tasks; −dt (threshold tasks) or −1 (box tasks) while the
+    /// state x is outside the goal set. Over an episode the rewards sum to minus the score
+    /// (plus the offset of a reward-scored task).
+    fn reward(
+        &mut self,
+        x: PyReadonlyArray1<'_, f64>,
+        u: PyReadonlyArray1<'_, f64>,
+        x_next: PyReadonlyArray1<'_, f64>,
+    ) -> PyResult<f64> {
+        let (x, u, x_next) = (
+            x.as_array().to_vec(),
+            u.as_array().to_vec(),
+            x_next.as_array().to_vec(),
+        );
+        let dt = self.system()?.dt;
+        Ok(match (&self.task.score, self.reward.as_deref_mut()) {
+            (TaskScore::RewardSum { .. }, Some(r)) => r.reward(&x, &u, &x_next),
+            (TaskScore::RewardSum { .. }, None) => 0.0,
+            (score @ TaskScore::ThresholdSeconds { .. }, _) => {
+                if score.outside(&x).unwrap_or(false) {
+                    -dt
+                } else {
+                    0.0
+                }
+            }
+            (score @ TaskScore::StepsOutsideBox { .. }, _) => {
+                if score.outside(&x).unwrap_or(false) {
+                    -1.0
+                } else {
+                    0.0
+                }
+            }
+        })
+    }
+
+    /// The task score of an episode (states x_0..x_T, controls u_0..u_{T−1}), as tables
+    /// report it; None when the task cannot score it.
+    fn score(
+        &mut self,
+        states: PyReadonlyArray2<'_, f64>,
+        controls: PyReadonlyArray2<'_, f64>,
+    ) -> PyResult<Option<f64>> {
+        let system = self.system()?.clone();
+        let (xs, us) = (
+            contiguous(&states, "states")?,
+            contiguous(&controls, "controls")?,
+        );
+        Ok(self.task.score_rollout(
+            xs,
+            us,
+            (system.n(), system.m()),
+            system.dt,
+            self.reward.as_deref_mut(),
+        ))
+    }
+}
+
+impl PySimulation {
+    fn system(&self) -> PyResult<&System> {
+        Ok(self.benchmark.simulator().map_err(to_py)?.system())
+    }
+}
+
+/// A variant's base robot and variant name, as `HopperBigThigh` → (Hopper, BigThigh).
+type RobotAndVariant = (String, String);
+
+/// Every benchmark's name, with the base robot and variant of those that are variants.
+#[pyfunction]
+fn benchmarks() -> PyResult<Vec<(String, Option<RobotAndVariant>)>> {
+    Ok(registry()?
+        .benchmarks()
+        .map(|(b, _)| {
+            (
+                b.name().to_string(),
+                b.variant_of().map(|(r, v)| (r.to_string(), v.to_string())),
+            )
+        })
+        .collect())
+}
+
+#[pymodule]
+fn _mpcfolio(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add("Error", py.get_type::<Error>())?;
+    m.add("DataError", py.get_type::<DataError>())?;
+    m.add("SpaceError", py.get_type::<SpaceError>())?;
+    m.add("PluginError", py.get_type::<PluginError>())?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_class::<PyDataset>()?;
+    m.add_class::<PyModel>()?;
+    m.add_class::<PyOptimizer>()?;
+    m.add_class::<PyController>()?;
+    m.add_class::<PySimulation>()?;
+    m.add_function(wrap_pyfunction!(set_self_command, m)?)?;
+    m.add_function(wrap_pyfunction!(run, m)?)?;
+    m.add_function(wrap_pyfunction!(main, m)?)?;
+    m.add_function(wrap_pyfunction!(load_plugins, m)?)?;
+    m.add_function(wrap_pyfunction!(plugins, m)?)?;
+    m.add_function(wrap_pyfunction!(generate, m)?)?;
+    m.add_function(wrap_pyfunction!(model_score, m)?)?;
+    m.add_function(wrap_pyfunction!(model_space, m)?)?;
+    m.add_function(wrap_pyfunction!(benchmarks, m)?)?;
+    Ok(())
+}
