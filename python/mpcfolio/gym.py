@@ -15,7 +15,8 @@ terminates the episode with ``info["unstable"]``.
 
 from __future__ import annotations
 
-from typing import Any, Dict, List, Optional, Tuple
+import os
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -35,11 +36,16 @@ class MpcfolioEnv(gymnasium.Env):
 
     metadata: Dict[str, Any] = {"render_modes": []}
 
-    def __init__(self, benchmark: str, render_mode: Optional[str] = None) -> None:
+    def __init__(
+        self,
+        benchmark: Optional[str] = None,
+        render_mode: Optional[str] = None,
+        _simulation: Optional["_mpcfolio.Simulation"] = None,
+    ) -> None:
         if render_mode is not None:
             raise ValueError(f"render_mode {render_mode!r}: mpcfolio's environments do not render")
-        self.benchmark = benchmark
-        self._sim = _mpcfolio.Simulation(benchmark, 0)
+        self._sim = _simulation if _simulation is not None else _mpcfolio.Simulation(benchmark, 0)
+        self.benchmark = self._sim.name
         self.state_names: List[str] = self._sim.state_names
         self.control_names: List[str] = self._sim.control_names
         self.dt: float = self._sim.dt
@@ -79,8 +85,7 @@ class MpcfolioEnv(gymnasium.Env):
             self.action_space.low,
             self.action_space.high,
         )
-        x_next, unstable = self._sim.step(self._x, u)
-        reward = float(self._sim.reward(self._x, u, x_next))
+        x_next, reward, unstable = self._sim.transition(self._x, u)
         self._controls.append(u)
         self._states.append(x_next)
         self._x = x_next
@@ -99,6 +104,119 @@ class MpcfolioEnv(gymnasium.Env):
         if not self._controls:
             return None
         return self._sim.score(np.array(self._states), np.array(self._controls))
+
+
+def from_urdf(
+    path: str,
+    controls: Sequence[str],
+    dt: float = 0.05,
+    substeps: int = 10,
+    control_bounds: Optional[Tuple[float, float]] = None,
+    ground: Optional[float] = None,
+    floating_base: Optional[float] = None,
+) -> MpcfolioEnv:
+    """An environment of a user's URDF robot on Rapier, as ``mpcfolio data generate --urdf``
+    builds it: torques (forces for prismatic joints) on the `controls` joints, bounded by
+    `control_bounds` or each joint's effort limit; a ground plane at `ground`; a free root
+    link starting at height `floating_base`. Its task holds the URDF pose."""
+    sim = _mpcfolio.Simulation.from_urdf(
+        os.fspath(path), list(controls), dt, substeps, control_bounds, ground, floating_base
+    )
+    return MpcfolioEnv(_simulation=sim)
+
+
+class MpcfolioVecEnv(gymnasium.vector.VectorEnv):
+    """n environments of one benchmark, stepped together in Rust threads (one per core).
+
+    Episodes reset in the same step they end (``autoreset_mode`` SAME_STEP): the observation
+    returned is the new episode's first, and ``infos["final_obs"]`` (with ``"_final_obs"``
+    marking which) holds the last one of the episode that ended, ``infos["score"]`` its task
+    score."""
+
+    def __init__(self, benchmark: str, n: int, threads: Optional[int] = None) -> None:
+        self._vec = _mpcfolio.VecSimulation(benchmark, n, threads)
+        self._samplers = [_mpcfolio.Simulation(benchmark, i) for i in range(n)]
+        single = MpcfolioEnv(_simulation=self._samplers[0])
+        self.benchmark = benchmark
+        self.num_envs = n
+        self.single_observation_space = single.observation_space
+        self.single_action_space = single.action_space
+        self.observation_space = gymnasium.vector.utils.batch_space(single.observation_space, n)
+        self.action_space = gymnasium.vector.utils.batch_space(single.action_space, n)
+        self.max_steps = single.max_steps
+        autoreset = getattr(gymnasium.vector, "AutoresetMode", None)
+        self.metadata = {
+            "render_modes": [],
+            "autoreset_mode": autoreset.SAME_STEP if autoreset else "same-step",
+        }
+        dim = single.observation_space.shape[0]
+        self._x = np.zeros((n, dim))
+        self._t = np.zeros(n, dtype=np.int64)
+        self._states: List[List[np.ndarray]] = [[] for _ in range(n)]
+        self._controls: List[List[np.ndarray]] = [[] for _ in range(n)]
+        self._task_start = False
+
+    def _start(self, i: int) -> None:
+        sampler = self._samplers[i]
+        self._x[i] = sampler.initial_state() if self._task_start else sampler.sample_initial_state()
+        self._t[i] = 0
+        self._states[i] = [self._x[i].copy()]
+        self._controls[i] = []
+
+    def reset(
+        self, *, seed: Optional[Any] = None, options: Optional[Dict[str, Any]] = None
+    ) -> Tuple[np.ndarray, Dict[str, Any]]:
+        if seed is not None:
+            seeds = seed if isinstance(seed, (list, tuple)) else [seed + i for i in range(self.num_envs)]
+            for sampler, s in zip(self._samplers, seeds):
+                sampler.seed(int(s))
+        self._task_start = bool(options and options.get("task_start"))
+        for i in range(self.num_envs):
+            self._start(i)
+        return self._x.copy(), {}
+
+    def step(
+        self, actions: Any
+    ) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, Dict[str, Any]]:
+        u = np.clip(
+            np.asarray(actions, dtype=np.float64).reshape(self.action_space.shape),
+            self.single_action_space.low,
+            self.single_action_space.high,
+        )
+        x_next, rewards, unstable = self._vec.step(self._x, u)
+        self._t += 1
+        terminated = np.array([r is not None for r in unstable]) | ~np.all(
+            np.isfinite(x_next), axis=1
+        )
+        truncated = (self._t >= self.max_steps) & ~terminated
+        done = terminated | truncated
+        infos: Dict[str, Any] = {}
+        obs = x_next.copy()
+        if done.any():
+            final = np.zeros_like(obs)
+            scores = np.full(self.num_envs, np.nan)
+            for i in np.flatnonzero(done):
+                self._states[i].append(x_next[i])
+                self._controls[i].append(u[i])
+                final[i] = x_next[i]
+                if truncated[i]:
+                    score = self._samplers[i].score(
+                        np.array(self._states[i]), np.array(self._controls[i])
+                    )
+                    scores[i] = np.nan if score is None else score
+                self._start(i)
+                obs[i] = self._x[i]
+            infos = {"final_obs": final, "_final_obs": done, "score": scores, "_score": truncated}
+        for i in np.flatnonzero(~done):
+            self._states[i].append(x_next[i])
+            self._controls[i].append(u[i])
+            self._x[i] = x_next[i]
+        return obs, rewards, terminated, truncated, infos
+
+
+def make_vec(name: str, n: int, threads: Optional[int] = None) -> MpcfolioVecEnv:
+    """n environments of benchmark `name`, stepped together in Rust threads."""
+    return MpcfolioVecEnv(name, n, threads)
 
 
 def names() -> List[str]:

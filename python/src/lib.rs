@@ -16,7 +16,8 @@ use mpcfolio_core::tune::evaluate::{self, Protocol};
 use mpcfolio_core::tune::model_file::{model_path, ModelFile};
 use numpy::ndarray::Array2;
 use numpy::{
-    IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
+    IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
+    PyUntypedArrayMethods,
 };
 use pyo3::exceptions::{PyException, PyKeyboardInterrupt, PyValueError};
 use pyo3::prelude::*;
@@ -564,17 +565,13 @@ impl PyModel {
     fn model_states<'py>(
         &self,
         py: Python<'py>,
-        states: PyReadonlyArray2<'_, f64>,
-        controls: PyReadonlyArray2<'_, f64>,
+        states: &Bound<'py, PyAny>,
+        controls: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let system = self.model.system().clone();
-        let rows = states.shape()[0];
-        let traj = Trajectory::new(
-            &system,
-            contiguous(&states, "states")?.to_vec(),
-            contiguous(&controls, "controls")?.to_vec(),
-        )
-        .map_err(to_py)?;
+        let (xs, rows) = matrix_arg(states, "states", None, system.n())?;
+        let (us, _) = matrix_arg(controls, "controls", Some(rows), system.m())?;
+        let traj = Trajectory::new(&system, xs, us).map_err(to_py)?;
         let d = self.model.state_dim();
         let mut out = vec![0.0; rows * d];
         for (t, z) in out.chunks_exact_mut(d).enumerate() {
@@ -588,39 +585,54 @@ impl PyModel {
     fn predict<'py>(
         &self,
         py: Python<'py>,
-        states: PyReadonlyArray2<'_, f64>,
-        controls: PyReadonlyArray2<'_, f64>,
+        states: &Bound<'py, PyAny>,
+        controls: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let (d, m) = (self.model.state_dim(), self.model.system().m());
-        let (sx, su) = (states.shape(), controls.shape());
-        if sx[1] != d {
-            return Err(invalid(
-                "model",
-                "states",
-                format!(
-                    "{} columns; this {} model's state has {d} entries (see Model.model_states)",
-                    sx[1], self.file.class
-                ),
-            ));
-        }
-        if su[1] != m || su[0] != sx[0] {
-            return Err(invalid(
-                "model",
-                "controls",
-                format!("shape ({}, {}); expected ({}, {m})", su[0], su[1], sx[0]),
-            ));
-        }
-        let (xs, us) = (
-            contiguous(&states, "states")?.to_vec(),
-            contiguous(&controls, "controls")?.to_vec(),
-        );
+        // A model with history takes its own state, not the observation: say so.
+        let (xs, rows) = matrix_arg(states, "states", None, d).map_err(|e| {
+            if d == self.model.system().n() {
+                e
+            } else {
+                DataError::new_err(format!(
+                    "{} (this {} model's state has {d} entries: see Model.model_states)",
+                    e.value(py),
+                    self.file.class
+                ))
+            }
+        })?;
+        let (us, _) = matrix_arg(controls, "controls", Some(rows), m)?;
         let model = self.model.clone();
         let out = py.detach(move || {
             let mut out = vec![0.0; xs.len()];
             model.predict_batch(&xs, &us, &mut out);
             out
         });
-        Ok(matrix(py, sx[0], d, out))
+        Ok(matrix(py, rows, d, out))
+    }
+
+    /// Seconds per `predict` of these rows timed inside Rust (no Python in the loop): the
+    /// benchmarks' baseline for the binding's overhead (bench/python_bench.py).
+    fn _time_predict(
+        &self,
+        py: Python<'_>,
+        states: &Bound<'_, PyAny>,
+        controls: &Bound<'_, PyAny>,
+        repeats: usize,
+    ) -> PyResult<f64> {
+        let (d, m) = (self.model.state_dim(), self.model.system().m());
+        let (xs, rows) = matrix_arg(states, "states", None, d)?;
+        let (us, _) = matrix_arg(controls, "controls", Some(rows), m)?;
+        let model = self.model.clone();
+        Ok(py.detach(move || {
+            let mut out = vec![0.0; xs.len()];
+            let started = std::time::Instant::now();
+            for _ in 0..repeats.max(1) {
+                model.predict_batch(&xs, &us, &mut out);
+                std::hint::black_box(&mut out);
+            }
+            started.elapsed().as_secs_f64() / repeats.max(1) as f64
+        }))
     }
 
     /// (next state, A = ∂s⁺/∂s, B = ∂s⁺/∂u) at one model state and control.
@@ -628,26 +640,18 @@ impl PyModel {
     fn jacobians<'py>(
         &self,
         py: Python<'py>,
-        state: PyReadonlyArray1<'_, f64>,
-        control: PyReadonlyArray1<'_, f64>,
+        state: &Bound<'py, PyAny>,
+        control: &Bound<'py, PyAny>,
     ) -> PyResult<(
         Bound<'py, PyArray1<f64>>,
         Bound<'py, PyArray2<f64>>,
         Bound<'py, PyArray2<f64>>,
     )> {
         let (d, m) = (self.model.state_dim(), self.model.system().m());
-        let (x, u) = (state.as_array().to_vec(), control.as_array().to_vec());
-        if x.len() != d || u.len() != m {
-            return Err(invalid(
-                "model",
-                "jacobians",
-                format!(
-                    "a state of {} and a control of {} entries; this model takes {d} and {m}",
-                    x.len(),
-                    u.len()
-                ),
-            ));
-        }
+        let (x, u) = (
+            vector_arg(state, "state", d)?,
+            vector_arg(control, "control", m)?,
+        );
         let (mut next, mut a, mut b) = (vec![0.0; d], vec![0.0; d * d], vec![0.0; d * m]);
         self.model.jacobians(&x, &u, &mut next, &mut a, &mut b);
         Ok((
@@ -981,23 +985,12 @@ impl PyController {
     fn step<'py>(
         &mut self,
         py: Python<'py>,
-        obs: PyReadonlyArray1<'_, f64>,
+        obs: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let mut built = self.built.lock().expect("controller");
         let system = built.model.system().clone();
         let (n, m) = (system.n(), system.m());
-        let x = obs.as_array().to_vec();
-        if x.len() != n {
-            return Err(invalid(
-                "controller",
-                "obs",
-                format!(
-                    "{} values; the model has {n} states {:?}",
-                    x.len(),
-                    system.state_names
-                ),
-            ));
-        }
+        let x = vector_arg(obs, "obs", n)?;
         self.states.extend_from_slice(&x);
         let t = self.states.len() / n - 1;
         // The model state from the history so far (one spare row: state_at looks back only).
@@ -1071,6 +1064,166 @@ impl PyController {
 // ---------------------------------------------------------------------------------------------
 // Simulation, for the Gymnasium environments.
 
+/// A float64 argument of `ndim` dimensions as a row-major vector and its shape: converted by
+/// NumPy (another dtype or layout is copied once), then checked to be finite. Every failure is
+/// a `DataError` naming the argument and the shape expected.
+fn array_arg(
+    object: &Bound<'_, PyAny>,
+    name: &str,
+    ndim: usize,
+    expect: &str,
+) -> PyResult<(Vec<f64>, Vec<usize>)> {
+    // The common case without a call into NumPy: already C-contiguous float64.
+    let fast = if ndim == 1 {
+        object
+            .cast::<PyArray1<f64>>()
+            .ok()
+            .and_then(|a| Some((a.readonly().as_slice().ok()?.to_vec(), a.shape().to_vec())))
+    } else {
+        object
+            .cast::<PyArray2<f64>>()
+            .ok()
+            .and_then(|a| Some((a.readonly().as_slice().ok()?.to_vec(), a.shape().to_vec())))
+    };
+    if let Some((values, shape)) = fast {
+        return finite(name, values, shape);
+    }
+    let numpy = object.py().import("numpy")?;
+    let kwargs = PyDict::new(object.py());
+    kwargs.set_item("dtype", "float64")?;
+    let array = numpy
+        .call_method("ascontiguousarray", (object,), Some(&kwargs))
+        .map_err(|e| DataError::new_err(format!("{name}: {e}; expected {expect}")))?;
+    let shape: Vec<usize> = array.getattr("shape")?.extract()?;
+    if shape.len() != ndim {
+        return Err(DataError::new_err(format!(
+            "{name}: shape {shape:?}; expected {expect}"
+        )));
+    }
+    let flat = array.call_method0("ravel")?;
+    let flat = flat
+        .cast::<PyArray1<f64>>()
+        .map_err(|e| DataError::new_err(format!("{name}: {e}")))?;
+    let values = flat.readonly().as_slice()?.to_vec();
+    finite(name, values, shape)
+}
+
+/// The values and shape of an array argument, or a `DataError` at its first non-finite value.
+fn finite(name: &str, values: Vec<f64>, shape: Vec<usize>) -> PyResult<(Vec<f64>, Vec<usize>)> {
+    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+        let cols = if shape.len() == 2 {
+            shape[1].max(1)
+        } else {
+            values.len()
+        };
+        let at = if shape.len() == 2 {
+            format!("row {}, column {}", i / cols, i % cols)
+        } else {
+            format!("entry {i}")
+        };
+        return Err(DataError::new_err(format!(
+            "{name}: {at} is {}; values must be finite",
+            values[i]
+        )));
+    }
+    Ok((values, shape))
+}
+
+/// A vector argument of exactly `len` entries.
+fn vector_arg(object: &Bound<'_, PyAny>, name: &str, len: usize) -> PyResult<Vec<f64>> {
+    let expect = format!("({len},)");
+    let (values, shape) = array_arg(object, name, 1, &expect)?;
+    if shape[0] != len {
+        return Err(DataError::new_err(format!(
+            "{name}: shape ({},); expected {expect}",
+            shape[0]
+        )));
+    }
+    Ok(values)
+}
+
+/// A matrix argument of `cols` columns (and `rows` rows when given); its row count.
+fn matrix_arg(
+    object: &Bound<'_, PyAny>,
+    name: &str,
+    rows: Option<usize>,
+    cols: usize,
+) -> PyResult<(Vec<f64>, usize)> {
+    let expect = match rows {
+        Some(r) => format!("({r}, {cols})"),
+        None => format!("(rows, {cols})"),
+    };
+    let (values, shape) = array_arg(object, name, 2, &expect)?;
+    if shape[1] != cols || rows.is_some_and(|r| r != shape[0]) {
+        return Err(DataError::new_err(format!(
+            "{name}: shape ({}, {}); expected {expect}",
+            shape[0], shape[1]
+        )));
+    }
+    Ok((values, shape[0]))
+}
+
+/// The stage's share of the task score, as a reward (higher is better): the benchmark's own
+/// reward for reward-scored tasks; −dt (threshold tasks) or −1 (box tasks) while the state x
+/// is outside the goal set.
+fn stage_reward(
+    score: &TaskScore,
+    reward: Option<&mut (dyn StepReward + 'static)>,
+    (x, u, x_next): (&[f64], &[f64], &[f64]),
+    dt: f64,
+) -> f64 {
+    match (score, reward) {
+        (TaskScore::RewardSum { .. }, Some(r)) => r.reward(x, u, x_next),
+        (TaskScore::RewardSum { .. }, None) => 0.0,
+        (s @ TaskScore::ThresholdSeconds { .. }, _) => {
+            if s.outside(x).unwrap_or(false) {
+                -dt
+            } else {
+                0.0
+            }
+        }
+        (s @ TaskScore::StepsOutsideBox { .. }, _) => {
+            if s.outside(x).unwrap_or(false) {
+                -1.0
+            } else {
+                0.0
+            }
+        }
+    }
+}
+
+/// A benchmark kept for the rest of the process: a simulator session borrows its simulator,
+/// and sessions live in Python objects (a pointer per environment made; the registry holds
+/// the benchmark anyway).
+fn kept(bench: Arc<dyn Benchmark>) -> &'static Arc<dyn Benchmark> {
+    Box::leak(Box::new(bench))
+}
+
+/// A user's URDF robot, as `data generate --urdf` builds it.
+#[allow(clippy::too_many_arguments)]
+fn urdf_benchmark(
+    path: &Path,
+    controls: &[String],
+    dt: f64,
+    substeps: usize,
+    control_bounds: Option<(f64, f64)>,
+    ground: Option<f64>,
+    floating_base: Option<f64>,
+) -> PyResult<Arc<dyn Benchmark>> {
+    use mpcfolio_benchmarks::urdf_robots::{user_benchmark, UserUrdf};
+    let bench = user_benchmark(&UserUrdf {
+        path,
+        controls,
+        dt,
+        substeps,
+        control_bounds,
+        ground,
+        floating_base,
+    })
+    .map_err(to_py)?;
+    Ok(Arc::new(bench))
+}
+
 /// One benchmark's simulator, task and reward, stepped from Python. Unsendable: a simulator
 /// session belongs to the thread that made it.
 #[pyclass(module = "mpcfolio._mpcfolio", name = "Simulation", unsendable)]
@@ -1079,7 +1232,39 @@ struct PySimulation {
     session: Box<dyn SimSession + 'static>,
     reward: Option<Box<dyn StepReward + 'static>>,
     task: Task,
+    system: System,
+    bounds: Vec<(f64, f64)>,
     rng: mpcfolio_core::rng::Rng,
+}
+
+/// A transition's state, control, next state and instability reason.
+type Advanced = (Vec<f64>, Vec<f64>, Vec<f64>, Option<String>);
+
+impl PySimulation {
+    fn advance(&mut self, x: &Bound<'_, PyAny>, u: &Bound<'_, PyAny>) -> PyResult<Advanced> {
+        let x = vector_arg(x, "x", self.system.n())?;
+        let u = vector_arg(u, "u", self.system.m())?;
+        let mut next = vec![0.0; x.len()];
+        let reason = match self.session.step(&x, &u, &mut next) {
+            StepStatus::Ok => None,
+            StepStatus::Unstable(reason) => Some(reason),
+        };
+        Ok((x, u, next, reason))
+    }
+
+    fn of(bench: Arc<dyn Benchmark>, seed: u64) -> PyResult<Self> {
+        let bench = kept(bench);
+        let sim = bench.simulator().map_err(to_py)?;
+        Ok(PySimulation {
+            benchmark: bench,
+            session: sim.session().map_err(to_py)?,
+            reward: bench.step_reward().map_err(to_py)?,
+            task: bench.task(),
+            system: sim.system().clone(),
+            bounds: sim.control_bounds().to_vec(),
+            rng: mpcfolio_core::rng::seeded(seed),
+        })
+    }
 }
 
 #[pymethods]
@@ -1087,20 +1272,33 @@ impl PySimulation {
     #[new]
     #[pyo3(signature = (benchmark, seed=0))]
     fn new(benchmark: &str, seed: u64) -> PyResult<Self> {
-        let bench = registry()?.benchmark(benchmark).map_err(to_py)?;
-        // A session borrows its simulator: the benchmark is kept for the process's life (a
-        // pointer per environment made; the registry holds the benchmark anyway).
-        let bench: &'static Arc<dyn Benchmark> = Box::leak(Box::new(bench));
-        let sim = bench.simulator().map_err(to_py)?;
-        let session = sim.session().map_err(to_py)?;
-        let reward = bench.step_reward().map_err(to_py)?;
-        Ok(PySimulation {
-            benchmark: bench,
-            session,
-            reward,
-            task: bench.task(),
-            rng: mpcfolio_core::rng::seeded(seed),
-        })
+        PySimulation::of(registry()?.benchmark(benchmark).map_err(to_py)?, seed)
+    }
+
+    /// A user's URDF robot: torques on the `controls` joints, as `data generate --urdf`.
+    #[staticmethod]
+    #[pyo3(signature = (path, controls, dt=0.05, substeps=10, control_bounds=None, ground=None, floating_base=None, seed=0))]
+    #[allow(clippy::too_many_arguments)]
+    fn from_urdf(
+        path: PathBuf,
+        controls: Vec<String>,
+        dt: f64,
+        substeps: usize,
+        control_bounds: Option<(f64, f64)>,
+        ground: Option<f64>,
+        floating_base: Option<f64>,
+        seed: u64,
+    ) -> PyResult<Self> {
+        let bench = urdf_benchmark(
+            &path,
+            &controls,
+            dt,
+            substeps,
+            control_bounds,
+            ground,
+            floating_base,
+        )?;
+        PySimulation::of(bench, seed)
     }
 
     #[getter]
@@ -1114,29 +1312,24 @@ impl PySimulation {
     }
 
     #[getter]
-    fn state_names(&self) -> PyResult<Vec<String>> {
-        Ok(self.system()?.state_names.clone())
+    fn state_names(&self) -> Vec<String> {
+        self.system.state_names.clone()
     }
 
     #[getter]
-    fn control_names(&self) -> PyResult<Vec<String>> {
-        Ok(self.system()?.control_names.clone())
+    fn control_names(&self) -> Vec<String> {
+        self.system.control_names.clone()
     }
 
     #[getter]
-    fn dt(&self) -> PyResult<f64> {
-        Ok(self.system()?.dt)
+    fn dt(&self) -> f64 {
+        self.system.dt
     }
 
     /// (low, high) per control.
     #[getter]
-    fn control_bounds(&self) -> PyResult<Vec<(f64, f64)>> {
-        Ok(self
-            .benchmark
-            .simulator()
-            .map_err(to_py)?
-            .control_bounds()
-            .to_vec())
+    fn control_bounds(&self) -> Vec<(f64, f64)> {
+        self.bounds.clone()
     }
 
     /// Control steps of the task's episode.
@@ -1176,31 +1369,29 @@ impl PySimulation {
     fn step<'py>(
         &mut self,
         py: Python<'py>,
-        x: PyReadonlyArray1<'_, f64>,
-        u: PyReadonlyArray1<'_, f64>,
+        x: &Bound<'py, PyAny>,
+        u: &Bound<'py, PyAny>,
     ) -> PyResult<(Bound<'py, PyArray1<f64>>, Option<String>)> {
-        let system = self.system()?.clone();
-        let (x, u) = (x.as_array().to_vec(), u.as_array().to_vec());
-        if x.len() != system.n() || u.len() != system.m() {
-            return Err(invalid(
-                self.benchmark.name(),
-                "step",
-                format!(
-                    "a state of {} and a control of {} entries; the robot has {} and {}",
-                    x.len(),
-                    u.len(),
-                    system.n(),
-                    system.m()
-                ),
-            ));
-        }
-        let mut next = vec![0.0; x.len()];
-        let status = self.session.step(&x, &u, &mut next);
-        let reason = match status {
-            StepStatus::Ok => None,
-            StepStatus::Unstable(reason) => Some(reason),
-        };
+        let (_, _, next, reason) = self.advance(x, u)?;
         Ok((next.into_pyarray(py), reason))
+    }
+
+    /// `step` and `reward` in one call (what an environment's step needs): (x_next, reward,
+    /// None or the reason the step went unstable).
+    fn transition<'py>(
+        &mut self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+        u: &Bound<'py, PyAny>,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, f64, Option<String>)> {
+        let (x, u, next, reason) = self.advance(x, u)?;
+        let reward = stage_reward(
+            &self.task.score,
+            self.reward.as_deref_mut(),
+            (&x, &u, &next),
+            self.system.dt,
+        );
+        Ok((next.into_pyarray(py), reward, reason))
     }
 
     /// The stage's share of the task score, as a reward (higher is better): the benchmark's
@@ -1209,61 +1400,235 @@ impl PySimulation {
     /// (plus the offset of a reward-scored task).
     fn reward(
         &mut self,
-        x: PyReadonlyArray1<'_, f64>,
-        u: PyReadonlyArray1<'_, f64>,
-        x_next: PyReadonlyArray1<'_, f64>,
+        x: &Bound<'_, PyAny>,
+        u: &Bound<'_, PyAny>,
+        x_next: &Bound<'_, PyAny>,
     ) -> PyResult<f64> {
+        let (n, m) = (self.system.n(), self.system.m());
         let (x, u, x_next) = (
-            x.as_array().to_vec(),
-            u.as_array().to_vec(),
-            x_next.as_array().to_vec(),
+            vector_arg(x, "x", n)?,
+            vector_arg(u, "u", m)?,
+            vector_arg(x_next, "x_next", n)?,
         );
-        let dt = self.system()?.dt;
-        Ok(match (&self.task.score, self.reward.as_deref_mut()) {
-            (TaskScore::RewardSum { .. }, Some(r)) => r.reward(&x, &u, &x_next),
-            (TaskScore::RewardSum { .. }, None) => 0.0,
-            (score @ TaskScore::ThresholdSeconds { .. }, _) => {
-                if score.outside(&x).unwrap_or(false) {
-                    -dt
-                } else {
-                    0.0
-                }
-            }
-            (score @ TaskScore::StepsOutsideBox { .. }, _) => {
-                if score.outside(&x).unwrap_or(false) {
-                    -1.0
-                } else {
-                    0.0
-                }
-            }
-        })
+        Ok(stage_reward(
+            &self.task.score,
+            self.reward.as_deref_mut(),
+            (&x, &u, &x_next),
+            self.system.dt,
+        ))
     }
 
     /// The task score of an episode (states x_0..x_T, controls u_0..u_{T−1}), as tables
     /// report it; None when the task cannot score it.
     fn score(
         &mut self,
-        states: PyReadonlyArray2<'_, f64>,
-        controls: PyReadonlyArray2<'_, f64>,
+        states: &Bound<'_, PyAny>,
+        controls: &Bound<'_, PyAny>,
     ) -> PyResult<Option<f64>> {
-        let system = self.system()?.clone();
-        let (xs, us) = (
-            contiguous(&states, "states")?,
-            contiguous(&controls, "controls")?,
-        );
-        Ok(self.task.score_rollout(
-            xs,
-            us,
-            (system.n(), system.m()),
-            system.dt,
-            self.reward.as_deref_mut(),
+        let (n, m) = (self.system.n(), self.system.m());
+        let (xs, rows) = matrix_arg(states, "states", None, n)?;
+        let (us, _) = matrix_arg(controls, "controls", Some(rows.saturating_sub(1)), m)?;
+        Ok(self
+            .task
+            .score_rollout(&xs, &us, (n, m), self.system.dt, self.reward.as_deref_mut()))
+    }
+}
+
+/// What a stepping thread of a `VecSimulation` is asked to do.
+enum Command {
+    /// Step the thread's environments: their states and controls, row-major.
+    Step { x: Vec<f64>, u: Vec<f64> },
+}
+
+/// A thread's answer: next states, rewards and instability reasons of its environments.
+type Reply = Result<(Vec<f64>, Vec<f64>, Vec<Option<String>>), String>;
+
+struct Stepper {
+    commands: std::sync::mpsc::Sender<Command>,
+    replies: std::sync::mpsc::Receiver<Reply>,
+    envs: std::ops::Range<usize>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+/// n environments of one benchmark stepped together, their simulator sessions spread over
+/// threads (one per core, at most one per environment). Each thread makes and keeps its own
+/// sessions, since a session belongs to the thread that made it.
+#[pyclass(module = "mpcfolio._mpcfolio", name = "VecSimulation", unsendable)]
+struct PyVecSimulation {
+    steppers: Vec<Stepper>,
+    n: usize,
+    system: System,
+}
+
+/// A stepping thread: `count` sessions and rewards of `bench`, stepping on each command.
+fn stepper_loop(
+    bench: &'static Arc<dyn Benchmark>,
+    count: usize,
+    commands: std::sync::mpsc::Receiver<Command>,
+    replies: std::sync::mpsc::Sender<Reply>,
+) {
+    let made = (|| -> mpcfolio_core::Result<_> {
+        let sim = bench.simulator()?;
+        let mut sessions = Vec::with_capacity(count);
+        let mut rewards = Vec::with_capacity(count);
+        for _ in 0..count {
+            sessions.push(sim.session()?);
+            rewards.push(bench.step_reward()?);
+        }
+        Ok((sim.system().clone(), sessions, rewards))
+    })();
+    let (system, mut sessions, mut rewards) = match made {
+        Ok(parts) => parts,
+        Err(e) => {
+            let _ = replies.send(Err(e.to_string()));
+            return;
+        }
+    };
+    let _ = replies.send(Ok((Vec::new(), Vec::new(), Vec::new())));
+    let task = bench.task();
+    let (n, m) = (system.n(), system.m());
+    while let Ok(Command::Step { x, u }) = commands.recv() {
+        let mut next = vec![0.0; count * n];
+        let mut stage = Vec::with_capacity(count);
+        let mut unstable = Vec::with_capacity(count);
+        for (e, session) in sessions.iter_mut().enumerate() {
+            let (xe, ue) = (&x[e * n..(e + 1) * n], &u[e * m..(e + 1) * m]);
+            let out = &mut next[e * n..(e + 1) * n];
+            unstable.push(match session.step(xe, ue, out) {
+                StepStatus::Ok => None,
+                StepStatus::Unstable(reason) => Some(reason),
+            });
+            stage.push(stage_reward(
+                &task.score,
+                rewards[e].as_deref_mut(),
+                (xe, ue, out),
+                system.dt,
+            ));
+        }
+        if replies.send(Ok((next, stage, unstable))).is_err() {
+            return;
+        }
+    }
+}
+
+#[pymethods]
+impl PyVecSimulation {
+    /// `n` environments of `benchmark` over `threads` threads (default: one per core).
+    #[new]
+    #[pyo3(signature = (benchmark, n, threads=None))]
+    fn new(benchmark: &str, n: usize, threads: Option<usize>) -> PyResult<Self> {
+        if n == 0 {
+            return Err(invalid("make_vec", "n", "0: at least one environment"));
+        }
+        let bench = kept(registry()?.benchmark(benchmark).map_err(to_py)?);
+        let system = bench.simulator().map_err(to_py)?.system().clone();
+        let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+        let threads = threads.unwrap_or(cores).clamp(1, n);
+        let mut steppers = Vec::with_capacity(threads);
+        let mut start = 0;
+        for t in 0..threads {
+            // Environments shared out as evenly as they go.
+            let count = n / threads + usize::from(t < n % threads);
+            let (commands, command_rx) = std::sync::mpsc::channel();
+            let (reply_tx, replies) = std::sync::mpsc::channel();
+            let thread = std::thread::Builder::new()
+                .name(format!("mpcfolio-vec-{t}"))
+                .spawn(move || stepper_loop(bench, count, command_rx, reply_tx))
+                .map_err(|e| Error::new_err(format!("make_vec: a stepping thread: {e}")))?;
+            match replies.recv() {
+                Ok(Ok(_)) => {}
+                Ok(Err(message)) => return Err(PluginError::new_err(message)),
+                Err(_) => return Err(Error::new_err("make_vec: a stepping thread ended")),
+            }
+            steppers.push(Stepper {
+                commands,
+                replies,
+                envs: start..start + count,
+                thread: Some(thread),
+            });
+            start += count;
+        }
+        Ok(PyVecSimulation {
+            steppers,
+            n,
+            system,
+        })
+    }
+
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.n
+    }
+
+    #[getter]
+    fn threads(&self) -> usize {
+        self.steppers.len()
+    }
+
+    /// Every environment's transition: states (n × state) and controls (n × control) →
+    /// (next states, rewards, [None or the reason an environment went unstable]).
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+        u: &Bound<'py, PyAny>,
+    ) -> PyResult<(
+        Bound<'py, PyArray2<f64>>,
+        Bound<'py, PyArray1<f64>>,
+        Vec<Option<String>>,
+    )> {
+        let (n, m) = (self.system.n(), self.system.m());
+        let (xs, _) = matrix_arg(x, "x", Some(self.n), n)?;
+        let (us, _) = matrix_arg(u, "u", Some(self.n), m)?;
+        // Unique: a channel's receiver is not shared between threads.
+        let steppers = &mut self.steppers;
+        let replies = py.detach(move || {
+            for s in steppers.iter() {
+                let command = Command::Step {
+                    x: xs[s.envs.start * n..s.envs.end * n].to_vec(),
+                    u: us[s.envs.start * m..s.envs.end * m].to_vec(),
+                };
+                if s.commands.send(command).is_err() {
+                    return Err("a stepping thread ended".to_string());
+                }
+            }
+            steppers
+                .iter()
+                .map(|s| {
+                    s.replies
+                        .recv()
+                        .map_err(|_| "a stepping thread ended".to_string())?
+                })
+                .collect::<Result<Vec<_>, String>>()
+        });
+        let replies = replies.map_err(|e| Error::new_err(format!("make_vec: {e}")))?;
+        let mut next = Vec::with_capacity(self.n * n);
+        let mut rewards = Vec::with_capacity(self.n);
+        let mut unstable = Vec::with_capacity(self.n);
+        for (x, r, s) in replies {
+            next.extend(x);
+            rewards.extend(r);
+            unstable.extend(s);
+        }
+        Ok((
+            matrix(py, self.n, n, next),
+            rewards.into_pyarray(py),
+            unstable,
         ))
     }
 }
 
-impl PySimulation {
-    fn system(&self) -> PyResult<&System> {
-        Ok(self.benchmark.simulator().map_err(to_py)?.system())
+impl Drop for PyVecSimulation {
+    fn drop(&mut self) {
+        for s in &mut self.steppers {
+            // Closing the channel ends the thread's loop.
+            let (closed, _) = std::sync::mpsc::channel();
+            drop(std::mem::replace(&mut s.commands, closed));
+            if let Some(thread) = s.thread.take() {
+                let _ = thread.join();
+            }
+        }
     }
 }
 
@@ -1297,6 +1662,7 @@ fn _mpcfolio(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyOptimizer>()?;
     m.add_class::<PyController>()?;
     m.add_class::<PySimulation>()?;
+    m.add_class::<PyVecSimulation>()?;
     m.add_function(wrap_pyfunction!(set_self_command, m)?)?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(main, m)?)?;

@@ -154,7 +154,7 @@ def test_model_jacobians_match_finite_differences(arx_run, cartpole):
 
 def test_model_predict_refuses_a_wrong_shape(arx_run):
     model = arx_run.model
-    with pytest.raises(mpcfolio.Error, match="columns"):
+    with pytest.raises(mpcfolio.DataError, match=r"expected \(rows, \d+\) \(this ARX model's state"):
         model.predict(np.zeros((2, model.state_dim + 1)), np.zeros((2, 1)))
 
 
@@ -327,3 +327,89 @@ def test_resets_are_seeded():
     np.testing.assert_array_equal(a, b)
     assert not np.array_equal(a, c)
     assert "mpcfolio/Walker2d-v0" in gym.registry
+
+
+def test_observations_replay_rust_stepping_bit_for_bit():
+    data = mpcfolio.generate("Hopper", trajs=2, steps=30, seed=9)
+    env = mpcfolio.gym.make("Hopper")
+    for states, controls in data.trajectories():
+        env.reset(seed=0)
+        env._x = states[0].copy()  # the recorded initial state
+        for t in range(len(states) - 1):
+            obs, *_ = env.step(controls[t])
+            np.testing.assert_array_equal(obs, states[t + 1])
+
+
+def test_vector_env_steps_as_single_envs_do():
+    vec = mpcfolio.gym.make_vec("HalfCheetah", 3, threads=2)
+    assert vec.num_envs == 3
+    obs, _ = vec.reset(seed=[4, 5, 6])
+    singles = [mpcfolio.gym.make("HalfCheetah") for _ in range(3)]
+    for i, env in enumerate(singles):
+        first, _ = env.reset(seed=4 + i)
+        np.testing.assert_array_equal(obs[i], first)
+    rng = np.random.default_rng(1)
+    for _ in range(10):
+        actions = rng.uniform(-1, 1, size=vec.action_space.shape)
+        obs, rewards, term, trunc, _ = vec.step(actions)
+        for i, env in enumerate(singles):
+            o, r, *_ = env.step(actions[i])
+            np.testing.assert_array_equal(obs[i], o)
+            assert rewards[i] == r
+    assert not term.any() and not trunc.any()
+
+
+def test_vector_env_resets_finished_episodes_in_the_same_step():
+    vec = mpcfolio.gym.make_vec("pendulum-swingup", 2)
+    vec.reset(seed=0, options={"task_start": True})
+    for t in range(vec.max_steps):
+        obs, _, term, trunc, infos = vec.step(np.zeros((2, 1)))
+    assert trunc.all() and not term.any()
+    assert np.allclose(infos["score"], 10.0) and infos["_final_obs"].all()
+    np.testing.assert_array_equal(obs[0], [3.1, 0.0])
+
+
+def test_a_users_urdf_is_an_environment():
+    from gymnasium.utils.env_checker import check_env
+
+    env = mpcfolio.gym.from_urdf(ROOT / "fuzz" / "corpus" / "urdf" / "acrobot.urdf",
+                                 controls=["elbow"], control_bounds=(-5.0, 5.0))
+    assert env.control_names == ["elbow"] and env.action_space.high[0] == 5.0
+    check_env(env, skip_render_check=True)
+    with pytest.raises(mpcfolio.Error, match="knee"):
+        mpcfolio.gym.from_urdf(ROOT / "fuzz" / "corpus" / "urdf" / "acrobot.urdf",
+                               controls=["knee"])
+
+
+def test_bad_arrays_are_data_errors_naming_the_argument(arx_run):
+    model = arx_run.model
+    d = model.state_dim
+    with pytest.raises(mpcfolio.DataError, match=r"states: shape \(2, 1\); expected \(rows, "):
+        model.predict(np.zeros((2, 1)), np.zeros((2, 1)))
+    with pytest.raises(mpcfolio.DataError, match="controls: shape"):
+        model.predict(np.zeros((2, d)), np.zeros((3, 1)))
+    bad = np.zeros((2, d))
+    bad[1, 0] = np.nan
+    with pytest.raises(mpcfolio.DataError, match="states: row 1, column 0 is NaN"):
+        model.predict(bad, np.zeros((2, 1)))
+    with pytest.raises(mpcfolio.DataError, match="state"):
+        model.jacobians(["a"] * d, [0.0])
+    # Other dtypes and layouts are converted, not refused.
+    ints = np.zeros((2, d), dtype=np.int32)
+    np.testing.assert_array_equal(model.predict(ints, np.zeros((2, 1))),
+                                  model.predict(np.zeros((2, d)), np.zeros((2, 1))))
+
+
+def test_an_unknown_environment_names_the_closest():
+    with pytest.raises(mpcfolio.PluginError, match="closest: Hopper"):
+        mpcfolio.gym.make("Hoper")
+
+
+def test_the_quickstart_runs(tmp_path):
+    script = ROOT / "examples" / "python" / "quickstart.py"
+    out = subprocess.run([sys.executable, str(script), "--quick", "--out", str(tmp_path)],
+                         capture_output=True, text=True, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert "test RMSE at horizon 20" in out.stdout and "score" in out.stdout
+    nb = json.loads((ROOT / "examples" / "python" / "quickstart.ipynb").read_text())
+    assert nb["nbformat"] == 4 and any("tune_model" in "".join(c["source"]) for c in nb["cells"])

@@ -1,0 +1,108 @@
+#!/usr/bin/env python3
+"""The Python package's overheads, each side by side with its peer in the same run:
+
+1. `Model.predict` on 1,000 states against the same Rust call timed inside Rust;
+2. the Gymnasium Hopper's steps per second against `gymnasium.make("Hopper-v4")` (the official
+   MuJoCo bindings; the same model file and frame skip 4), random actions, no early
+   termination on either side;
+3. `make_vec("HalfCheetah", 8)` against one HalfCheetah environment, in environment steps per
+   second.
+
+Run in the package's venv with the peers installed:
+    target/python-venv/bin/pip install "gymnasium[mujoco]" && target/python-venv/bin/python bench/python_bench.py
+"""
+
+import json
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+import mpcfolio
+
+
+def best_of(fn, repeats=5):
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return min(times)
+
+
+def predict_overhead():
+    data = mpcfolio.generate("cartpole-swingup", trajs=20, steps=60, seed=1)
+    rows = []
+    for cls in ("MLP", "ARX"):
+        run = mpcfolio.tune_model(data, iters=1, models=[cls], portfolio="none", jobs=1,
+                                  out=tempfile.mkdtemp())
+        model = run.model
+        rng = np.random.default_rng(0)
+        x = rng.normal(size=(1000, model.state_dim))
+        u = rng.normal(size=(1000, 1))
+        calls = 200 if cls == "MLP" else 2000
+        model.predict(x, u)
+        py = best_of(lambda: [model.predict(x, u) for _ in range(calls)]) / calls
+        rust = min(model._time_predict(x, u, calls) for _ in range(5))
+        rows.append({"class": cls, "config": model.config, "python_s": py, "rust_s": rust,
+                     "overhead_percent": 100 * (py / rust - 1)})
+    return rows
+
+
+def steps_per_second(env, steps, seed=0):
+    rng = np.random.default_rng(seed)
+    env.reset(seed=seed)
+    actions = rng.uniform(env.action_space.low, env.action_space.high,
+                          size=(steps,) + env.action_space.shape)
+    t = time.perf_counter()
+    for a in actions:
+        _, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            env.reset()
+    return steps / (time.perf_counter() - t)
+
+
+def hopper():
+    import gymnasium
+
+    ours = mpcfolio.gym.make("Hopper")
+    theirs = gymnasium.make("Hopper-v4", terminate_when_unhealthy=False).unwrapped
+    rates = {"mpcfolio": [], "gymnasium": []}
+    for _ in range(3):
+        rates["mpcfolio"].append(steps_per_second(ours, 20000))
+        rates["gymnasium"].append(steps_per_second(theirs, 20000))
+    best = {k: max(v) for k, v in rates.items()}
+    return {"steps_per_s": best, "ratio": best["mpcfolio"] / best["gymnasium"],
+            "gymnasium": gymnasium.__version__, "frame_skip": theirs.frame_skip}
+
+
+def vector(n=8, steps=2000):
+    single = mpcfolio.gym.make("HalfCheetah")
+    single_rate = max(steps_per_second(single, steps) for _ in range(3))
+    vec = mpcfolio.gym.make_vec("HalfCheetah", n)
+    rng = np.random.default_rng(0)
+    best = 0.0
+    for _ in range(3):
+        vec.reset(seed=0)
+        actions = rng.uniform(-1, 1, size=(steps // n,) + vec.action_space.shape)
+        t = time.perf_counter()
+        for a in actions:
+            vec.step(a)
+        best = max(best, len(actions) * n / (time.perf_counter() - t))
+    return {"single_steps_per_s": single_rate, "vec_env_steps_per_s": best, "n": n,
+            "threads": vec._vec.threads, "ratio": best / single_rate}
+
+
+def main():
+    out = {"predict": predict_overhead(), "vector": vector()}
+    try:
+        out["hopper"] = hopper()
+    except Exception as e:  # the peer is optional
+        out["hopper"] = {"error": repr(e)}
+    json.dump(out, sys.stdout, indent=1, default=str)
+    print()
+
+
+if __name__ == "__main__":
+    main()
