@@ -9,7 +9,8 @@
    second.
 
 Run in the package's venv with the peers installed:
-    target/python-venv/bin/pip install "gymnasium[mujoco]" && target/python-venv/bin/python bench/python_bench.py
+    target/python-venv/bin/pip install "gymnasium[mujoco]"
+    target/python-venv/bin/python bench/python_bench.py bench/results/python/bench.json
 """
 
 import json
@@ -42,11 +43,14 @@ def predict_overhead():
         x = rng.normal(size=(1000, model.state_dim))
         u = rng.normal(size=(1000, 1))
         calls = 200 if cls == "MLP" else 2000
-        model.predict(x, u)
+        buf = model.predict(x, u)
         py = best_of(lambda: [model.predict(x, u) for _ in range(calls)]) / calls
+        py_out = best_of(lambda: [model.predict(x, u, out=buf) for _ in range(calls)]) / calls
         rust = min(model._time_predict(x, u, calls) for _ in range(5))
-        rows.append({"class": cls, "config": model.config, "python_s": py, "rust_s": rust,
-                     "overhead_percent": 100 * (py / rust - 1)})
+        rows.append({"class": cls, "config": model.config, "python_s": py,
+                     "python_out_s": py_out, "rust_s": rust,
+                     "overhead_percent": 100 * (py / rust - 1),
+                     "overhead_percent_with_out": 100 * (py_out / rust - 1)})
     return rows
 
 
@@ -77,21 +81,25 @@ def hopper():
             "gymnasium": gymnasium.__version__, "frame_skip": theirs.frame_skip}
 
 
-def vector(n=8, steps=2000):
+def vector(n=8, steps=16000, rounds=5):
+    """Single and vectorised rates measured alternately, `rounds` times (this machine's speed
+    drifts between seconds): the median of the per-round ratios."""
     single = mpcfolio.gym.make("HalfCheetah")
-    single_rate = max(steps_per_second(single, steps) for _ in range(3))
     vec = mpcfolio.gym.make_vec("HalfCheetah", n)
     rng = np.random.default_rng(0)
-    best = 0.0
-    for _ in range(3):
+    rows = []
+    for _ in range(rounds):
+        single_rate = steps_per_second(single, steps)
         vec.reset(seed=0)
         actions = rng.uniform(-1, 1, size=(steps // n,) + vec.action_space.shape)
         t = time.perf_counter()
         for a in actions:
             vec.step(a)
-        best = max(best, len(actions) * n / (time.perf_counter() - t))
-    return {"single_steps_per_s": single_rate, "vec_env_steps_per_s": best, "n": n,
-            "threads": vec._vec.threads, "ratio": best / single_rate}
+        vec_rate = len(actions) * n / (time.perf_counter() - t)
+        rows.append((single_rate, vec_rate, vec_rate / single_rate))
+    ratios = sorted(r for _, _, r in rows)
+    return {"rounds": rows, "n": n, "threads": vec._vec.threads,
+            "median_ratio": ratios[len(ratios) // 2]}
 
 
 def main():
@@ -100,8 +108,11 @@ def main():
         out["hopper"] = hopper()
     except Exception as e:  # the peer is optional
         out["hopper"] = {"error": repr(e)}
-    json.dump(out, sys.stdout, indent=1, default=str)
-    print()
+    text = json.dumps(out, indent=1, default=str)
+    if len(sys.argv) > 1:
+        with open(sys.argv[1], "w") as f:
+            f.write(text + "\n")
+    print(text)
 
 
 if __name__ == "__main__":

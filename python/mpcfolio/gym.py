@@ -152,16 +152,17 @@ class MpcfolioVecEnv(gymnasium.vector.VectorEnv):
         dim = single.observation_space.shape[0]
         self._x = np.zeros((n, dim))
         self._t = np.zeros(n, dtype=np.int64)
-        self._states: List[List[np.ndarray]] = [[] for _ in range(n)]
-        self._controls: List[List[np.ndarray]] = [[] for _ in range(n)]
+        # Each episode's states and controls so far, for its task score at the end.
+        self._states = np.zeros((n, self.max_steps + 1, dim))
+        self._controls = np.zeros((n, self.max_steps) + single.action_space.shape)
+        self._rows = np.arange(n)
         self._task_start = False
 
     def _start(self, i: int) -> None:
         sampler = self._samplers[i]
         self._x[i] = sampler.initial_state() if self._task_start else sampler.sample_initial_state()
         self._t[i] = 0
-        self._states[i] = [self._x[i].copy()]
-        self._controls[i] = []
+        self._states[i, 0] = self._x[i]
 
     def reset(
         self, *, seed: Optional[Any] = None, options: Optional[Dict[str, Any]] = None
@@ -184,7 +185,9 @@ class MpcfolioVecEnv(gymnasium.vector.VectorEnv):
             self.single_action_space.high,
         )
         x_next, rewards, unstable = self._vec.step(self._x, u)
+        self._controls[self._rows, self._t] = u
         self._t += 1
+        self._states[self._rows, self._t] = x_next
         terminated = np.array([r is not None for r in unstable]) | ~np.all(
             np.isfinite(x_next), axis=1
         )
@@ -196,21 +199,15 @@ class MpcfolioVecEnv(gymnasium.vector.VectorEnv):
             final = np.zeros_like(obs)
             scores = np.full(self.num_envs, np.nan)
             for i in np.flatnonzero(done):
-                self._states[i].append(x_next[i])
-                self._controls[i].append(u[i])
                 final[i] = x_next[i]
                 if truncated[i]:
-                    score = self._samplers[i].score(
-                        np.array(self._states[i]), np.array(self._controls[i])
-                    )
+                    t = self._t[i]
+                    score = self._samplers[i].score(self._states[i, : t + 1], self._controls[i, :t])
                     scores[i] = np.nan if score is None else score
                 self._start(i)
                 obs[i] = self._x[i]
             infos = {"final_obs": final, "_final_obs": done, "score": scores, "_score": truncated}
-        for i in np.flatnonzero(~done):
-            self._states[i].append(x_next[i])
-            self._controls[i].append(u[i])
-            self._x[i] = x_next[i]
+        self._x[~done] = x_next[~done]
         return obs, rewards, terminated, truncated, infos
 
 

@@ -582,13 +582,50 @@ impl PyModel {
 
     /// One step from each row: model states (rows × state_dim, or rows × n for a model
     /// without history) and controls (rows × m) → next model states.
+    /// `out`, a C-contiguous float64 array of rows × state_dim, receives the result instead of
+    /// a new array (as NumPy's `out=`): no allocation per call.
+    #[pyo3(signature = (states, controls, out=None))]
     fn predict<'py>(
         &self,
         py: Python<'py>,
         states: &Bound<'py, PyAny>,
         controls: &Bound<'py, PyAny>,
+        out: Option<Bound<'py, PyArray2<f64>>>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let (d, m) = (self.model.state_dim(), self.model.system().m());
+        // C-contiguous float64 arrays of the right shapes pass without a copy: the model reads
+        // NumPy's buffers (borrowed read-only for the call) and writes the result's, with the
+        // GIL released.
+        if let (Ok(x), Ok(u)) = (
+            states.cast::<PyArray2<f64>>(),
+            controls.cast::<PyArray2<f64>>(),
+        ) {
+            let (xr, ur) = (x.readonly(), u.readonly());
+            let rows = x.shape()[0];
+            let shaped = x.shape()[1] == d && u.shape() == [rows, m];
+            if let (true, Ok(xs), Ok(us)) = (shaped, xr.as_slice(), ur.as_slice()) {
+                if xs.iter().chain(us).all(|v| v.is_finite()) {
+                    let out = match out {
+                        Some(out) if out.shape() == [rows, d] => out,
+                        Some(out) => {
+                            return Err(DataError::new_err(format!(
+                                "out: shape {:?}; expected ({rows}, {d})",
+                                out.shape()
+                            )))
+                        }
+                        None => PyArray2::<f64>::zeros(py, [rows, d], false),
+                    };
+                    let mut written = out
+                        .try_readwrite()
+                        .map_err(|e| DataError::new_err(format!("out: not writable here ({e})")))?;
+                    let slice = written.as_slice_mut()?;
+                    let model = &self.model;
+                    py.detach(|| model.predict_batch(xs, us, slice));
+                    drop(written);
+                    return Ok(out);
+                }
+            }
+        }
         // A model with history takes its own state, not the observation: say so.
         let (xs, rows) = matrix_arg(states, "states", None, d).map_err(|e| {
             if d == self.model.system().n() {
@@ -602,6 +639,11 @@ impl PyModel {
             }
         })?;
         let (us, _) = matrix_arg(controls, "controls", Some(rows), m)?;
+        if out.is_some() {
+            return Err(DataError::new_err(
+                "out: needs states and controls as C-contiguous float64 arrays",
+            ));
+        }
         let model = self.model.clone();
         let out = py.detach(move || {
             let mut out = vec![0.0; xs.len()];

@@ -152,6 +152,18 @@ def test_model_jacobians_match_finite_differences(arx_run, cartpole):
     np.testing.assert_allclose(b[:, 0], fd[0] / (2 * h), rtol=1e-5, atol=1e-6)
 
 
+def test_model_predict_writes_into_out(arx_run, cartpole):
+    model = arx_run.model
+    states, controls = cartpole.trajectories()[0]
+    z = model.model_states(states, controls)
+    fresh = model.predict(z, controls)
+    buf = np.full_like(fresh, np.nan)
+    assert model.predict(z, controls, out=buf) is buf
+    np.testing.assert_array_equal(buf, fresh)
+    with pytest.raises(mpcfolio.DataError, match="out: shape"):
+        model.predict(z, controls, out=np.zeros((1, model.state_dim)))
+
+
 def test_model_predict_refuses_a_wrong_shape(arx_run):
     model = arx_run.model
     with pytest.raises(mpcfolio.DataError, match=r"expected \(rows, \d+\) \(this ARX model's state"):
