@@ -126,17 +126,17 @@ def from_urdf(
 
 
 class MpcfolioVecEnv(gymnasium.vector.VectorEnv):
-    """n environments of one benchmark, stepped together in Rust threads (one per core).
+    """n environments of one benchmark, stepped together in Rust threads (one per core), with
+    their episodes kept in Rust: a step is one call.
 
     Episodes reset in the same step they end (``autoreset_mode`` SAME_STEP): the observation
     returned is the new episode's first, and ``infos["final_obs"]`` (with ``"_final_obs"``
     marking which) holds the last one of the episode that ended, ``infos["score"]`` its task
-    score."""
+    score. Actions are clipped to the bounds, as the single environment does."""
 
     def __init__(self, benchmark: str, n: int, threads: Optional[int] = None) -> None:
         self._vec = _mpcfolio.VecSimulation(benchmark, n, threads)
-        self._samplers = [_mpcfolio.Simulation(benchmark, i) for i in range(n)]
-        single = MpcfolioEnv(_simulation=self._samplers[0])
+        single = MpcfolioEnv(benchmark)
         self.benchmark = benchmark
         self.num_envs = n
         self.single_observation_space = single.observation_space
@@ -149,65 +149,28 @@ class MpcfolioVecEnv(gymnasium.vector.VectorEnv):
             "render_modes": [],
             "autoreset_mode": autoreset.SAME_STEP if autoreset else "same-step",
         }
-        dim = single.observation_space.shape[0]
-        self._x = np.zeros((n, dim))
-        self._t = np.zeros(n, dtype=np.int64)
-        # Each episode's states and controls so far, for its task score at the end.
-        self._states = np.zeros((n, self.max_steps + 1, dim))
-        self._controls = np.zeros((n, self.max_steps) + single.action_space.shape)
-        self._rows = np.arange(n)
-        self._task_start = False
-
-    def _start(self, i: int) -> None:
-        sampler = self._samplers[i]
-        self._x[i] = sampler.initial_state() if self._task_start else sampler.sample_initial_state()
-        self._t[i] = 0
-        self._states[i, 0] = self._x[i]
 
     def reset(
         self, *, seed: Optional[Any] = None, options: Optional[Dict[str, Any]] = None
     ) -> Tuple[np.ndarray, Dict[str, Any]]:
+        seeds = None
         if seed is not None:
-            seeds = seed if isinstance(seed, (list, tuple)) else [seed + i for i in range(self.num_envs)]
-            for sampler, s in zip(self._samplers, seeds):
-                sampler.seed(int(s))
-        self._task_start = bool(options and options.get("task_start"))
-        for i in range(self.num_envs):
-            self._start(i)
-        return self._x.copy(), {}
+            if isinstance(seed, (list, tuple)):
+                seeds = [int(s) for s in seed]
+            else:
+                seeds = [int(seed) + i for i in range(self.num_envs)]
+        task_start = bool(options and options.get("task_start"))
+        return self._vec.reset(seeds, task_start), {}
 
     def step(
         self, actions: Any
     ) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, Dict[str, Any]]:
-        u = np.clip(
-            np.asarray(actions, dtype=np.float64).reshape(self.action_space.shape),
-            self.single_action_space.low,
-            self.single_action_space.high,
-        )
-        x_next, rewards, unstable = self._vec.step(self._x, u)
-        self._controls[self._rows, self._t] = u
-        self._t += 1
-        self._states[self._rows, self._t] = x_next
-        terminated = np.array([r is not None for r in unstable]) | ~np.all(
-            np.isfinite(x_next), axis=1
-        )
-        truncated = (self._t >= self.max_steps) & ~terminated
+        actions = np.asarray(actions, dtype=np.float64).reshape(self.action_space.shape)
+        obs, rewards, terminated, truncated, final, scores = self._vec.step_episodes(actions)
         done = terminated | truncated
         infos: Dict[str, Any] = {}
-        obs = x_next.copy()
         if done.any():
-            final = np.zeros_like(obs)
-            scores = np.full(self.num_envs, np.nan)
-            for i in np.flatnonzero(done):
-                final[i] = x_next[i]
-                if truncated[i]:
-                    t = self._t[i]
-                    score = self._samplers[i].score(self._states[i, : t + 1], self._controls[i, :t])
-                    scores[i] = np.nan if score is None else score
-                self._start(i)
-                obs[i] = self._x[i]
             infos = {"final_obs": final, "_final_obs": done, "score": scores, "_score": truncated}
-        self._x[~done] = x_next[~done]
         return obs, rewards, terminated, truncated, infos
 
 

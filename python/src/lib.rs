@@ -1500,7 +1500,74 @@ struct PyVecSimulation {
     steppers: Vec<Stepper>,
     n: usize,
     system: System,
+    /// Episodes, kept here so that a step is one call: the benchmark, its task and control
+    /// bounds, each environment's state, step count, initial-state draws and history.
+    bench: &'static Arc<dyn Benchmark>,
+    task: Task,
+    bounds: Vec<(f64, f64)>,
+    scorer: Option<Box<dyn StepReward + 'static>>,
+    x: Vec<f64>,
+    t: Vec<usize>,
+    rngs: Vec<mpcfolio_core::rng::Rng>,
+    task_start: bool,
+    states: Vec<Vec<f64>>,
+    controls: Vec<Vec<f64>>,
 }
+
+impl PyVecSimulation {
+    /// Environment i's next episode: its first state, a fresh history.
+    fn start(&mut self, i: usize) {
+        let d = self.system.n();
+        let mut x0 = self.task.initial_state.clone();
+        if !self.task_start {
+            self.bench
+                .sample_data_initial_state(&mut self.rngs[i], &mut x0);
+        }
+        self.x[i * d..(i + 1) * d].copy_from_slice(&x0);
+        self.t[i] = 0;
+        self.states[i].clear();
+        self.states[i].extend_from_slice(&x0);
+        self.controls[i].clear();
+    }
+
+    /// Every environment's transition from `xs` under `us`, through the stepping threads.
+    fn transitions(&mut self, py: Python<'_>, xs: &[f64], us: &[f64]) -> PyResult<Vec<Reply>> {
+        let (n, m) = (self.system.n(), self.system.m());
+        // Unique: a channel's receiver is not shared between threads.
+        let steppers = &mut self.steppers;
+        let replies = py.detach(move || {
+            for s in steppers.iter() {
+                let command = Command::Step {
+                    x: xs[s.envs.start * n..s.envs.end * n].to_vec(),
+                    u: us[s.envs.start * m..s.envs.end * m].to_vec(),
+                };
+                if s.commands.send(command).is_err() {
+                    return Err("a stepping thread ended".to_string());
+                }
+            }
+            Ok(steppers
+                .iter()
+                .map(|s| {
+                    s.replies
+                        .recv()
+                        .unwrap_or_else(|_| Err("a stepping thread ended".to_string()))
+                })
+                .collect::<Vec<_>>())
+        });
+        replies.map_err(|e| Error::new_err(format!("make_vec: {e}")))
+    }
+}
+
+/// What `VecSimulation.step_episodes` returns: observations, rewards, terminated, truncated,
+/// the final observations of the episodes that ended, and their task scores.
+type EpisodeStep<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray1<f64>>,
+);
 
 /// A stepping thread: `count` sessions and rewards of `bench`, stepping on each command.
 fn stepper_loop(
@@ -1563,7 +1630,10 @@ impl PyVecSimulation {
             return Err(invalid("make_vec", "n", "0: at least one environment"));
         }
         let bench = kept(registry()?.benchmark(benchmark).map_err(to_py)?);
-        let system = bench.simulator().map_err(to_py)?.system().clone();
+        let sim = bench.simulator().map_err(to_py)?;
+        let system = sim.system().clone();
+        let bounds = sim.control_bounds().to_vec();
+        let scorer = bench.step_reward().map_err(to_py)?;
         let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
         let threads = threads.unwrap_or(cores).clamp(1, n);
         let mut steppers = Vec::with_capacity(threads);
@@ -1590,11 +1660,118 @@ impl PyVecSimulation {
             });
             start += count;
         }
-        Ok(PyVecSimulation {
+        let task = bench.task();
+        let mut vec = PyVecSimulation {
             steppers,
             n,
+            x: vec![0.0; n * system.n()],
             system,
-        })
+            bench,
+            task,
+            bounds,
+            scorer,
+            t: vec![0; n],
+            rngs: (0..n as u64).map(mpcfolio_core::rng::seeded).collect(),
+            task_start: false,
+            states: vec![Vec::new(); n],
+            controls: vec![Vec::new(); n],
+        };
+        for i in 0..n {
+            vec.start(i);
+        }
+        Ok(vec)
+    }
+
+    /// Starts every environment's episode: from the task's initial state, or from draws of
+    /// the data's initial states (environment i's draws seeded by `seeds[i]`, when given).
+    /// The observations (n × state).
+    #[pyo3(signature = (seeds=None, task_start=false))]
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        seeds: Option<Vec<u64>>,
+        task_start: bool,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        if let Some(seeds) = seeds {
+            if seeds.len() != self.n {
+                return Err(DataError::new_err(format!(
+                    "seeds: {} seeds for {} environments",
+                    seeds.len(),
+                    self.n
+                )));
+            }
+            self.rngs = seeds.into_iter().map(mpcfolio_core::rng::seeded).collect();
+        }
+        self.task_start = task_start;
+        for i in 0..self.n {
+            self.start(i);
+        }
+        Ok(matrix(py, self.n, self.system.n(), self.x.clone()))
+    }
+
+    /// One step of every environment under `actions` (n × control, clipped to the bounds),
+    /// episodes kept here: an episode that ends (unstable, or after the task's steps) starts
+    /// again in the same step, its last observation in `final_obs` and, when it ran its
+    /// course, its task score in `scores` (NaN otherwise).
+    fn step_episodes<'py>(
+        &mut self,
+        py: Python<'py>,
+        actions: &Bound<'py, PyAny>,
+    ) -> PyResult<EpisodeStep<'py>> {
+        let (d, m) = (self.system.n(), self.system.m());
+        let (mut us, _) = matrix_arg(actions, "actions", Some(self.n), m)?;
+        for (j, u) in us.iter_mut().enumerate() {
+            let (lo, hi) = self.bounds[j % m];
+            *u = u.clamp(lo, hi);
+        }
+        let xs = std::mem::take(&mut self.x);
+        let replies = self.transitions(py, &xs, &us);
+        self.x = xs;
+        let mut next = Vec::with_capacity(self.n * d);
+        let mut rewards = Vec::with_capacity(self.n);
+        let mut unstable = Vec::with_capacity(self.n);
+        for reply in replies? {
+            let (x, r, s) = reply.map_err(|e| Error::new_err(format!("make_vec: {e}")))?;
+            next.extend(x);
+            rewards.extend(r);
+            unstable.extend(s);
+        }
+        let mut terminated = vec![false; self.n];
+        let mut truncated = vec![false; self.n];
+        let mut final_obs = vec![0.0; self.n * d];
+        let mut scores = vec![f64::NAN; self.n];
+        for i in 0..self.n {
+            let row = &next[i * d..(i + 1) * d];
+            self.controls[i].extend_from_slice(&us[i * m..(i + 1) * m]);
+            self.states[i].extend_from_slice(row);
+            self.t[i] += 1;
+            terminated[i] = unstable[i].is_some() || row.iter().any(|v| !v.is_finite());
+            truncated[i] = !terminated[i] && self.t[i] >= self.task.steps;
+            if terminated[i] || truncated[i] {
+                final_obs[i * d..(i + 1) * d].copy_from_slice(row);
+                if truncated[i] {
+                    let score = self.task.score_rollout(
+                        &self.states[i],
+                        &self.controls[i],
+                        (d, m),
+                        self.system.dt,
+                        self.scorer.as_deref_mut(),
+                    );
+                    scores[i] = score.unwrap_or(f64::NAN);
+                }
+                self.start(i);
+            } else {
+                self.x[i * d..(i + 1) * d].copy_from_slice(row);
+            }
+        }
+        Ok((
+            matrix(py, self.n, d, self.x.clone()),
+            rewards.into_pyarray(py),
+            terminated.into_pyarray(py),
+            truncated.into_pyarray(py),
+            matrix(py, self.n, d, final_obs),
+            scores.into_pyarray(py),
+        ))
     }
 
     #[getter]
@@ -1608,7 +1785,8 @@ impl PyVecSimulation {
     }
 
     /// Every environment's transition: states (n × state) and controls (n × control) →
-    /// (next states, rewards, [None or the reason an environment went unstable]).
+    /// (next states, rewards, [None or the reason an environment went unstable]), without
+    /// episodes.
     #[allow(clippy::type_complexity)]
     fn step<'py>(
         &mut self,
@@ -1623,32 +1801,11 @@ impl PyVecSimulation {
         let (n, m) = (self.system.n(), self.system.m());
         let (xs, _) = matrix_arg(x, "x", Some(self.n), n)?;
         let (us, _) = matrix_arg(u, "u", Some(self.n), m)?;
-        // Unique: a channel's receiver is not shared between threads.
-        let steppers = &mut self.steppers;
-        let replies = py.detach(move || {
-            for s in steppers.iter() {
-                let command = Command::Step {
-                    x: xs[s.envs.start * n..s.envs.end * n].to_vec(),
-                    u: us[s.envs.start * m..s.envs.end * m].to_vec(),
-                };
-                if s.commands.send(command).is_err() {
-                    return Err("a stepping thread ended".to_string());
-                }
-            }
-            steppers
-                .iter()
-                .map(|s| {
-                    s.replies
-                        .recv()
-                        .map_err(|_| "a stepping thread ended".to_string())?
-                })
-                .collect::<Result<Vec<_>, String>>()
-        });
-        let replies = replies.map_err(|e| Error::new_err(format!("make_vec: {e}")))?;
         let mut next = Vec::with_capacity(self.n * n);
         let mut rewards = Vec::with_capacity(self.n);
         let mut unstable = Vec::with_capacity(self.n);
-        for (x, r, s) in replies {
+        for reply in self.transitions(py, &xs, &us)? {
+            let (x, r, s) = reply.map_err(|e| Error::new_err(format!("make_vec: {e}")))?;
             next.extend(x);
             rewards.extend(r);
             unstable.extend(s);
