@@ -6,7 +6,8 @@ mod wiring;
 
 use std::ffi::OsString;
 use std::path::PathBuf;
-use std::sync::OnceLock;
+use std::sync::atomic::AtomicUsize;
+use std::sync::{Arc, OnceLock};
 
 pub use cli::plugin_table;
 pub use mpcfolio_core::{Error, Result};
@@ -16,6 +17,22 @@ pub use wiring::{add_plugin_dirs, plugins_loaded, registry};
 /// the first command, by a host that is not the `mpcfolio` binary (the Python package starts
 /// `python -m mpcfolio`).
 static SELF_COMMAND: OnceLock<Vec<OsString>> = OnceLock::new();
+
+/// Set by a host that keeps running on Ctrl-C (the Python package): a signal number its
+/// handler stores, at which local worker pools stop waiting (`Error::Interrupted`).
+static HOST_INTERRUPT: OnceLock<Arc<AtomicUsize>> = OnceLock::new();
+
+/// The flag through which a host interrupts commands: local worker pools made after this call
+/// end their waits with `Error::Interrupted` once it holds a signal number.
+pub fn interrupt_flag() -> Arc<AtomicUsize> {
+    HOST_INTERRUPT
+        .get_or_init(|| Arc::new(AtomicUsize::new(0)))
+        .clone()
+}
+
+pub(crate) fn host_interrupt() -> Option<Arc<AtomicUsize>> {
+    HOST_INTERRUPT.get().cloned()
+}
 
 /// Sets the program and leading arguments that run this command line in a new process; false
 /// if it was set already (the first setting stays).

@@ -163,10 +163,26 @@ fn set_self_command(command: Vec<String>) -> bool {
     mpcfolio::set_self_command(command.into_iter().map(OsString::from).collect())
 }
 
-/// Runs one command as `mpcfolio ARGS...` does, in this process, without the GIL.
+/// Runs one command as `mpcfolio ARGS...` does, in this process, without the GIL. Ctrl-C
+/// (SIGINT) stops a tuning run's waits: KeyboardInterrupt, with its finished trials on disk.
 #[pyfunction]
 fn run(py: Python<'_>, args: Vec<String>) -> PyResult<()> {
-    py.detach(|| mpcfolio::run_command(args)).map_err(to_py)
+    use std::sync::atomic::Ordering;
+    let flag = mpcfolio::interrupt_flag();
+    flag.store(0, Ordering::Relaxed);
+    // Beside Python's own handler, which signal-hook calls too: Python raises
+    // KeyboardInterrupt when the call returns.
+    let id = signal_hook::flag::register_usize(
+        signal_hook::consts::SIGINT,
+        flag,
+        signal_hook::consts::SIGINT as usize,
+    )
+    .map_err(|e| Error::new_err(format!("SIGINT handler: {e}")))?;
+    let result = py.detach(|| mpcfolio::run_command(args));
+    signal_hook::low_level::unregister(id);
+    // A Ctrl-C is Python's own KeyboardInterrupt (raised once, its pending signal cleared).
+    py.check_signals()?;
+    result.map_err(to_py)
 }
 
 /// The whole command line (`python -m mpcfolio`): argv with the program name; the exit code.

@@ -195,6 +195,35 @@ def test_tune_model_resumes(tmp_path, cartpole):
     assert ids == sorted(set(ids)) and len(ids) == 4
 
 
+def test_ctrl_c_interrupts_a_tuning_run_which_resumes(tmp_path):
+    import signal
+    import time
+
+    out = tmp_path / "run"
+    script = (
+        "import sys, mpcfolio\n"
+        "data = mpcfolio.generate('cartpole-swingup', trajs=30, steps=100, seed=1)\n"
+        "mpcfolio.tune_model(data, iters=40, models=['MLP'], portfolio='none', jobs=1,\n"
+        "                    out=sys.argv[1])\n"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", script, str(out)], stderr=subprocess.PIPE,
+                            text=True)
+    trials = out / "trials.jsonl"
+    deadline = time.time() + 120
+    while time.time() < deadline and not (trials.exists() and trials.read_text().strip()):
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode != 0 and err.count("KeyboardInterrupt") == 1, err
+    done = len(mpcfolio.TuningRun(out).trials)
+    assert 1 <= done < 40
+    data = mpcfolio.generate("cartpole-swingup", trajs=30, steps=100, seed=1)
+    run = mpcfolio.tune_model(data, iters=done + 1, models=["MLP"], portfolio="none", jobs=1,
+                              out=out, resume=True)
+    ids = [t["id"] for t in run.trials]
+    assert ids == list(range(done + 1))
+
+
 # ---- ask/tell -------------------------------------------------------------------------------
 
 

@@ -271,7 +271,7 @@ pub(crate) fn worker_pool_sharing(
     let (exe, leading) = crate::self_command()?;
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let threads = (cores / all_workers.max(jobs).max(1)).max(1);
-    WorkerPool::new(
+    let pool = WorkerPool::new(
         jobs,
         limit,
         Box::new(move || {
@@ -291,7 +291,11 @@ pub(crate) fn worker_pool_sharing(
             }
             c
         }),
-    )
+    )?;
+    Ok(match crate::host_interrupt() {
+        Some(flag) => pool.interrupt_on(flag),
+        None => pool,
+    })
 }
 
 fn tune_control_command(a: ControlArgs) -> Result<()> {

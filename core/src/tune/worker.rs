@@ -16,7 +16,9 @@ use crate::bo::optimizer::Status;
 use crate::{Error, Result};
 use std::io::{BufRead, BufReader, Write};
 use std::process::{Child, ChildStdin, Command, Stdio};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc::{channel, Receiver, RecvTimeoutError, Sender};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// Checks what a pool of workers is asked for: at least one worker (`jobs`) and a time limit
@@ -161,7 +163,13 @@ pub struct WorkerPool {
     timeout: Duration,
     lines: Receiver<(usize, u32, Option<String>)>,
     sender: Sender<(usize, u32, Option<String>)>,
+    /// A signal number a host's handler stores (0: none); `wait` then ends with
+    /// `Error::Interrupted`, leaving the finished trials on disk.
+    interrupt: Option<Arc<AtomicUsize>>,
 }
+
+/// How often `wait` looks at the interrupt flag.
+const INTERRUPT_POLL: Duration = Duration::from_millis(100);
 
 impl WorkerPool {
     pub fn new(
@@ -177,7 +185,15 @@ impl WorkerPool {
             timeout,
             lines,
             sender,
+            interrupt: None,
         })
+    }
+
+    /// Ends `wait` with `Error::Interrupted` once `flag` holds a signal number (a host that
+    /// keeps the process alive on Ctrl-C, such as the Python package, sets it).
+    pub fn interrupt_on(mut self, flag: Arc<AtomicUsize>) -> Self {
+        self.interrupt = Some(flag);
+        self
     }
 
     fn start(&mut self, slot: usize) -> Result<()> {
@@ -306,7 +322,17 @@ impl Executor for WorkerPool {
                 })
                 .min()
                 .ok_or_else(|| Error::invalid("worker pool", "wait", "no job is running"))?;
-            let wait = next_deadline.saturating_duration_since(Instant::now());
+            let mut wait = next_deadline.saturating_duration_since(Instant::now());
+            if let Some(flag) = &self.interrupt {
+                let signal = flag.load(Ordering::Relaxed);
+                if signal != 0 {
+                    return Err(Error::Interrupted {
+                        signal: signal as i32,
+                        message: "the finished trials are on disk; resume the run".into(),
+                    });
+                }
+                wait = wait.min(INTERRUPT_POLL);
+            }
             match self.lines.recv_timeout(wait) {
                 Ok((slot, pid, line)) => {
                     // Messages from a worker already retired (e.g. after a time-out) are stale.
