@@ -272,6 +272,75 @@ class ControlRun(TuningRun):
         return Controller.from_run(self.path)
 
 
+def _in_notebook() -> bool:
+    try:
+        from IPython import get_ipython  # type: ignore
+
+        shell = get_ipython()
+    except ImportError:
+        return False
+    return shell is not None and type(shell).__name__ == "ZMQInteractiveShell"
+
+
+class _TrialProgress:
+    """A progress bar fed from the run directory's trials.jsonl while a run works (the CLI
+    draws its own on a terminal; this one is for notebooks, through tqdm when installed)."""
+
+    def __init__(self, trials: Path, total: int, label: str) -> None:
+        import threading
+
+        self._trials, self._total, self._label = trials, total, label
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._poll, daemon=True)
+
+    def _count(self) -> int:
+        try:
+            with open(self._trials, "rb") as f:
+                return sum(1 for line in f if line.strip())
+        except OSError:
+            return 0
+
+    def _poll(self) -> None:
+        try:
+            from tqdm.auto import tqdm  # type: ignore
+        except ImportError:
+            tqdm = None
+        bar = tqdm(total=self._total, desc=self._label) if tqdm else None
+        shown = -1
+        while True:
+            stopped = self._stop.wait(0.5)
+            done = self._count()
+            if done != shown:
+                if bar is not None:
+                    bar.update(done - max(shown, 0) if shown >= 0 else done)
+                else:
+                    print(f"\r{self._label}: {done}/{self._total} trials", end="", flush=True)
+                shown = done
+            if stopped:
+                break
+        if bar is not None:
+            bar.close()
+        else:
+            print()
+
+    def __enter__(self) -> "_TrialProgress":
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self._stop.set()
+        self._thread.join()
+
+
+def _progress(show: Optional[bool], out: Path, total: int, label: str) -> Any:
+    """The notebook's progress bar, or nothing (a terminal has the CLI's own)."""
+    import contextlib
+
+    if show is None:
+        show = _in_notebook()
+    return _TrialProgress(out / "trials.jsonl", total, label) if show else contextlib.nullcontext()
+
+
 def _data_file(data: Union[Dataset, PathLike], out: Path) -> str:
     if isinstance(data, Dataset):
         path = out / "data.npz"
@@ -307,6 +376,7 @@ def tune_model(
     out: Optional[PathLike] = None,
     resume: bool = False,
     executor: str = "local",
+    progress: Optional[bool] = None,
 ) -> TuningRun:
     """Tunes the model class and its hyperparameters by Bayesian optimisation warm-started
     from a portfolio, as ``mpcfolio tune model``, and refits the incumbent.
@@ -315,7 +385,8 @@ def tune_model(
     names; `portfolio` ``"default"``, ``"none"`` or a portfolio file. Trials run in `jobs`
     worker processes, each limited to `timeout` seconds. `out` is the run directory (a new
     temporary one when None); with ``resume=True`` an interrupted run there continues.
-    A progress bar shows on a terminal."""
+    A progress bar shows on a terminal (the command line's) and in a notebook (tqdm's when
+    installed; `progress` forces it on or off)."""
     out_dir = _out_dir(out, "mpcfolio-tune-")
     args = [
         "tune", "model", "--data", _data_file(data, out_dir), "--iters", str(iters),
@@ -327,7 +398,8 @@ def tune_model(
     args += ["--holdout", str(holdout)] if holdout is not None else ["--folds", str(folds)]
     if resume:
         args.append("--resume")
-    _mpcfolio.run(args)
+    with _progress(progress, out_dir, iters, "tune model"):
+        _mpcfolio.run(args)
     return TuningRun(out_dir)
 
 
@@ -345,6 +417,7 @@ def tune_control(
     out: Optional[PathLike] = None,
     resume: bool = False,
     extra_args: Sequence[str] = (),
+    progress: Optional[bool] = None,
 ) -> ControlRun:
     """Tunes model, cost and optimizer together on `benchmark`, scoring each controller in
     closed loop, as ``mpcfolio tune control``. `extra_args` passes further flags of that
@@ -361,7 +434,8 @@ def tune_control(
     if resume:
         args.append("--resume")
     args += list(extra_args)
-    _mpcfolio.run(args)
+    with _progress(progress, out_dir, iters, "tune control"):
+        _mpcfolio.run(args)
     return ControlRun(out_dir)
 
 

@@ -186,6 +186,13 @@ def test_bad_configuration_is_a_space_error(cartpole):
         mpcfolio.model_score(cartpole, {"model": "ARX", "ARX:history": "many"})
 
 
+def test_progress_counts_the_trials_as_they_land(tmp_path, cartpole, capsys):
+    mpcfolio.tune_model(cartpole, iters=3, models="ARX", portfolio="none", jobs=1,
+                        out=tmp_path / "run", progress=True)
+    shown = capsys.readouterr()
+    assert "3/3 trials" in shown.out or "3/3" in shown.err
+
+
 def test_tune_model_resumes(tmp_path, cartpole):
     out = tmp_path / "run"
     mpcfolio.tune_model(cartpole, iters=2, models="ARX", portfolio="none", jobs=1, out=out)
