@@ -11,7 +11,7 @@ fi
 "$VENV/bin/python" -m pip install -q --disable-pip-version-check --upgrade pip
 # The package's dependency and its `[test]` extras (pytest, and gymnasium, ConfigSpace and
 # pandas, the peers the tests check against), then the package itself, rebuilt every time.
-"$VENV/bin/python" -m pip install -q --disable-pip-version-check numpy pytest "gymnasium>=0.29" \
+"$VENV/bin/python" -m pip install -q --disable-pip-version-check numpy pytest "gymnasium>=1.1" \
     "ConfigSpace>=1.0" pandas
 "$VENV/bin/python" -m pip install -q --disable-pip-version-check --force-reinstall --no-deps ./python
 # From outside the source tree, so that `import mpcfolio` is the installed package.

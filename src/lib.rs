@@ -11,7 +11,7 @@ use std::sync::{Arc, OnceLock};
 
 pub use cli::plugin_table;
 pub use mpcfolio_core::{Error, Result};
-pub use wiring::{add_plugin_dirs, plugins_loaded, registry};
+pub use wiring::{add_plugin_dirs, builtin_registry, plugins_loaded, registry};
 
 /// How this process starts copies of itself (trial workers, Slurm tasks): set once, before
 /// the first command, by a host that is not the `mpcfolio` binary (the Python package starts

@@ -44,15 +44,22 @@ pub fn plugins_loaded() -> bool {
 /// Every plugin, built-in and loaded, with the errors of the libraries that failed to load
 /// or clashed (the host goes on without them).
 pub fn registry_and_errors() -> Result<(Registry, Vec<LoadError>, &'static [Library])> {
+    let mut registry = builtin_registry()?;
+    let (libs, load_errors) = libraries();
+    let mut errors = load_errors.clone();
+    errors.extend(register_all(&mut registry, libs));
+    Ok((registry, errors, libs))
+}
+
+/// The built-in plugins alone, without reading any plugin library (so that a host can still
+/// add plugin directories afterwards).
+pub fn builtin_registry() -> Result<Registry> {
     let mut registry = Registry::new();
     mpcfolio_sim_mujoco::register(&mut registry)?;
     mpcfolio_benchmarks::register(&mut registry)?;
     mpcfolio_sysid::register(&mut registry)?;
     mpcfolio_optimizers::register(&mut registry)?;
-    let (libs, load_errors) = libraries();
-    let mut errors = load_errors.clone();
-    errors.extend(register_all(&mut registry, libs));
-    Ok((registry, errors, libs))
+    Ok(registry)
 }
 
 /// The registry every command uses; plugin errors are reported on stderr once per process.

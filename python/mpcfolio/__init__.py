@@ -216,8 +216,11 @@ def plugins() -> List[Dict[str, Any]]:
 
 def load_plugins(path: PathLike) -> None:
     """Loads plugin libraries from a directory (or one file), as ``--plugins``. Plugins load
-    once per process: call it before anything that uses a plugin."""
+    once per process: call it before anything that uses a plugin. Their benchmarks become
+    Gymnasium environments too."""
     _mpcfolio.load_plugins(os.fspath(path))
+    if "mpcfolio.gym" in sys.modules:
+        sys.modules["mpcfolio.gym"].register_all()
 
 
 def _read_jsonl(path: Path) -> List[Dict[str, Any]]:
@@ -525,6 +528,8 @@ class Optimizer:
             text = os.fspath(space) if isinstance(space, os.PathLike) else str(space)
             if not text.lstrip().startswith("{"):
                 text = Path(text).read_text()
+        if isinstance(init, os.PathLike):
+            init = os.fspath(init)
         if init is not None and not isinstance(init, str):
             init = [dict(c) for c in init]
         self._inner = _mpcfolio.Optimizer(text, seed, init, n_init, budget)
@@ -585,7 +590,7 @@ def _register_gym() -> None:
         return
     from . import gym as _gym
 
-    _gym.register_all()
+    _gym.register_all(builtin_only=True)
 
 
 # Not for `python -m mpcfolio` (a worker or the CLI, which make no environments): while -m

@@ -144,10 +144,9 @@ class MpcfolioVecEnv(gymnasium.vector.VectorEnv):
         self.observation_space = gymnasium.vector.utils.batch_space(single.observation_space, n)
         self.action_space = gymnasium.vector.utils.batch_space(single.action_space, n)
         self.max_steps = single.max_steps
-        autoreset = getattr(gymnasium.vector, "AutoresetMode", None)
         self.metadata = {
             "render_modes": [],
-            "autoreset_mode": autoreset.SAME_STEP if autoreset else "same-step",
+            "autoreset_mode": gymnasium.vector.AutoresetMode.SAME_STEP,
         }
 
     def reset(
@@ -159,6 +158,11 @@ class MpcfolioVecEnv(gymnasium.vector.VectorEnv):
                 seeds = [int(s) for s in seed]
             else:
                 seeds = [int(seed) + i for i in range(self.num_envs)]
+        super().reset(seed=seed if isinstance(seed, int) else None)
+        if seeds is None and not getattr(self, "_seeded", False):
+            # Unseeded: draws from NumPy's generator, as the single environment does.
+            seeds = [int(s) for s in self.np_random.integers(0, 2**63 - 1, size=self.num_envs)]
+        self._seeded = True
         task_start = bool(options and options.get("task_start"))
         return self._vec.reset(seeds, task_start), {}
 
@@ -179,9 +183,10 @@ def make_vec(name: str, n: int, threads: Optional[int] = None) -> MpcfolioVecEnv
     return MpcfolioVecEnv(name, n, threads)
 
 
-def names() -> List[str]:
-    """Every benchmark an environment can be made for."""
-    return [name for name, _ in _mpcfolio.benchmarks()]
+def names(builtin_only: bool = False) -> List[str]:
+    """Every benchmark an environment can be made for (the built-in ones alone, without
+    loading plugin libraries, with `builtin_only`)."""
+    return [name for name, _ in _mpcfolio.benchmarks(builtin_only)]
 
 
 def make(name: str, **kwargs: Any) -> MpcfolioEnv:
@@ -194,9 +199,10 @@ def env_id(name: str) -> str:
     return f"{NAMESPACE}/{name}-v0"
 
 
-def register_all() -> None:
-    """Registers ``mpcfolio/NAME-v0`` for every benchmark (idempotent)."""
-    for name in names():
+def register_all(builtin_only: bool = False) -> None:
+    """Registers ``mpcfolio/NAME-v0`` for every benchmark (idempotent); at import the built-in
+    ones, and the plugins' after ``mpcfolio.load_plugins``."""
+    for name in names(builtin_only):
         eid = env_id(name)
         if eid in gymnasium.registry:
             continue

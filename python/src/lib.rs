@@ -80,6 +80,10 @@ enum Kind {
 fn kind_of(context: &str, field: &str) -> Kind {
     let c = context.to_ascii_lowercase();
     let has = |words: &[&str]| words.iter().any(|w| c.contains(w));
+    // A file's errors name the file: its kind, not the words of its path, decides.
+    if c.contains(".npz") {
+        return Kind::Data;
+    }
     if has(&[
         "plugin",
         "model class",
@@ -610,13 +614,17 @@ impl PyModel {
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let (d, m) = (self.model.state_dim(), self.model.system().m());
         // C-contiguous float64 arrays of the right shapes pass without a copy: the model reads
-        // NumPy's buffers (borrowed read-only for the call) and writes the result's, with the
-        // GIL released.
+        // NumPy's buffers and writes the result's. The GIL stays held, so that no Python thread
+        // can write those buffers meanwhile (copies are what a released GIL would need).
         if let (Ok(x), Ok(u)) = (
             states.cast::<PyArray2<f64>>(),
             controls.cast::<PyArray2<f64>>(),
         ) {
-            let (xr, ur) = (x.readonly(), u.readonly());
+            let (Ok(xr), Ok(ur)) = (x.try_readonly(), u.try_readonly()) else {
+                return Err(DataError::new_err(
+                    "states, controls: borrowed for writing elsewhere",
+                ));
+            };
             let rows = x.shape()[0];
             let shaped = x.shape()[1] == d && u.shape() == [rows, m];
             if let (true, Ok(xs), Ok(us)) = (shaped, xr.as_slice(), ur.as_slice()) {
@@ -635,8 +643,7 @@ impl PyModel {
                         .try_readwrite()
                         .map_err(|e| DataError::new_err(format!("out: not writable here ({e})")))?;
                     let slice = written.as_slice_mut()?;
-                    let model = &self.model;
-                    py.detach(|| model.predict_batch(xs, us, slice));
+                    self.model.predict_batch(xs, us, slice);
                     drop(written);
                     return Ok(out);
                 }
@@ -1850,10 +1857,20 @@ impl Drop for PyVecSimulation {
 /// A variant's base robot and variant name, as `HopperBigThigh` → (Hopper, BigThigh).
 type RobotAndVariant = (String, String);
 
-/// Every benchmark's name, with the base robot and variant of those that are variants.
+/// Every benchmark's name, with the base robot and variant of those that are variants; the
+/// built-in ones alone with `builtin_only` (which reads no plugin library, so that
+/// `load_plugins` can still follow).
 #[pyfunction]
-fn benchmarks() -> PyResult<Vec<(String, Option<RobotAndVariant>)>> {
-    Ok(registry()?
+#[pyo3(signature = (builtin_only=false))]
+fn benchmarks(builtin_only: bool) -> PyResult<Vec<(String, Option<RobotAndVariant>)>> {
+    let builtin;
+    let registry = if builtin_only && !mpcfolio::plugins_loaded() {
+        builtin = mpcfolio::builtin_registry().map_err(to_py)?;
+        &builtin
+    } else {
+        registry()?
+    };
+    Ok(registry
         .benchmarks()
         .map(|(b, _)| {
             (

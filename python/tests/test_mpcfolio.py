@@ -316,6 +316,17 @@ def test_python_dash_m_runs_the_command_line():
     assert bad.returncode == 2 and "--data" in bad.stderr
 
 
+def test_load_plugins_works_after_import(tmp_path):
+    # A fresh interpreter: importing the package (and registering its environments) must not
+    # load the plugin libraries yet.
+    code = ("import sys, mpcfolio; mpcfolio.load_plugins(sys.argv[1]); "
+            "print(len(mpcfolio.plugins()))")
+    out = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True,
+                         text=True)
+    assert out.returncode == 0, out.stderr
+    assert int(out.stdout) > 100
+
+
 def test_load_plugins_after_loading_says_so(tmp_path):
     mpcfolio.plugins()
     with pytest.raises(mpcfolio.PluginError, match="once per process"):
