@@ -169,23 +169,44 @@ fn set_self_command(command: Vec<String>) -> bool {
 
 /// Runs one command as `mpcfolio ARGS...` does, in this process, without the GIL. Ctrl-C
 /// (SIGINT) stops a tuning run's waits: KeyboardInterrupt, with its finished trials on disk.
+///
+/// The command runs on a thread of its own while this one asks Python, every 100 ms, whether
+/// a signal came (`check_signals`): Python's own handler stays in charge of SIGINT, as a
+/// notebook kernel needs (it re-installs its handler around every cell).
 #[pyfunction]
 fn run(py: Python<'_>, args: Vec<String>) -> PyResult<()> {
     use std::sync::atomic::Ordering;
+    use std::time::Duration;
     let flag = mpcfolio::interrupt_flag();
     flag.store(0, Ordering::Relaxed);
-    // Beside Python's own handler, which signal-hook calls too: Python raises
-    // KeyboardInterrupt when the call returns.
-    let id = signal_hook::flag::register_usize(
-        signal_hook::consts::SIGINT,
-        flag,
-        signal_hook::consts::SIGINT as usize,
-    )
-    .map_err(|e| Error::new_err(format!("SIGINT handler: {e}")))?;
-    let result = py.detach(|| mpcfolio::run_command(args));
-    signal_hook::low_level::unregister(id);
-    // A Ctrl-C is Python's own KeyboardInterrupt (raised once, its pending signal cleared).
-    py.check_signals()?;
+    let (done, mut finished) = std::sync::mpsc::channel();
+    let command = std::thread::Builder::new()
+        .name("mpcfolio-command".into())
+        .spawn(move || {
+            let _ = done.send(mpcfolio::run_command(args));
+        })
+        .map_err(|e| Error::new_err(format!("a thread for the command: {e}")))?;
+    let mut wait = |timeout: Option<Duration>| {
+        // Unique: a receiver is not shared between threads.
+        let finished = &mut finished;
+        py.detach(move || match timeout {
+            Some(t) => finished.recv_timeout(t).ok(),
+            None => finished.recv().ok(),
+        })
+    };
+    let result = loop {
+        if let Some(result) = wait(Some(Duration::from_millis(100))) {
+            break result;
+        }
+        if let Err(interrupt) = py.check_signals() {
+            // The command's waits end at the flag; its finished trials stay on disk.
+            flag.store(signal_hook::consts::SIGINT as usize, Ordering::Relaxed);
+            let _ = wait(None);
+            let _ = command.join();
+            return Err(interrupt);
+        }
+    };
+    let _ = command.join();
     result.map_err(to_py)
 }
 
