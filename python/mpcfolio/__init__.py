@@ -315,7 +315,7 @@ class _TrialProgress:
             done = self._count()
             if done != shown:
                 if bar is not None:
-                    bar.update(done - max(shown, 0) if shown >= 0 else done)
+                    bar.update(done - max(shown, 0))
                 else:
                     print(f"\r{self._label}: {done}/{self._total} trials", end="", flush=True)
                 shown = done

@@ -7,7 +7,8 @@
 //! a copy. Long calls release the GIL.
 
 use mpcfolio_core::bo::optimizer::{BoOptimizer, InitialDesign, Settings, Status};
-use mpcfolio_core::control::controller_file::{BuiltController, ControllerFile};
+use mpcfolio_core::control::closed_loop::model_state_of_history;
+use mpcfolio_core::control::controller_file::{controller_path, BuiltController, ControllerFile};
 use mpcfolio_core::control::{Task, TaskScore};
 use mpcfolio_core::data::{self, Dataset, Provenance, System, Trajectory};
 use mpcfolio_core::plugin::{Benchmark, Model, Registry, SimSession, StepReward, StepStatus};
@@ -1025,11 +1026,7 @@ impl PyController {
         model: Option<PathBuf>,
         benchmark: Option<String>,
     ) -> PyResult<Self> {
-        let path = if path.is_dir() {
-            path.join("controller.json")
-        } else {
-            path
-        };
+        let path = controller_path(&path);
         let mut file = ControllerFile::read(&path).map_err(to_py)?;
         if let Some(model) = model {
             let absolute = std::path::absolute(&model)
@@ -1074,19 +1071,12 @@ impl PyController {
         obs: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let mut built = self.built.lock().expect("controller");
-        let system = built.model.system().clone();
-        let (n, m) = (system.n(), system.m());
+        let (n, m) = (built.model.system().n(), built.model.system().m());
         let x = vector_arg(obs, "obs", n)?;
         self.states.extend_from_slice(&x);
-        let t = self.states.len() / n - 1;
-        // The model state from the history so far (one spare row: state_at looks back only).
-        let mut rows = self.states.clone();
-        rows.extend_from_slice(&x);
-        let mut us = self.controls.clone();
-        us.resize((t + 2) * m, 0.0);
-        let traj = Trajectory::new(&system, rows, us).map_err(to_py)?;
         let mut z = vec![0.0; built.model.state_dim()];
-        built.model.state_at(&traj, t, &mut z);
+        model_state_of_history(built.model.as_ref(), &self.states, &self.controls, &mut z)
+            .map_err(to_py)?;
         let mut u = vec![0.0; m];
         let controller = &mut built.controller;
         py.detach(|| controller.control(&z, &mut u));
@@ -1160,17 +1150,16 @@ fn array_arg(
     expect: &str,
 ) -> PyResult<(Vec<f64>, Vec<usize>)> {
     // The common case without a call into NumPy: already C-contiguous float64.
-    let fast = if ndim == 1 {
-        object
-            .cast::<PyArray1<f64>>()
-            .ok()
-            .and_then(|a| Some((a.readonly().as_slice().ok()?.to_vec(), a.shape().to_vec())))
-    } else {
-        object
-            .cast::<PyArray2<f64>>()
-            .ok()
-            .and_then(|a| Some((a.readonly().as_slice().ok()?.to_vec(), a.shape().to_vec())))
-    };
+    let fast = object
+        .cast::<numpy::PyArrayDyn<f64>>()
+        .ok()
+        .filter(|a| a.ndim() == ndim)
+        .and_then(|a| {
+            Some((
+                a.try_readonly().ok()?.as_slice().ok()?.to_vec(),
+                a.shape().to_vec(),
+            ))
+        });
     if let Some((values, shape)) = fast {
         return finite(name, values, shape);
     }
@@ -1190,7 +1179,11 @@ fn array_arg(
     let flat = flat
         .cast::<PyArray1<f64>>()
         .map_err(|e| DataError::new_err(format!("{name}: {e}")))?;
-    let values = flat.readonly().as_slice()?.to_vec();
+    let values = flat
+        .try_readonly()
+        .map_err(|e| DataError::new_err(format!("{name}: {e}")))?
+        .as_slice()?
+        .to_vec();
     finite(name, values, shape)
 }
 
@@ -1323,21 +1316,7 @@ struct PySimulation {
     rng: mpcfolio_core::rng::Rng,
 }
 
-/// A transition's state, control, next state and instability reason.
-type Advanced = (Vec<f64>, Vec<f64>, Vec<f64>, Option<String>);
-
 impl PySimulation {
-    fn advance(&mut self, x: &Bound<'_, PyAny>, u: &Bound<'_, PyAny>) -> PyResult<Advanced> {
-        let x = vector_arg(x, "x", self.system.n())?;
-        let u = vector_arg(u, "u", self.system.m())?;
-        let mut next = vec![0.0; x.len()];
-        let reason = match self.session.step(&x, &u, &mut next) {
-            StepStatus::Ok => None,
-            StepStatus::Unstable(reason) => Some(reason),
-        };
-        Ok((x, u, next, reason))
-    }
-
     fn of(bench: Arc<dyn Benchmark>, seed: u64) -> PyResult<Self> {
         let bench = kept(bench);
         let sim = bench.simulator().map_err(to_py)?;
@@ -1451,26 +1430,24 @@ impl PySimulation {
         x.into_pyarray(py)
     }
 
-    /// One transition: (x_next, None) or (x_next, the reason it went unstable).
-    fn step<'py>(
-        &mut self,
-        py: Python<'py>,
-        x: &Bound<'py, PyAny>,
-        u: &Bound<'py, PyAny>,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Option<String>)> {
-        let (_, _, next, reason) = self.advance(x, u)?;
-        Ok((next.into_pyarray(py), reason))
-    }
-
-    /// `step` and `reward` in one call (what an environment's step needs): (x_next, reward,
-    /// None or the reason the step went unstable).
+    /// One transition and its reward: (x_next, reward, None or the reason the step went
+    /// unstable). The reward is the stage's share of the task score (higher is better): the
+    /// benchmark's own reward for reward-scored tasks; −dt (threshold tasks) or −1 (box
+    /// tasks) while the state x is outside the goal set. Over an episode the rewards sum to
+    /// minus the score (plus the offset of a reward-scored task).
     fn transition<'py>(
         &mut self,
         py: Python<'py>,
         x: &Bound<'py, PyAny>,
         u: &Bound<'py, PyAny>,
     ) -> PyResult<(Bound<'py, PyArray1<f64>>, f64, Option<String>)> {
-        let (x, u, next, reason) = self.advance(x, u)?;
+        let x = vector_arg(x, "x", self.system.n())?;
+        let u = vector_arg(u, "u", self.system.m())?;
+        let mut next = vec![0.0; x.len()];
+        let reason = match self.session.step(&x, &u, &mut next) {
+            StepStatus::Ok => None,
+            StepStatus::Unstable(reason) => Some(reason),
+        };
         let reward = stage_reward(
             &self.task.score,
             self.reward.as_deref_mut(),
@@ -1478,30 +1455,6 @@ impl PySimulation {
             self.system.dt,
         );
         Ok((next.into_pyarray(py), reward, reason))
-    }
-
-    /// The stage's share of the task score, as a reward (higher is better): the benchmark's
-    /// own reward for reward-scored tasks; −dt (threshold tasks) or −1 (box tasks) while the
-    /// state x is outside the goal set. Over an episode the rewards sum to minus the score
-    /// (plus the offset of a reward-scored task).
-    fn reward(
-        &mut self,
-        x: &Bound<'_, PyAny>,
-        u: &Bound<'_, PyAny>,
-        x_next: &Bound<'_, PyAny>,
-    ) -> PyResult<f64> {
-        let (n, m) = (self.system.n(), self.system.m());
-        let (x, u, x_next) = (
-            vector_arg(x, "x", n)?,
-            vector_arg(u, "u", m)?,
-            vector_arg(x_next, "x_next", n)?,
-        );
-        Ok(stage_reward(
-            &self.task.score,
-            self.reward.as_deref_mut(),
-            (&x, &u, &x_next),
-            self.system.dt,
-        ))
     }
 
     /// The task score of an episode (states x_0..x_T, controls u_0..u_{T−1}), as tables
@@ -1826,39 +1779,6 @@ impl PyVecSimulation {
     #[getter]
     fn threads(&self) -> usize {
         self.steppers.len()
-    }
-
-    /// Every environment's transition: states (n × state) and controls (n × control) →
-    /// (next states, rewards, [None or the reason an environment went unstable]), without
-    /// episodes.
-    #[allow(clippy::type_complexity)]
-    fn step<'py>(
-        &mut self,
-        py: Python<'py>,
-        x: &Bound<'py, PyAny>,
-        u: &Bound<'py, PyAny>,
-    ) -> PyResult<(
-        Bound<'py, PyArray2<f64>>,
-        Bound<'py, PyArray1<f64>>,
-        Vec<Option<String>>,
-    )> {
-        let (n, m) = (self.system.n(), self.system.m());
-        let (xs, _) = matrix_arg(x, "x", Some(self.n), n)?;
-        let (us, _) = matrix_arg(u, "u", Some(self.n), m)?;
-        let mut next = Vec::with_capacity(self.n * n);
-        let mut rewards = Vec::with_capacity(self.n);
-        let mut unstable = Vec::with_capacity(self.n);
-        for reply in self.transitions(py, &xs, &us)? {
-            let (x, r, s) = reply.map_err(|e| Error::new_err(format!("make_vec: {e}")))?;
-            next.extend(x);
-            rewards.extend(r);
-            unstable.extend(s);
-        }
-        Ok((
-            matrix(py, self.n, n, next),
-            rewards.into_pyarray(py),
-            unstable,
-        ))
     }
 }
 

@@ -2,11 +2,11 @@
 
 use clap::Subcommand;
 use mpcfolio_core::control::closed_loop::{Rollout, INFEASIBLE_PENALTY};
-use mpcfolio_core::control::controller_file::ControllerFile;
+use mpcfolio_core::control::controller_file::{controller_path, ControllerFile};
 use mpcfolio_core::control::Task;
 use mpcfolio_core::data::{self, Dataset, Provenance, Trajectory};
 use mpcfolio_core::{Error, Result};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 #[derive(Subcommand, Debug)]
 pub enum ControlCommand {
@@ -34,14 +34,6 @@ pub enum ControlCommand {
         #[arg(long)]
         json: bool,
     },
-}
-
-fn controller_path(path: &Path) -> PathBuf {
-    if path.is_dir() {
-        path.join("controller.json")
-    } else {
-        path.to_path_buf()
-    }
 }
 
 /// The rollout as a dataset trajectory (its last control row is zero, as generated data's).

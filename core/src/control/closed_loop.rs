@@ -192,6 +192,27 @@ pub struct Episode<'a, 'r> {
     pub reward: Option<&'a mut (dyn StepReward + 'r)>,
 }
 
+/// The model state z after the history x_0..x_t (`states`, t+1 rows) and u_0..u_{t−1}
+/// (`controls`, t rows): what a controller is given at step t.
+pub fn model_state_of_history(
+    model: &dyn Model,
+    states: &[f64],
+    controls: &[f64],
+    z: &mut [f64],
+) -> Result<()> {
+    let system = model.system();
+    let (n, m) = (system.n(), system.m());
+    let t = states.len() / n - 1;
+    // One spare row: state_at looks back only.
+    let mut rows = states.to_vec();
+    rows.extend_from_slice(&states[t * n..]);
+    let mut us = controls.to_vec();
+    us.resize((t + 2) * m, 0.0);
+    let traj = Trajectory::new(system, rows, us)?;
+    model.state_at(&traj, t, z);
+    Ok(())
+}
+
 /// Runs `task.steps` control steps from the task's initial state.
 pub fn run(
     plant: &mut dyn Plant,
@@ -230,13 +251,7 @@ pub fn run(
     let mut fallbacks = Vec::new();
     let mut termination = Termination::Steps;
     for t in 0..task.steps {
-        // The model state from the history so far (one spare row: state_at looks back only).
-        let mut rows = states.clone();
-        rows.extend_from_slice(&states[t * n..]);
-        let mut us = controls.clone();
-        us.resize((t + 2) * m, 0.0);
-        let traj = Trajectory::new(&system, rows, us)?;
-        episode.model.state_at(&traj, t, &mut z);
+        model_state_of_history(episode.model, &states, &controls, &mut z)?;
         let started = Instant::now();
         let step = controller.control(&z, &mut u);
         solve_seconds.push(started.elapsed().as_secs_f64());

@@ -16,6 +16,16 @@ use std::sync::Arc;
 
 pub const FORMAT: &str = "mpcfolio-controller";
 
+/// The controller file at `path`: a `tune control` run directory's controller.json, or the
+/// file itself.
+pub fn controller_path(path: &Path) -> PathBuf {
+    if path.is_dir() {
+        path.join("controller.json")
+    } else {
+        path.to_path_buf()
+    }
+}
+
 /// Where the controller's model comes from.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case")]
