@@ -2,6 +2,7 @@
 //! portfolio-BO core (configuration spaces, surrogates, ask/tell optimisation, greedy portfolios)
 //! and the plugin traits every simulator, model class, optimizer and benchmark implements.
 
+pub mod codesign;
 pub mod control;
 pub mod data;
 pub mod error;

@@ -1,4 +1,5 @@
 mod benchmarks;
+mod codesign;
 mod control;
 mod data;
 mod executor;
@@ -65,6 +66,8 @@ enum Command {
     /// Gravity and morphology variants of the robots.
     #[command(subcommand)]
     Variants(variants::VariantsCommand),
+    /// Co-design: search a robot's morphology together with its tuned MPC controller.
+    Codesign(codesign::CodesignArgs),
     /// List the registered plugins: built-ins and loaded libraries.
     #[command(subcommand)]
     Plugins(plugins::PluginsCommand),
@@ -153,6 +156,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Space(c) => space::run(c),
         Command::Report(a) => report(a),
         Command::Variants(c) => variants::run(c),
+        Command::Codesign(a) => codesign::run(a),
         Command::Worker(w) => worker(w),
     }
 }

@@ -15,7 +15,8 @@ pub mod urdf;
 
 pub use mjcf::{geom_names, rewrite_mjcf, MjcfEdits};
 pub use urdf::{
-    actuated_joints, check_geometry_supported, children_of, joint_order, parse_urdf, read_urdf,
-    root_link, scale_links, validate, validate_tree, write_urdf,
+    actuated_joints, check_geometry_supported, children_of, joint_order, link_axis, parse_urdf,
+    read_urdf, root_link, scale_link_masses, scale_links, stretch_links, validate, validate_tree,
+    write_urdf,
 };
 pub use urdf_rs;

@@ -250,10 +250,12 @@ fn is_absent(inertial: &Inertial) -> bool {
 
 mod checks;
 mod scale;
+mod stretch;
 mod text;
 mod write;
 use checks::*;
 pub use scale::scale_links;
+pub use stretch::{link_axis, scale_link_masses, stretch_links};
 use text::*;
 use write::*;
 

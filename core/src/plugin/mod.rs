@@ -112,6 +112,7 @@ pub struct Registry {
     model_classes: Vec<(Arc<dyn ModelClass>, Source)>,
     optimizers: Vec<(Arc<dyn OptimizerClass>, Source)>,
     simulators: Vec<(Arc<dyn SimulatorClass>, Source)>,
+    designers: Vec<(Arc<dyn crate::codesign::Designer>, Source)>,
 }
 
 impl Registry {
@@ -137,6 +138,52 @@ impl Registry {
         }
         self.benchmarks.push((benchmark, source));
         Ok(())
+    }
+
+    /// A robot whose morphology co-design can change.
+    pub fn register_designer(
+        &mut self,
+        designer: Arc<dyn crate::codesign::Designer>,
+        source: Source,
+    ) -> Result<()> {
+        if let Some((_, other)) = self
+            .designers
+            .iter()
+            .find(|(d, _)| d.robot() == designer.robot())
+        {
+            return Err(Error::invalid(
+                "plugin registry",
+                format!("designer `{}`", designer.robot()),
+                format!("registered by both {other} and {source}"),
+            ));
+        }
+        self.designers.push((designer, source));
+        Ok(())
+    }
+
+    pub fn designer(&self, robot: &str) -> Result<Arc<dyn crate::codesign::Designer>> {
+        self.designers
+            .iter()
+            .find(|(d, _)| d.robot().eq_ignore_ascii_case(robot))
+            .map(|(d, _)| d.clone())
+            .ok_or_else(|| {
+                let known: Vec<&str> = self.designers.iter().map(|(d, _)| d.robot()).collect();
+                unknown("co-design robot", robot, &known, "mpcfolio codesign --help")
+            })
+    }
+
+    /// `design:<robot>:<path>`: the benchmark of a design's robot file, as co-design wrote it
+    /// (so that workers, Slurm tasks and `control eval` resolve a design by name).
+    fn design_benchmark(&self, name: &str, rest: &str) -> Result<Arc<dyn Benchmark>> {
+        let Some((robot, path)) = rest.split_once(':') else {
+            return Err(Error::invalid(
+                "benchmark",
+                name,
+                "a design benchmark is named design:<robot>:<robot file>",
+            ));
+        };
+        self.designer(robot)?
+            .benchmark(name, std::path::Path::new(path))
     }
 
     pub fn register_model_class(
@@ -195,6 +242,12 @@ impl Registry {
         Ok(())
     }
 
+    pub fn designers(
+        &self,
+    ) -> impl Iterator<Item = (&Arc<dyn crate::codesign::Designer>, &Source)> {
+        self.designers.iter().map(|(d, s)| (d, s))
+    }
+
     pub fn optimizers(&self) -> impl Iterator<Item = (&Arc<dyn OptimizerClass>, &Source)> {
         self.optimizers.iter().map(|(o, s)| (o, s))
     }
@@ -216,6 +269,9 @@ impl Registry {
     }
 
     pub fn benchmark(&self, name: &str) -> Result<Arc<dyn Benchmark>> {
+        if let Some(rest) = name.strip_prefix(crate::codesign::DESIGN_PREFIX) {
+            return self.design_benchmark(name, rest);
+        }
         self.benchmarks
             .iter()
             .find(|(b, _)| b.name() == name)

@@ -90,6 +90,16 @@ impl<R: LoggedTrial> RunDir<R> {
     /// is read or written. Returns the manifest found on disk when resuming: the tuner keeps the
     /// choices it recorded (e.g. an initial design sized by the first `--iters`).
     pub fn open<M: Manifest>(dir: &Path, resume: bool, manifest: &M) -> Result<(Self, Option<M>)> {
+        Self::open_with_log(dir, resume, manifest, "trials.jsonl")
+    }
+
+    /// As [`RunDir::open`], with the finished trials logged in `trials_file`.
+    pub fn open_with_log<M: Manifest>(
+        dir: &Path,
+        resume: bool,
+        manifest: &M,
+        trials_file: &str,
+    ) -> Result<(Self, Option<M>)> {
         let run_path = dir.join("run.json");
         let context = run_path.display().to_string();
         let exists = run_path.exists();
@@ -134,7 +144,7 @@ impl<R: LoggedTrial> RunDir<R> {
             None
         };
         let (proposals, old_proposals) = JsonLog::open::<Proposal>(&dir.join("proposals.jsonl"))?;
-        let (trials, old_trials) = JsonLog::open::<R>(&dir.join("trials.jsonl"))?;
+        let (trials, old_trials) = JsonLog::open::<R>(&dir.join(trials_file))?;
         if !exists {
             // Written last: its presence marks a complete directory.
             write_json(&run_path, manifest)?;
@@ -265,6 +275,59 @@ pub fn run_bo<O: Objective>(
                 "none of the {} trials succeeded; see trials.jsonl for their messages",
                 records.len()
             ),
+        )
+    })?;
+    Ok(Finished {
+        records,
+        best,
+        resumed,
+    })
+}
+
+/// As [`run_bo`] for units too large for one job (a co-design's design, whose inner tuning
+/// uses the executor itself): one trial at a time, scored by `eval` in this process. Proposals
+/// are logged before `eval` runs, so a resumed run evaluates a lost one again first (and `eval`
+/// can resume its own work for it).
+pub fn run_bo_serial<R: LoggedTrial>(
+    run: &mut RunDir<R>,
+    opt: &mut BoOptimizer,
+    iterations: usize,
+    eval: &mut dyn FnMut(&Trial) -> Result<R>,
+    progress: &mut dyn FnMut(TrialProgress<R>),
+) -> Result<Finished<R>> {
+    let (mut records, mut requeue) = restore(run, opt)?;
+    let resumed = records.len();
+    while records.len() < iterations {
+        let trial = match requeue.pop_front() {
+            Some(t) => t,
+            None => {
+                let Some(t) = opt.try_ask()? else { break };
+                run.proposals.append(&Proposal {
+                    id: t.id,
+                    config: t.config.clone(),
+                    origin: t.origin,
+                })?;
+                t
+            }
+        };
+        let record = eval(&trial)?;
+        opt.tell(trial.id, record.status(), record.score())?;
+        run.trials.append(&record)?;
+        let id = trial.id;
+        records.insert(id, record);
+        progress(TrialProgress {
+            finished: records.len(),
+            total: iterations,
+            last: &records[&id],
+            incumbent: best(records.values()),
+        });
+    }
+    let records: Vec<R> = records.into_values().collect();
+    let best = best(records.iter()).cloned().ok_or_else(|| {
+        Error::nothing_succeeded(
+            run.path.display().to_string(),
+            "trials",
+            format!("none of the {} trials succeeded", records.len()),
         )
     })?;
     Ok(Finished {

@@ -55,7 +55,13 @@ pub fn run_job_measured(
 ) -> (Outcome, Option<ControlMeasurements>) {
     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(
         || -> Result<(Outcome, Option<ControlMeasurements>)> {
-            let data_ref = job.data();
+            let Some(data_ref) = job.data() else {
+                // Only a controller that plans with the simulator needs no data.
+                return match job {
+                    Job::Control(control) => Ok(evaluate_control(registry, control, None)),
+                    _ => unreachable!("model jobs carry their data"),
+                };
+            };
             let data = match cache {
                 Some((r, d)) if r == data_ref => d.clone(),
                 _ => {
@@ -143,7 +149,7 @@ pub fn run_job_measured(
                     )?;
                     Ok((Outcome::Fitted { path: out.clone() }, None))
                 }
-                Job::Control(control) => Ok(evaluate_control(registry, control, &data)),
+                Job::Control(control) => Ok(evaluate_control(registry, control, Some(&data))),
             }
         },
     ));

@@ -61,12 +61,12 @@ impl Job {
         }
     }
 
-    pub(crate) fn data(&self) -> &DataRef {
+    pub(crate) fn data(&self) -> Option<&DataRef> {
         match self {
             Job::Evaluate { data, .. } | Job::Fit { data, .. } | Job::FitSubset { data, .. } => {
-                data
+                Some(data)
             }
-            Job::Control(c) => &c.sysid,
+            Job::Control(c) => c.sysid.as_ref(),
         }
     }
 }
@@ -162,8 +162,18 @@ pub struct ControlJob {
     pub benchmark: String,
     /// A configuration of the joint space.
     pub config: Configuration,
-    /// The SysID half: the configuration's model is fitted on it.
-    pub sysid: DataRef,
+    /// The SysID half: the configuration's model is fitted on it (None when the controller
+    /// plans with the simulator).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sysid: Option<DataRef>,
+    /// The controller plans with the benchmark's own simulator (`TrueDynamics`), and the trial
+    /// is scored on the true-dynamics episode (no surrogates, no model part).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub plan_on_simulator: bool,
+    /// Planning with the simulator: its steps per time step (a coarser integration plans
+    /// faster; the episode runs at the benchmark's own). None: the benchmark's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plan_substeps: Option<usize>,
     /// Two-stage: the fixed model file (the configuration then has no model part).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fixed_model: Option<PathBuf>,
@@ -204,6 +214,9 @@ pub struct EpisodeSummary {
     pub steps: usize,
     pub mean_solve_s: f64,
     pub fallbacks: usize,
+    /// Control energy Σ‖u‖²·dt over the episode (absent in runs from before it was logged).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub energy: Option<f64>,
 }
 
 /// What a control evaluation measured besides its score (also for failed trials, as far as it

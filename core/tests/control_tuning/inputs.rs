@@ -183,10 +183,12 @@ fn transformers_extend_the_space_and_reach_the_controller_file() {
         id: 99,
         benchmark: "di".into(),
         config: on.clone(),
-        sysid: DataRef {
+        sysid: Some(DataRef {
             path: data_path.clone(),
             hash: data.content_hash(),
-        },
+        }),
+        plan_on_simulator: false,
+        plan_substeps: None,
         fixed_model: None,
         surrogates: vec![SurrogateRef {
             name: "tuned".into(),
@@ -197,7 +199,7 @@ fn transformers_extend_the_space_and_reach_the_controller_file() {
         progress: None,
         transformers: all_transformers(),
     };
-    let (outcome, _) = evaluate_control(&registry, &job, &data);
+    let (outcome, _) = evaluate_control(&registry, &job, Some(&data));
     assert!(matches!(outcome, Outcome::Scored { .. }), "{outcome:?}");
     let path = dir.join("controller.json");
     let file = ControllerFile::read(&path).unwrap();

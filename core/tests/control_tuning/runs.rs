@@ -335,10 +335,12 @@ fn failing_controllers_and_fits_are_failed_trials_with_reasons() {
         id: 0,
         benchmark: "di".into(),
         config: config.clone(),
-        sysid: DataRef {
+        sysid: Some(DataRef {
             path: data_path.clone(),
             hash: data.content_hash(),
-        },
+        }),
+        plan_on_simulator: false,
+        plan_substeps: None,
         fixed_model: None,
         surrogates: vec![SurrogateRef {
             name: "tuned".into(),
@@ -349,7 +351,7 @@ fn failing_controllers_and_fits_are_failed_trials_with_reasons() {
         progress: None,
         transformers: Default::default(),
     };
-    let (outcome, measured) = evaluate_control(&registry, &job, &data);
+    let (outcome, measured) = evaluate_control(&registry, &job, Some(&data));
     match outcome {
         Outcome::Failed { status, message } => {
             assert_eq!(status, Status::Crashed);
@@ -367,7 +369,7 @@ fn failing_controllers_and_fits_are_failed_trials_with_reasons() {
         config: config.with("Scaled:fail", "no"),
         ..job
     };
-    let (outcome, measured) = evaluate_control(&registry, &job, &data);
+    let (outcome, measured) = evaluate_control(&registry, &job, Some(&data));
     assert!(matches!(outcome, Outcome::Scored { .. }), "{outcome:?}");
     let m = measured.unwrap();
     assert_eq!(m.surrogates.len(), 1);

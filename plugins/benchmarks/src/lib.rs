@@ -2,6 +2,7 @@
 //! generator.
 
 pub mod analytic;
+pub mod design;
 pub mod generate;
 pub mod gym_assets;
 pub mod inputs;
@@ -23,6 +24,9 @@ pub fn register(registry: &mut Registry) -> Result<()> {
     }
     for b in urdf_robots::all()? {
         registry.register_benchmark(Arc::new(b), Source::BuiltIn(env!("CARGO_PKG_NAME")))?;
+    }
+    for d in design::designers() {
+        registry.register_designer(Arc::new(d), Source::BuiltIn(env!("CARGO_PKG_NAME")))?;
     }
     Ok(())
 }

@@ -528,6 +528,30 @@ pub fn benchmark(robot: &'static UrdfRobot, variant: &UrdfVariant) -> Result<Urd
             mpcfolio_urdf::scale_links(robot.file, &mut urdf, &names, *factor)?;
         }
     }
+    let name = format!("{}{}", robot.name, variant.suffix());
+    let description = format!("{}; {}", robot.description, variant.describe());
+    let variant_of = (variant != &UrdfVariant::Stock)
+        .then(|| (robot.name.to_string(), variant.suffix()[1..].to_string()));
+    Ok(robot_benchmark(
+        robot,
+        urdf,
+        gravity,
+        name,
+        description,
+        variant_of,
+    ))
+}
+
+/// The benchmark of one of our robots with its URDF changed (a variant or a co-design
+/// design): the robot's task, controls, springs and water, on this URDF's links.
+pub fn robot_benchmark(
+    robot: &'static UrdfRobot,
+    urdf: urdf_rs::Robot,
+    gravity: [f64; 3],
+    name: String,
+    description: String,
+    variant_of: Option<(String, String)>,
+) -> UrdfBenchmark {
     let joints = mpcfolio_urdf::actuated_joints(&urdf).len();
     let mut options = RapierOptions {
         dt: robot.dt,
@@ -558,11 +582,9 @@ pub fn benchmark(robot: &'static UrdfRobot, variant: &UrdfVariant) -> Result<Urd
             gravity,
         }));
     }
-    let name = format!("{}{}", robot.name, variant.suffix());
-    Ok(UrdfBenchmark::new(UrdfSetup {
-        description: format!("{}; {}", robot.description, variant.describe()),
-        variant_of: (variant != &UrdfVariant::Stock)
-            .then(|| (robot.name.to_string(), variant.suffix()[1..].to_string())),
+    UrdfBenchmark::new(UrdfSetup {
+        description,
+        variant_of,
         name,
         source: robot.file.to_string(),
         urdf: Arc::new(urdf),
@@ -570,7 +592,7 @@ pub fn benchmark(robot: &'static UrdfRobot, variant: &UrdfVariant) -> Result<Urd
         task: (robot.task)(),
         initial_ranges: (robot.initial)(joints),
         reward: robot.reward,
-    }))
+    })
 }
 
 /// Every URDF benchmark: 6 robots, each with 4 gravity variants and Big/Small of every part.

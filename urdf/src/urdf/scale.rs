@@ -26,13 +26,7 @@ pub fn scale_links(
     links: &[&str],
     factor: f64,
 ) -> Result<()> {
-    if !(factor.is_finite() && factor > 0.0) {
-        return Err(Error::invalid(
-            source_name,
-            links_field(links),
-            format!("scale factor {factor} must be finite and > 0"),
-        ));
-    }
+    super::stretch::check_factor(source_name, links, "scale", factor)?;
     let mut named: HashSet<&str> = HashSet::new();
     for &name in links {
         if !robot.links.iter().any(|link| link.name == name) {

@@ -138,67 +138,30 @@ pub fn tune_control(
     for (o, why) in &usable_optimizers(model_part, &optimizers).left_out {
         progress(Event::Stage(format!("optimizer {o} is left out: it {why}")));
     }
-    let space_path = dir.join("space.json");
-    let initial_design = if space_path.exists() {
-        let old: SpaceFile = read_json(&space_path)?;
-        if old.space != space.to_json() {
-            return Err(Error::invalid(
-                space_path.display().to_string(),
-                "space",
-                "the joint space differs from the one the run started with (a model class or \
-                 optimizer changed its space): start a new run",
-            ));
-        }
-        old.initial_design
-    } else {
-        let design = if !spec.warm_start.is_empty() {
-            InitialDesign::List {
-                configurations: spec
-                    .warm_start
-                    .iter()
-                    .enumerate()
-                    .map(|(i, m)| {
-                        complete_member(&space, m).map_err(|e| {
-                            Error::invalid(CONTEXT, format!("warm-start member {i}"), e.to_string())
-                        })
-                    })
-                    .collect::<Result<Vec<_>>>()?,
-            }
-        } else {
-            let base = match spec.init {
-                Init::Sobol => InitialDesign::smac_sobol(&space, spec.iterations),
-                Init::Default => InitialDesign::Default,
-            };
-            match model_part {
-                ModelPart::Tuned(classes) if !spec.model_portfolio.is_empty() => {
-                    let model_space = autoselect::autoselect_space(classes)?;
-                    let (models, _) = crate::tune::model_tuner::fit_portfolio(
-                        &model_space,
-                        &spec.model_portfolio,
-                    );
-                    let configurations =
-                        initial_configurations(&space, &Settings::new(spec.seed, base))?;
-                    InitialDesign::List {
-                        configurations: with_portfolio_models(
-                            &space,
-                            &model_space,
-                            configurations,
-                            &models,
-                        )?,
-                    }
-                }
-                _ => base,
-            }
+    let initial_design = open_initial_design(dir, &space, &spec.warm_start, || {
+        let base = match spec.init {
+            Init::Sobol => InitialDesign::smac_sobol(&space, spec.iterations),
+            Init::Default => InitialDesign::Default,
         };
-        write_json(
-            &space_path,
-            &SpaceFile {
-                space: space.to_json(),
-                initial_design: design.clone(),
-            },
-        )?;
-        design
-    };
+        Ok(match model_part {
+            ModelPart::Tuned(classes) if !spec.model_portfolio.is_empty() => {
+                let model_space = autoselect::autoselect_space(classes)?;
+                let (models, _) =
+                    crate::tune::model_tuner::fit_portfolio(&model_space, &spec.model_portfolio);
+                let configurations =
+                    initial_configurations(&space, &Settings::new(spec.seed, base))?;
+                InitialDesign::List {
+                    configurations: with_portfolio_models(
+                        &space,
+                        &model_space,
+                        configurations,
+                        &models,
+                    )?,
+                }
+            }
+            _ => base,
+        })
+    })?;
     let space_size = space.len();
     progress(Event::Stage(format!(
         "controller: {} trials over {space_size} hyperparameters ({} mode; optimizers {}; {} \
@@ -232,22 +195,18 @@ pub fn tune_control(
         surrogates: &surrogates,
         progress: progress_term.as_ref(),
     };
-    let budget = Budget {
-        iterations: spec.iterations,
-        seconds: None,
-    };
     let Finished {
         records: all,
         best,
         resumed,
-    } = run_bo(&mut run, &mut opt, budget, &objective, executor, &mut |p| {
-        progress(Event::Trial {
-            finished: p.finished,
-            total: p.total,
-            last: p.last,
-            incumbent: p.incumbent,
-        })
-    })?;
+    } = run_controller_trials(
+        &mut run,
+        &mut opt,
+        spec.iterations,
+        &objective,
+        executor,
+        progress,
+    )?;
     let choice = split_config(&best.config, &system)?;
     let model_out = dir.join("controller-model.json");
     match (&fixed_model, &choice.model) {
@@ -281,7 +240,7 @@ pub fn tune_control(
         (None, None) => unreachable!("an end-to-end configuration has a model part"),
     }
     let goal = choice.goal(&task_goal(&bench.task(), system.n()));
-    let gauss_reg = gauss_reg_cost(&choice, &goal, &sysid_half)?.ok();
+    let gauss_reg = gauss_reg_cost(&choice, &goal, Some(&sysid_half))?.ok();
     let controller_path = dir.join("controller.json");
     controller_file(
         &spec.benchmark,
@@ -290,7 +249,9 @@ pub fn tune_control(
         &goal,
         gauss_reg.as_ref(),
         &spec.transformers,
-        PathBuf::from("controller-model.json"),
+        ModelSource::File {
+            path: PathBuf::from("controller-model.json"),
+        },
         spec.seed,
     )
     .write(&controller_path)?;
@@ -336,6 +297,30 @@ pub fn tune_control(
     })
 }
 
+/// BO over controller trials until `iterations` have finished, each one reported as an
+/// [`Event::Trial`]: the loop both control tuners share.
+pub(super) fn run_controller_trials<O: Objective<Record = ControlTrialRecord>>(
+    run: &mut RunDir<ControlTrialRecord>,
+    opt: &mut BoOptimizer,
+    iterations: usize,
+    objective: &O,
+    executor: &mut dyn Executor,
+    progress: &mut dyn FnMut(Event),
+) -> Result<Finished<ControlTrialRecord>> {
+    let budget = Budget {
+        iterations,
+        seconds: None,
+    };
+    run_bo(run, opt, budget, objective, executor, &mut |p| {
+        progress(Event::Trial {
+            finished: p.finished,
+            total: p.total,
+            last: p.last,
+            incumbent: p.incumbent,
+        })
+    })
+}
+
 /// The control tuner's objective: a joint configuration's closed-loop score on the surrogates
 /// (and, logged beside it, on the true dynamics).
 struct ControllerObjective<'a> {
@@ -356,7 +341,9 @@ impl Objective for ControllerObjective<'_> {
             id: trial.id,
             benchmark: self.spec.benchmark.clone(),
             config: trial.config.clone(),
-            sysid: self.sysid.clone(),
+            sysid: Some(self.sysid.clone()),
+            plan_on_simulator: false,
+            plan_substeps: None,
             fixed_model: self.fixed_model.cloned(),
             surrogates: self.surrogates.to_vec(),
             true_dynamics: true,

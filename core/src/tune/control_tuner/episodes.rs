@@ -75,6 +75,7 @@ pub(super) fn summarise(
         steps: r.steps(),
         mean_solve_s: r.mean_solve_seconds(),
         fallbacks: r.fallbacks.len(),
+        energy: finite(r.controls.iter().map(|u| u * u).sum::<f64>() * dt),
     }
 }
 
@@ -83,11 +84,19 @@ pub(super) fn summarise(
 pub(super) fn gauss_reg_cost(
     choice: &ControllerChoice,
     goal: &[f64],
-    sysid: &Dataset,
+    sysid: Option<&Dataset>,
 ) -> Result<std::result::Result<GaussRegCost, QuadraticCost>> {
     let quadratic = QuadraticCost::diagonal(&choice.q, &choice.r, &choice.f, goal)?;
     let Some(weight) = choice.gauss_reg else {
         return Ok(Err(quadratic));
+    };
+    let Some(sysid) = sysid else {
+        return Err(Error::invalid(
+            CONTEXT,
+            GAUSS_REG,
+            "the GaussReg term is fitted on data, and a controller that plans with the \
+             simulator has none",
+        ));
     };
     let states = sysid
         .trajectories()
@@ -100,7 +109,7 @@ pub(super) fn gauss_reg_cost(
 pub(super) fn controller_cost(
     choice: &ControllerChoice,
     goal: &[f64],
-    sysid: &Dataset,
+    sysid: Option<&Dataset>,
 ) -> Result<Arc<dyn Cost>> {
     Ok(match gauss_reg_cost(choice, goal, sysid)? {
         Ok(c) => Arc::new(c),
@@ -113,7 +122,7 @@ pub(super) fn controller_cost(
 pub fn evaluate_control(
     registry: &Registry,
     job: &ControlJob,
-    sysid: &Dataset,
+    sysid: Option<&Dataset>,
 ) -> (Outcome, Option<ControlMeasurements>) {
     let failed = |status: Status, message: String, m: Option<ControlMeasurements>| {
         (Outcome::Failed { status, message }, m)
@@ -140,6 +149,17 @@ pub fn evaluate_control(
     // The controller's model: fitted on the SysID half, or the fixed one.
     let started = Instant::now();
     let model: Arc<dyn Model> = match (&job.fixed_model, &choice.model) {
+        _ if job.plan_on_simulator => {
+            measured.model = "true-dynamics".into();
+            let planner = match job.plan_substeps {
+                Some(k) => bench.with_substeps(k),
+                None => Ok(bench.clone()),
+            };
+            match planner.and_then(TrueDynamics::new) {
+                Ok(m) => Arc::new(m),
+                Err(e) => return crashed(e),
+            }
+        }
         (Some(path), _) => match load_model_cached(registry, path, &system) {
             Ok((m, class)) => {
                 measured.model = class;
@@ -152,6 +172,13 @@ pub fn evaluate_control(
             let class = match registry.model_class(class) {
                 Ok(c) => c,
                 Err(e) => return failed(Status::Invalid, e.to_string(), Some(measured)),
+            };
+            let Some(sysid) = sysid else {
+                return failed(
+                    Status::Invalid,
+                    "the configuration has a model part and the job no SysID data".into(),
+                    Some(measured),
+                );
             };
             match class
                 .space()
@@ -274,6 +301,9 @@ pub fn evaluate_control(
             Some(s) => format!("surrogate:{}", s.name),
             None => "true-dynamics".to_string(),
         };
+        // The episodes BO is told about: the surrogates', or the simulator's when the
+        // controller plans with it.
+        let scored = i < job.surrogates.len() || job.plan_on_simulator;
         match r {
             Ok(rollout) => {
                 let summary = summarise(
@@ -283,30 +313,31 @@ pub fn evaluate_control(
                     system.dt,
                     job.progress.as_ref(),
                 );
-                if i < job.surrogates.len() {
+                if scored {
                     solve_total += rollout.solve_seconds.iter().sum::<f64>();
                     steps_total += rollout.steps();
-                    if first_failure.is_none() {
-                        if let Termination::ControllerFailed { step, reason } = &rollout.termination
-                        {
-                            first_failure = Some((
-                                Status::Crashed,
-                                format!("the controller failed on {name} at step {step}: {reason}"),
-                            ));
-                        } else if summary.score.is_none() {
-                            first_failure = Some((
-                                Status::Crashed,
-                                format!("the score on {name} is not finite ({})", rollout.score),
-                            ));
-                        }
+                }
+                if scored && first_failure.is_none() {
+                    if let Termination::ControllerFailed { step, reason } = &rollout.termination {
+                        first_failure = Some((
+                            Status::Crashed,
+                            format!("the controller failed on {name} at step {step}: {reason}"),
+                        ));
+                    } else if summary.score.is_none() {
+                        first_failure = Some((
+                            Status::Crashed,
+                            format!("the score on {name} is not finite ({})", rollout.score),
+                        ));
                     }
+                }
+                if i < job.surrogates.len() {
                     measured.surrogates.push(summary);
                 } else {
                     measured.true_dynamics = Some(summary);
                 }
             }
             Err((status, message)) => {
-                if i < job.surrogates.len() && first_failure.is_none() {
+                if scored && first_failure.is_none() {
                     first_failure = Some((status, format!("{name}: {message}")));
                 }
             }
@@ -316,13 +347,17 @@ pub fn evaluate_control(
     if let Some((status, message)) = first_failure {
         return failed(status, message, Some(measured));
     }
-    // What BO minimises: per surrogate, the score plus the weighted progress (a job with a
-    // progress cost whose episode has none is an error, never a silent drop of the term).
+    let scored: Vec<&EpisodeSummary> = if job.plan_on_simulator {
+        measured.true_dynamics.iter().collect()
+    } else {
+        measured.surrogates.iter().collect()
+    };
+    // What BO minimises: per scored episode, the score plus the weighted progress (a job with
+    // a progress cost whose episode has none is an error, never a silent drop of the term).
     let scores: Vec<f64> = match &job.progress {
-        None => measured.surrogates.iter().filter_map(|s| s.score).collect(),
+        None => scored.iter().filter_map(|s| s.score).collect(),
         Some(p) => {
-            let objective: Option<Vec<f64>> = measured
-                .surrogates
+            let objective: Option<Vec<f64>> = scored
                 .iter()
                 .map(|s| Some(s.score? + p.weight * s.progress?))
                 .collect();

@@ -59,7 +59,7 @@ use crate::bo::optimizer::{
     initial_configurations, BoOptimizer, InitialDesign, Origin, Settings, Status, Trial,
 };
 use crate::control::closed_loop::{
-    self, Episode, ModelPlant, Rollout, SimulatorPlant, Termination,
+    self, Episode, ModelPlant, Rollout, SimulatorPlant, Termination, TrueDynamics,
 };
 use crate::control::controller_file::{
     self, ControllerFile, GaussRegSpec, ModelSource, OptimizerSpec, QuadraticSpec, Weights,
@@ -355,11 +355,13 @@ pub struct ControlSummary {
 mod driver;
 mod episodes;
 mod setup;
+mod simulator;
 mod space;
 mod stages;
 pub use driver::*;
 pub use episodes::*;
 pub use setup::*;
+pub use simulator::*;
 pub use space::*;
 pub use stages::*;
 

@@ -10,6 +10,9 @@ pub enum ModelPart<'a> {
     Tuned(&'a [Arc<dyn ModelClass>]),
     /// Two-stage: a fixed model of this class (no model hyperparameters).
     Fixed(&'a dyn ModelClass),
+    /// The controller plans with the benchmark's own simulator (no model hyperparameters; it
+    /// is not linear).
+    Simulator,
 }
 
 /// Hyperparameter names of the cost weights, in dimension order.
@@ -87,6 +90,7 @@ pub fn usable_optimizers(
         let ok = match model {
             ModelPart::Tuned(classes) => classes.iter().any(|c| compatible(o.as_ref(), c.as_ref())),
             ModelPart::Fixed(class) => compatible(o.as_ref(), class),
+            ModelPart::Simulator => !o.needs().linear_model,
         };
         if ok {
             usable.push(o.clone());
@@ -99,6 +103,9 @@ pub fn usable_optimizers(
                     "needs a linear model and the fixed model ({}) is not linear",
                     class.name()
                 ),
+                ModelPart::Simulator => {
+                    "needs a linear model and the simulator is not linear".to_string()
+                }
             };
             left_out.push((o.name().to_string(), why));
         }
@@ -176,6 +183,7 @@ pub fn control_space_with(
             classes.iter().map(|c| c.as_ref()).collect()
         }
         ModelPart::Fixed(class) => vec![class],
+        ModelPart::Simulator => Vec::new(),
     };
     for o in &usable {
         if let Some(c) = classes.iter().find(|c| c.name() == o.name()) {
@@ -201,9 +209,14 @@ pub fn control_space_with(
             })
             .or_else(|| usable.iter().position(|o| compatible(o.as_ref(), class)))
     };
-    let default_optimizer = match pick(classes[0]) {
-        Some(o) => o,
-        None => {
+    let default_optimizer = match classes.first().map(|c| pick(*c)) {
+        // With the simulator every usable optimizer pairs: iLQR, or the first.
+        None => usable
+            .iter()
+            .position(|o| o.name().eq_ignore_ascii_case(DEFAULT_OPTIMIZER))
+            .unwrap_or(0),
+        Some(Some(o)) => o,
+        Some(None) => {
             let (c, o) = classes
                 .iter()
                 .enumerate()

@@ -279,9 +279,16 @@ pub(super) fn record_of(
     let m = measured.unwrap_or_default();
     // The objective is what BO was told; the score stays the reference's task score.
     let surrogate_scores: Vec<f64> = m.surrogates.iter().filter_map(|s| s.score).collect();
-    let with_progress = m.surrogates.iter().any(|s| s.progress.is_some());
+    // Planning with the simulator there are no surrogates: its episode is the scored one.
+    let scored: Vec<&EpisodeSummary> = if m.surrogates.is_empty() {
+        m.true_dynamics.iter().collect()
+    } else {
+        m.surrogates.iter().collect()
+    };
+    let scored_scores: Vec<f64> = scored.iter().filter_map(|s| s.score).collect();
+    let with_progress = scored.iter().any(|s| s.progress.is_some());
     let (score, objective) = match score {
-        Some(objective) if with_progress => (median(&surrogate_scores), Some(objective)),
+        Some(objective) if with_progress => (median(&scored_scores), Some(objective)),
         other => (other, None),
     };
     Ok(ControlTrialRecord {
@@ -313,7 +320,7 @@ pub fn controller_file(
     goal: &[f64],
     gauss_reg: Option<&GaussRegCost>,
     transformers: &Transformers,
-    model: PathBuf,
+    model: ModelSource,
     seed: u64,
 ) -> ControllerFile {
     let by_name = |names: &[String], w: &[f64]| {
@@ -332,7 +339,7 @@ pub fn controller_file(
     ControllerFile {
         format: controller_file::FORMAT.into(),
         benchmark: benchmark.into(),
-        model: ModelSource::File { path: model },
+        model,
         cost: QuadraticSpec {
             q: by_name(&system.state_names, &choice.q),
             r: by_name(&system.control_names, &choice.r),
@@ -356,4 +363,51 @@ pub fn controller_file(
         bounds_in_ocp: choice.bounds_in_ocp,
         round: transformers.round,
     }
+}
+
+/// The run's initial design: the one recorded in `space.json` when resuming (the space must
+/// not have changed), else the warm-start members when there are any, else `cold()`; a new
+/// design is recorded before it is used.
+pub(super) fn open_initial_design(
+    dir: &Path,
+    space: &ConfigSpace,
+    warm_start: &[serde_json::Value],
+    cold: impl FnOnce() -> Result<InitialDesign>,
+) -> Result<InitialDesign> {
+    let space_path = dir.join("space.json");
+    if space_path.exists() {
+        let old: SpaceFile = read_json(&space_path)?;
+        if old.space != space.to_json() {
+            return Err(Error::invalid(
+                space_path.display().to_string(),
+                "space",
+                "the joint space differs from the one the run started with (a model class or \
+                 optimizer changed its space): start a new run",
+            ));
+        }
+        return Ok(old.initial_design);
+    }
+    let design = if warm_start.is_empty() {
+        cold()?
+    } else {
+        InitialDesign::List {
+            configurations: warm_start
+                .iter()
+                .enumerate()
+                .map(|(i, m)| {
+                    complete_member(space, m).map_err(|e| {
+                        Error::invalid(CONTEXT, format!("warm-start member {i}"), e.to_string())
+                    })
+                })
+                .collect::<Result<Vec<_>>>()?,
+        }
+    };
+    write_json(
+        &space_path,
+        &SpaceFile {
+            space: space.to_json(),
+            initial_design: design.clone(),
+        },
+    )?;
+    Ok(design)
 }

@@ -253,6 +253,78 @@ fn link_shapes(source: &str, link: &urdf_rs::Link) -> Result<Vec<(SharedShape, P
     Ok(shapes)
 }
 
+/// Pairs of links whose shapes overlap at the URDF pose (every joint at 0), by parry3d's
+/// intersection test on the shapes the simulator builds: each link's collision shapes, or its
+/// visual ones when it has none (a robot simulated without contacts still must not have parts
+/// inside each other). A link and its parent are left out: they meet at their joint by
+/// construction. Mesh geometry is refused as in [`RapierSimulator::from_urdf`].
+pub fn overlapping_links(source: &str, robot: &urdf_rs::Robot) -> Result<Vec<(String, String)>> {
+    let mut world: HashMap<&str, Pose> = HashMap::new();
+    world.insert(mpcfolio_urdf::root_link(robot), Pose::IDENTITY);
+    // Joints may come in any order: sweep until every reachable child is placed.
+    loop {
+        let mut placed = false;
+        for j in &robot.joints {
+            if let (Some(parent), false) = (
+                world.get(j.parent.link.as_str()).copied(),
+                world.contains_key(j.child.link.as_str()),
+            ) {
+                world.insert(&j.child.link, parent * pose(&j.origin));
+                placed = true;
+            }
+        }
+        if !placed {
+            break;
+        }
+    }
+    let mut shapes: Vec<(&str, Vec<(SharedShape, Pose)>)> = Vec::new();
+    for link in &robot.links {
+        let Some(at) = world.get(link.name.as_str()) else {
+            continue;
+        };
+        let mut solid = link.clone();
+        if solid.collision.is_empty() {
+            solid.collision = link
+                .visual
+                .iter()
+                .map(|v| urdf_rs::Collision {
+                    name: v.name.clone(),
+                    origin: v.origin.clone(),
+                    geometry: v.geometry.clone(),
+                })
+                .collect();
+        }
+        let placed = link_shapes(source, &solid)?
+            .into_iter()
+            .map(|(shape, local)| (shape, *at * local))
+            .collect();
+        shapes.push((&link.name, placed));
+    }
+    let adjacent = |a: &str, b: &str| {
+        robot.joints.iter().any(|j| {
+            (j.parent.link == a && j.child.link == b) || (j.parent.link == b && j.child.link == a)
+        })
+    };
+    let mut out = Vec::new();
+    for (i, (a, sa)) in shapes.iter().enumerate() {
+        for (b, sb) in &shapes[i + 1..] {
+            if adjacent(a, b) {
+                continue;
+            }
+            let hit = sa.iter().any(|(ga, pa)| {
+                sb.iter().any(|(gb, pb)| {
+                    rapier3d::parry::query::intersection_test(pa, ga.as_ref(), pb, gb.as_ref())
+                        .is_ok_and(|r| r.intersecting)
+                })
+            });
+            if hit {
+                out.push((a.to_string(), b.to_string()));
+            }
+        }
+    }
+    Ok(out)
+}
+
 impl RapierSimulator {
     /// Builds the simulator of `robot`; `source` names the URDF file in errors.
     pub fn from_urdf(

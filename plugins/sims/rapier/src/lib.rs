@@ -34,7 +34,7 @@
 mod builder;
 mod session;
 
-pub use builder::RapierSimulator;
+pub use builder::{overlapping_links, RapierSimulator};
 pub use session::RapierSession;
 
 use std::sync::Arc;

@@ -373,4 +373,5 @@ fn robot_with_cycle() -> String {
 
 mod checks;
 mod scale;
+mod stretch;
 mod topology;

@@ -1,0 +1,213 @@
+//! Co-design of our URDF robots: a design file's parameters applied to the robot's URDF
+//! ([`UrdfDesigner`]), validated, and simulated on Rapier with the robot's own task.
+
+use crate::mujoco::STANDARD_GRAVITY;
+use crate::urdf_robots::{parse_robot, part_links, robot_benchmark, UrdfRobot, URDF_ROBOTS};
+use mpcfolio_core::codesign::{DesignParam, Designer, ParamKind, Realised};
+use mpcfolio_core::plugin::Benchmark;
+use mpcfolio_core::{Error, Result};
+use mpcfolio_urdf::urdf_rs::{self, JointType};
+use std::path::Path;
+use std::sync::Arc;
+
+/// One of our URDF robots as a co-design subject.
+pub struct UrdfDesigner {
+    robot: &'static UrdfRobot,
+}
+
+pub fn designers() -> Vec<UrdfDesigner> {
+    URDF_ROBOTS
+        .iter()
+        .map(|robot| UrdfDesigner { robot })
+        .collect()
+}
+
+impl UrdfDesigner {
+    /// The links (scale, length, mass) or joints (effort, damping) a parameter changes.
+    fn targets(&self, source: &str, urdf: &urdf_rs::Robot, p: &DesignParam) -> Result<Vec<String>> {
+        let field = |t: &str| format!("param ({}).targets {t:?}", p.name);
+        let mut out = Vec::new();
+        for t in &p.targets {
+            if p.kind.on_joints() {
+                let Some(joint) = urdf.joints.iter().find(|j| &j.name == t) else {
+                    let known: Vec<&str> = urdf.joints.iter().map(|j| j.name.as_str()).collect();
+                    return Err(Error::invalid(
+                        source,
+                        field(t),
+                        format!("no such joint; known: {}", known.join(", ")),
+                    ));
+                };
+                if p.kind == ParamKind::Effort && !self.robot.controls.contains(&t.as_str()) {
+                    return Err(Error::invalid(
+                        source,
+                        field(t),
+                        format!(
+                            "is not actuated, so it has no effort limit to change; actuated: {}",
+                            self.robot.controls.join(", ")
+                        ),
+                    ));
+                }
+                if matches!(joint.joint_type, JointType::Fixed) {
+                    return Err(Error::invalid(
+                        source,
+                        field(t),
+                        "is a fixed joint: it has no damping",
+                    ));
+                }
+                out.push(t.clone());
+            } else {
+                let links = part_links(self.robot.file, urdf, self.robot.parts, t)
+                    .map_err(|e| Error::invalid(source, field(t), e.to_string()))?;
+                for l in links {
+                    if p.kind == ParamKind::Length && mpcfolio_urdf::link_axis(urdf, &l).is_none() {
+                        return Err(Error::invalid(
+                            source,
+                            field(t),
+                            format!(
+                                "link {l:?} has no axis to stretch along (it needs one child \
+                                 joint, or a centre of mass off its origin)"
+                            ),
+                        ));
+                    }
+                    if !out.contains(&l) {
+                        out.push(l);
+                    }
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    fn apply(&self, params: &[DesignParam], values: &[f64]) -> Result<urdf_rs::Robot> {
+        let source = self.robot.file;
+        let mut urdf = parse_robot(self.robot)?;
+        for (p, &v) in params.iter().zip(values) {
+            let targets = self.targets(source, &urdf, p)?;
+            let names: Vec<&str> = targets.iter().map(String::as_str).collect();
+            match p.kind {
+                ParamKind::Scale => mpcfolio_urdf::scale_links(source, &mut urdf, &names, v)?,
+                ParamKind::Length => mpcfolio_urdf::stretch_links(source, &mut urdf, &names, v)?,
+                ParamKind::Mass => mpcfolio_urdf::scale_link_masses(source, &mut urdf, &names, v)?,
+                ParamKind::Effort | ParamKind::Damping => {
+                    for joint in urdf.joints.iter_mut().filter(|j| targets.contains(&j.name)) {
+                        if p.kind == ParamKind::Effort {
+                            joint.limit.effort *= v;
+                        } else {
+                            joint
+                                .dynamics
+                                .get_or_insert(urdf_rs::Dynamics::default())
+                                .damping = v;
+                        }
+                    }
+                }
+            }
+        }
+        mpcfolio_urdf::validate(source, &urdf)?;
+        Ok(urdf)
+    }
+
+    fn build(&self, urdf: urdf_rs::Robot, name: String) -> crate::urdf_robots::UrdfBenchmark {
+        robot_benchmark(
+            self.robot,
+            urdf,
+            [0.0, 0.0, -STANDARD_GRAVITY],
+            name,
+            format!("{}; a co-design design", self.robot.description),
+            None,
+        )
+    }
+}
+
+/// A link's length: from its joint to its one child joint, or twice the distance to its
+/// centre of mass when it has no child.
+fn link_length(urdf: &urdf_rs::Robot, link: &str) -> f64 {
+    let norm = |v: [f64; 3]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let children: Vec<_> = urdf
+        .joints
+        .iter()
+        .filter(|j| j.parent.link == link)
+        .collect();
+    match children.as_slice() {
+        [one] => norm(one.origin.xyz.0),
+        _ => urdf
+            .links
+            .iter()
+            .find(|l| l.name == link)
+            .map_or(0.0, |l| 2.0 * norm(l.inertial.origin.xyz.0)),
+    }
+}
+
+impl Designer for UrdfDesigner {
+    fn robot(&self) -> &str {
+        self.robot.name
+    }
+
+    fn file_extension(&self) -> &str {
+        "urdf"
+    }
+
+    fn check(&self, source: &str, params: &[DesignParam]) -> Result<()> {
+        let urdf = parse_robot(self.robot)?;
+        for p in params {
+            self.targets(source, &urdf, p)?;
+        }
+        Ok(())
+    }
+
+    fn realise(&self, params: &[DesignParam], values: &[f64], out: &Path) -> Result<Realised> {
+        let urdf = self.apply(params, values)?;
+        // The simulator's own checks (positive masses, positive semi-definite inertias as
+        // Rapier sees them, the joint tree) before any controller runs on the design.
+        let bench = self.build(urdf.clone(), self.robot.name.to_string());
+        bench.rapier()?;
+        if let Some((a, b)) = mpcfolio_sim_rapier::overlapping_links(self.robot.file, &urdf)?
+            .into_iter()
+            .next()
+        {
+            return Err(Error::invalid(
+                self.robot.file,
+                "design",
+                format!("links {a:?} and {b:?} overlap at the initial pose"),
+            ));
+        }
+        std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+        let file = out.join("robot.urdf");
+        mpcfolio_core::fsutil::write_atomic_bytes(
+            &file,
+            mpcfolio_urdf::write_urdf(&urdf)?.as_bytes(),
+        )?;
+        let total_mass = urdf.links.iter().map(|l| l.inertial.mass.value).sum();
+        let total_effort = urdf
+            .joints
+            .iter()
+            .filter(|j| self.robot.controls.contains(&j.name.as_str()))
+            .map(|j| j.limit.effort.abs())
+            .sum();
+        let mut changed: Vec<String> = Vec::new();
+        for p in params.iter().filter(|p| !p.kind.on_joints()) {
+            for l in self.targets(self.robot.file, &urdf, p)? {
+                if !changed.contains(&l) {
+                    changed.push(l);
+                }
+            }
+        }
+        let link_lengths = changed
+            .into_iter()
+            .map(|l| {
+                let len = link_length(&urdf, &l);
+                (l, len)
+            })
+            .collect();
+        Ok(Realised {
+            file: std::fs::canonicalize(&file).map_err(|e| Error::io(&file, e))?,
+            total_mass,
+            total_effort,
+            link_lengths,
+        })
+    }
+
+    fn benchmark(&self, name: &str, file: &Path) -> Result<Arc<dyn Benchmark>> {
+        let urdf = mpcfolio_urdf::read_urdf(file)?;
+        Ok(Arc::new(self.build(urdf, name.to_string())))
+    }
+}

@@ -1,0 +1,221 @@
+//! `mpcfolio codesign`: tune a robot's morphology and its controller together.
+
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use mpcfolio_core::codesign::{
+    run_codesign, CodesignEvent, CodesignMode, CodesignSpec, DesignFile, DesignStatus, Inner,
+};
+use mpcfolio_core::{Error, Result};
+use std::path::PathBuf;
+
+const DEFAULT_INNER_OPTIMIZER: &str = "iLQR";
+
+/// Search the design space of a robot (design.toml: part scales and lengths, masses, joint
+/// efforts and damping, constraints) with an outer Bayesian optimisation, tuning each design's
+/// MPC controller with the same inner budget; the best designs are re-tuned at a larger
+/// budget, and RUN holds the best design's URDF, the Pareto front and designs.jsonl.
+#[derive(Args, Debug)]
+pub struct CodesignArgs {
+    /// The robot: one of our URDF robots (cartpole-urdf, acrobot-urdf, hopper-urdf, …);
+    /// defaults to the design file's `robot`.
+    #[arg(long)]
+    robot: Option<String>,
+    /// A user's URDF file (not available yet: co-design runs on our URDF robots).
+    #[arg(long, conflicts_with_all = ["robot", "mjcf"])]
+    urdf: Option<PathBuf>,
+    /// A MuJoCo MJCF file (not available yet: co-design runs on our URDF robots).
+    #[arg(long, conflicts_with_all = ["robot", "urdf"])]
+    mjcf: Option<PathBuf>,
+    /// The design space file (examples/codesign/*.toml).
+    #[arg(long)]
+    design: PathBuf,
+    /// The run directory.
+    #[arg(long)]
+    out: PathBuf,
+    /// Designs the outer BO evaluates, the default design included.
+    #[arg(long, default_value_t = 50)]
+    designs: usize,
+    /// Control-tuning trials per design (the same for every design).
+    #[arg(long = "inner-iters", default_value_t = 10)]
+    inner_iters: usize,
+    /// What the inner tuning plans with: the design's own simulator (`true-dynamics`), or a
+    /// model learned from data on it (`data-driven`, not available yet).
+    #[arg(long, default_value = "true-dynamics")]
+    inner: Inner,
+    /// `nested`: outer BO over designs, inner control tuning per design; `joint` (one space
+    /// of design and controller) is not available yet.
+    #[arg(long, default_value = "nested")]
+    mode: CodesignMode,
+    /// Optimizers of the inner tuning (comma-separated). Default iLQR: with an exact model it
+    /// is the fastest to plan a swing-up (MPPI and CEM sample hundreds of simulator rollouts
+    /// per step).
+    #[arg(long, value_delimiter = ',')]
+    optimizers: Vec<String>,
+    /// Start each design's inner tuning from the best controllers of the nearest designs
+    /// evaluated so far (`nearest`), or cold (`none`).
+    #[arg(long = "warm-start", default_value = "nearest")]
+    warm_start: String,
+    /// How many nearest designs warm-start an inner tuning.
+    #[arg(long, default_value_t = 3)]
+    neighbours: usize,
+    /// How many of the best designs are re-tuned at the end (the default design is too).
+    #[arg(long, default_value_t = 3)]
+    finalists: usize,
+    /// The finalists' re-tuning budget, as a multiple of --inner-iters.
+    #[arg(long = "final-factor", default_value_t = 3)]
+    final_factor: usize,
+    /// λ of the inner objective score + λ·progress (distance to the goal set, unscaled).
+    #[arg(long = "progress-weight", default_value_t = 0.1)]
+    progress_weight: f64,
+    /// Simulator steps per time step of the inner planner (a coarser integration plans
+    /// faster; every episode runs at the robot's own). Default: the robot's own.
+    #[arg(long = "plan-substeps")]
+    plan_substeps: Option<usize>,
+    /// Also tune every design cold (measures the warm start; doubles the inner work).
+    #[arg(long = "cold-baseline")]
+    cold_baseline: bool,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Parallel workers of the inner tuning.
+    #[arg(long, default_value_t = 2)]
+    jobs: usize,
+    /// Seconds per inner trial before it is stopped.
+    #[arg(long, default_value_t = 600.0)]
+    timeout: f64,
+    #[command(flatten)]
+    executor: crate::cli::executor::ExecutorArgs,
+    /// Continue the run in --out.
+    #[arg(long)]
+    resume: bool,
+}
+
+pub fn run(a: CodesignArgs) -> Result<()> {
+    if let Some(path) = a.urdf.as_ref().or(a.mjcf.as_ref()) {
+        return Err(Error::invalid(
+            path.display().to_string(),
+            if a.urdf.is_some() { "--urdf" } else { "--mjcf" },
+            "co-design of a user's robot file is not available yet; use --robot with one of \
+             our URDF robots",
+        ));
+    }
+    if a.inner == Inner::DataDriven {
+        return Err(Error::invalid(
+            "--inner",
+            "data-driven",
+            "not available yet: co-design tunes each design's controller on its own simulator \
+             (true-dynamics)",
+        ));
+    }
+    if a.mode == CodesignMode::Joint {
+        return Err(Error::invalid(
+            "--mode",
+            "joint",
+            "not available yet: use nested (an outer BO over designs, an inner control tuning \
+             per design)",
+        ));
+    }
+    let warm_start = match a.warm_start.as_str() {
+        "nearest" => true,
+        "none" => false,
+        other => return Err(Error::invalid("--warm-start", other, "use nearest or none")),
+    };
+    let registry = crate::wiring::registry()?;
+    let design = DesignFile::read(&a.design)?;
+    let robot = match (a.robot, &design.robot) {
+        (Some(r), _) => r,
+        (None, Some(r)) => r.clone(),
+        (None, None) => {
+            return Err(Error::invalid(
+                a.design.display().to_string(),
+                "robot",
+                "the file names no robot: add robot = \"…\" or pass --robot",
+            ))
+        }
+    };
+    let designer = registry
+        .designer(&robot)
+        .map_err(|e| e.context_as("co-design robot", "--robot"))?;
+    // Errors about the file's content name the file.
+    let context = a.design.display().to_string();
+    design.check(&context)?;
+    designer.check(&context, &design.params)?;
+    let optimizers = if a.optimizers.is_empty() {
+        vec![DEFAULT_INNER_OPTIMIZER.to_string()]
+    } else {
+        a.optimizers.clone()
+    };
+    let spec = CodesignSpec {
+        design_source: context.clone(),
+        robot: designer.robot().to_string(),
+        design,
+        designs: a.designs,
+        inner_iterations: a.inner_iters,
+        optimizers,
+        seed: a.seed,
+        warm_start,
+        neighbours: a.neighbours,
+        finalists: a.finalists,
+        final_factor: a.final_factor,
+        progress_weight: a.progress_weight,
+        cold_baseline: a.cold_baseline,
+        plan_substeps: a.plan_substeps,
+    };
+    let mut pool = crate::cli::executor::executor(&a.out, a.jobs, a.timeout, &a.executor)?;
+    let bar = ProgressBar::new(a.designs as u64).with_style(
+        ProgressStyle::with_template("designs [{bar:30}] {pos}/{len}, {msg} ({elapsed})")
+            .expect("template"),
+    );
+    let fmt = |v: Option<f64>| v.map_or("-".to_string(), |s| format!("{s:.4}"));
+    let summary = run_codesign(
+        &a.out,
+        a.resume,
+        &spec,
+        &registry,
+        &mut *pool,
+        &mut |event| match event {
+            CodesignEvent::Stage(line) => bar.println(line),
+            CodesignEvent::Design {
+                finished,
+                last,
+                incumbent,
+                ..
+            } => {
+                bar.set_position(finished as u64);
+                bar.set_message(format!("best {}", fmt(incumbent.and_then(|d| d.score))));
+                if last.status != DesignStatus::Success {
+                    bar.println(format!(
+                        "design {}: {:?}: {}",
+                        last.id, last.status, last.reason
+                    ));
+                }
+            }
+        },
+    )?;
+    bar.finish_and_clear();
+    let feasible = summary
+        .designs
+        .iter()
+        .filter(|d| d.status == DesignStatus::Success)
+        .count();
+    println!(
+        "{} designs ({feasible} scored, {} resumed); best design {} (score {}, re-tuned {}); \
+         Pareto front: {} designs",
+        summary.designs.len(),
+        summary.resumed,
+        summary.best.id,
+        fmt(summary.best.score),
+        fmt(summary.best.final_score),
+        summary.pareto.len()
+    );
+    for f in &summary.finalists {
+        println!(
+            "  finalist {}: score {}, re-tuned {}",
+            f.id,
+            fmt(f.score),
+            fmt(f.final_score)
+        );
+    }
+    println!("best design: {}", summary.best_file.display());
+    println!("report: {}", a.out.join("report.md").display());
+    Ok(())
+}

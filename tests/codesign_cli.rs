@@ -1,0 +1,318 @@
+//! End-to-end tests of `mpcfolio codesign`: a small nested run and its outputs, resume after
+//! a kill -9 (mid-design and mid-finalists), a mass constraint that excludes designs before
+//! any controller is tuned, and bad design files.
+
+mod common;
+
+use common::{mpcfolio, ok, p, user_error};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn lines(path: &Path) -> Vec<Value> {
+    std::fs::read_to_string(path)
+        .unwrap_or_default()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+fn design_file(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let f = dir.join(name);
+    std::fs::write(&f, text).unwrap();
+    f
+}
+
+const CARTPOLE: &str = r#"
+robot = "cartpole-urdf"
+[[param]]
+name = "pole_length"
+kind = "length"
+targets = ["pole"]
+lower = 0.5
+upper = 2.0
+scale = "log"
+[[param]]
+name = "cart_mass"
+kind = "mass"
+targets = ["cart"]
+lower = 0.5
+upper = 2.0
+[objectives]
+secondary = ["mass", "energy"]
+"#;
+
+fn args<'a>(design: &'a Path, out: &'a Path, designs: &'a str, inner: &'a str) -> Vec<&'a str> {
+    vec![
+        "codesign",
+        "--design",
+        p(design),
+        "--out",
+        p(out),
+        "--designs",
+        designs,
+        "--inner-iters",
+        inner,
+        "--finalists",
+        "1",
+        "--final-factor",
+        "2",
+        "--plan-substeps",
+        "2",
+        "--jobs",
+        "2",
+    ]
+}
+
+/// Starts a run whose workers hang on control trials from `hang_from` on, waits until
+/// `ready` holds, kills the driver with -9.
+fn kill_when(a: &[&str], hang_from: usize, ready: impl Fn() -> bool) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mpcfolio"))
+        .args(a)
+        .env("MPCFOLIO_TEST_FAULT", format!("hang:control:{hang_from}.."))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(300);
+    while !ready() && Instant::now() < deadline {
+        assert!(child.try_wait().unwrap().is_none(), "the run ended early");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(ready(), "the run did not get there in time");
+    Command::new("kill")
+        .args(["-9", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(!child.wait().unwrap().success());
+}
+
+#[test]
+fn a_nested_run_writes_its_outputs_and_resumes_after_kills() {
+    let tmp = tempfile::tempdir().unwrap();
+    let design = design_file(tmp.path(), "design.toml", CARTPOLE);
+    let run = tmp.path().join("run");
+    let mut resume = args(&design, &run, "3", "3");
+    resume.push("--resume");
+
+    // Killed in the first design's inner tuning (its trial 2 hangs)...
+    let inner = run.join("designs/000/inner/trials.jsonl");
+    kill_when(&args(&design, &run, "3", "3"), 2, || {
+        lines(&inner).len() >= 2
+    });
+    assert!(lines(&run.join("designs.jsonl")).is_empty());
+    // ...resumed until the finalists' re-tuning (trials 3.. hang), killed again...
+    let designs = run.join("designs.jsonl");
+    kill_when(&resume, 3, || lines(&designs).len() >= 3);
+    let before = lines(&designs);
+    assert_eq!(before.len(), 3);
+    assert_eq!(
+        lines(&inner).len(),
+        3,
+        "the interrupted design finished its trials"
+    );
+    // ...and resumed to the end.
+    let out = ok(&resume);
+    assert!(out.contains("3 designs (3 scored, 3 resumed)"), "{out}");
+    let after = lines(&designs);
+    assert_eq!(after, before, "finished designs are kept, none repeated");
+    let ids: Vec<u64> = after.iter().map(|d| d["id"].as_u64().unwrap()).collect();
+    assert_eq!(ids, vec![0, 1, 2]);
+    // The default design comes first.
+    assert_eq!(after[0]["config"]["pole_length"], 1.0);
+    assert_eq!(after[0]["config"]["cart_mass"], 1.0);
+    for d in &after {
+        assert_eq!(d["status"], "success", "{d}");
+        assert!(d["score"].as_f64().unwrap() <= 10.0 + 1e-9);
+        assert_eq!(d["inner_curve"].as_array().unwrap().len(), 3);
+        assert!(d["episode_steps"].as_u64().unwrap() > 0);
+        assert!(d["total_mass"].as_f64().unwrap() > 0.0);
+        let dir = run.join(d["dir"].as_str().unwrap());
+        assert!(dir.join("robot.urdf").exists());
+        assert!(dir.join("inner/controller.json").exists());
+    }
+    // Designs after the first start from the nearest designs' incumbents.
+    assert_eq!(after[1]["warm_started_from"], serde_json::json!([0]));
+    for f in [
+        "best.urdf",
+        "best.json",
+        "pareto.json",
+        "pareto.csv",
+        "report.md",
+        "finalists.jsonl",
+    ] {
+        assert!(run.join(f).exists(), "{f}");
+    }
+    // The best design and the default one are re-tuned at 2 × 3 trials.
+    let finalists = lines(&run.join("finalists.jsonl"));
+    assert!(finalists.iter().any(|f| f["id"] == 0), "{finalists:?}");
+    for f in &finalists {
+        let id = f["id"].as_u64().unwrap();
+        let t = lines(&run.join(format!("designs/{id:03}/final/trials.jsonl")));
+        assert_eq!(t.len(), 6);
+    }
+    // The best design's URDF is one `data generate --urdf` reads and simulates.
+    let best: Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("best.json")).unwrap()).unwrap();
+    let best_id = best["design"].as_u64().unwrap();
+    let best_urdf = std::fs::read_to_string(run.join("best.urdf")).unwrap();
+    let source =
+        std::fs::read_to_string(run.join(format!("designs/{best_id:03}/robot.urdf"))).unwrap();
+    assert_eq!(best_urdf, source);
+    let data = tmp.path().join("best.npz");
+    ok(&[
+        "data",
+        "generate",
+        "--urdf",
+        p(&run.join("best.urdf")),
+        "--controls",
+        "slider",
+        "--trajs",
+        "2",
+        "--steps",
+        "10",
+        "-o",
+        p(&data),
+    ]);
+    // The front: CSV rows are the JSON's designs, each non-dominated.
+    let front: Vec<Value> =
+        serde_json::from_str(&std::fs::read_to_string(run.join("pareto.json")).unwrap()).unwrap();
+    let csv = std::fs::read_to_string(run.join("pareto.csv")).unwrap();
+    assert!(
+        csv.starts_with("design,score,mass,energy,pole_length,cart_mass\n"),
+        "{csv}"
+    );
+    assert_eq!(csv.lines().count(), front.len() + 1);
+    let point = |d: &Value| -> Vec<f64> {
+        ["score", "total_mass", "energy"]
+            .iter()
+            .map(|k| d[*k].as_f64().unwrap())
+            .collect()
+    };
+    for f in &front {
+        let mine = after.iter().find(|d| d["id"] == f["design"]).unwrap();
+        let m = point(mine);
+        for other in &after {
+            let o = point(other);
+            let dominates =
+                o.iter().zip(&m).all(|(a, b)| a <= b) && o.iter().zip(&m).any(|(a, b)| a < b);
+            assert!(!dominates, "{other} dominates {mine}");
+        }
+    }
+    // Resuming with another design space is refused.
+    let other = design_file(
+        tmp.path(),
+        "other.toml",
+        &CARTPOLE.replace("upper = 2.0\nscale", "upper = 3.0\nscale"),
+    );
+    let mut changed = args(&other, &run, "3", "3");
+    changed.push("--resume");
+    user_error(&changed, &["spec", "resume with the same arguments"]);
+}
+
+#[test]
+fn a_mass_constraint_excludes_heavy_designs_before_any_tuning() {
+    let tmp = tempfile::tempdir().unwrap();
+    // The default weighs 1.1 kg: a slightly heavier cart or a longer pole breaks the limit.
+    let text = format!("{CARTPOLE}\n[constraints]\nmax_mass = 1.12\n");
+    let design = design_file(tmp.path(), "design.toml", &text);
+    let run = tmp.path().join("run");
+    ok(&args(&design, &run, "6", "1"));
+    let designs = lines(&run.join("designs.jsonl"));
+    assert_eq!(designs.len(), 6);
+    let mut infeasible = 0;
+    for d in &designs {
+        let mass = d["total_mass"].as_f64().unwrap();
+        let dir = run.join(d["dir"].as_str().unwrap());
+        if mass > 1.12 {
+            infeasible += 1;
+            assert_eq!(d["status"], "infeasible", "{d}");
+            assert!(
+                d["reason"]
+                    .as_str()
+                    .unwrap()
+                    .contains("constraints.max_mass"),
+                "{d}"
+            );
+            assert!(d.get("score").is_none(), "{d}");
+            assert!(
+                !dir.join("inner").exists(),
+                "no controller was tuned for {d}"
+            );
+        } else {
+            assert_eq!(d["status"], "success", "{d}");
+        }
+    }
+    assert!(
+        infeasible >= 1,
+        "the seeded designs include heavy ones: {designs:?}"
+    );
+    assert!(infeasible < designs.len(), "and feasible ones");
+    let report = std::fs::read_to_string(run.join("report.md")).unwrap();
+    assert!(
+        report.contains("infeasible: constraints.max_mass"),
+        "{report}"
+    );
+}
+
+#[test]
+fn bad_design_files_are_refused_naming_the_file_field_and_value() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("run");
+    let cases: Vec<(&str, String, Vec<&str>)> = vec![
+        (
+            "unknown part",
+            CARTPOLE.replace("targets = [\"pole\"]", "targets = [\"wing\"]"),
+            vec!["param (pole_length).targets \"wing\"", "no such part or link", "pole"],
+        ),
+        (
+            "unknown kind",
+            CARTPOLE.replace("kind = \"length\"", "kind = \"colour\""),
+            vec!["design", "colour"],
+        ),
+        (
+            "empty bounds",
+            CARTPOLE.replace("lower = 0.5\nupper = 2.0\nscale", "lower = 2.0\nupper = 2.0\nscale"),
+            vec!["param[0] (pole_length).lower", "[2, 2] are empty"],
+        ),
+        (
+            "a scale reaching 0",
+            CARTPOLE.replace("lower = 0.5\nupper = 2.0\n[objectives]", "lower = 0.0\nupper = 2.0\n[objectives]"),
+            vec!["param[1] (cart_mass).lower", "must stay > 0"],
+        ),
+        (
+            "a joint kind on a link",
+            format!("{CARTPOLE}\n[[param]]\nname = \"effort\"\nkind = \"effort\"\ntargets = [\"slider\", \"pole\"]\nlower = 0.5\nupper = 2.0\n"),
+            vec!["param (effort).targets \"pole\"", "no such joint", "slider"],
+        ),
+        (
+            "a constraint the default breaks",
+            format!("{CARTPOLE}\n[constraints]\nmax_mass = 1.0\n"),
+            vec!["constraints.max_mass", "the default design already breaks it", "1.1"],
+        ),
+        (
+            "a target changed twice by one kind",
+            format!("{CARTPOLE}\n[[param]]\nname = \"again\"\nkind = \"mass\"\ntargets = [\"cart\"]\nlower = 0.5\nupper = 2.0\n"),
+            vec!["param (again).targets", "\"cart\" is also a target of cart_mass"],
+        ),
+    ];
+    for (what, text, needles) in cases {
+        let design = design_file(tmp.path(), "bad.toml", &text);
+        let o = mpcfolio(&args(&design, &run, "2", "1"));
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{what}: {stderr}");
+        assert!(
+            stderr.contains("bad.toml"),
+            "{what}: the file is named: {stderr}"
+        );
+        for n in needles {
+            assert!(stderr.contains(n), "{what}: `{n}` missing from: {stderr}");
+        }
+        assert!(!run.join("designs.jsonl").exists(), "{what}: nothing ran");
+    }
+    let design = design_file(tmp.path(), "good.toml", CARTPOLE);
+    let mut data_driven = args(&design, &run, "2", "1");
+    data_driven.extend(["--inner", "data-driven"]);
+    user_error(&data_driven, &["--inner", "not available yet"]);
+}
