@@ -45,7 +45,9 @@ for run in sorted(glob.glob(os.path.join(root, "*/run.json"))):
     d_re = finalists.get(0, {}).get("final_score")
     b_re = best["final_score"] if best else None
     improvement = (d_re - b_re) / d_re * 100 if (d_re and b_re is not None) else None
-    reaches = [reach(x["inner_curve"], x["cold_curve"]) for x in designs if x.get("cold_curve")]
+    # Designs with no neighbour to start from (the first) are cold either way: left out.
+    reaches = [reach(x["inner_curve"], x["cold_curve"]) for x in designs
+               if x.get("cold_curve") and x.get("warm_started_from")]
     reaches = [r for r in reaches if r is not None]
     fmt = lambda v, f="{:.3f}": "-" if v is None else f.format(v)
     print(
