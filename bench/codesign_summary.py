@@ -45,9 +45,13 @@ for run in sorted(glob.glob(os.path.join(root, "*/run.json"))):
     d_re = finalists.get(0, {}).get("final_score")
     b_re = best["final_score"] if best else None
     improvement = (d_re - b_re) / d_re * 100 if (d_re and b_re is not None) else None
-    # Designs with no neighbour to start from (the first) are cold either way: left out.
-    reaches = [reach(x["inner_curve"], x["cold_curve"]) for x in designs
-               if x.get("cold_curve") and x.get("warm_started_from")]
+    # Left out: designs with no neighbour to start from (the first; cold either way), and
+    # designs whose cold run found nothing better than the worst score (a never-succeeding
+    # cold run is "reached" by any curve at once).
+    colds = [x for x in designs if x.get("cold_curve") and x["cold_curve"][0] is not None]
+    worst = max((x["cold_curve"][0] for x in colds), default=None)
+    reaches = [reach(x["inner_curve"], x["cold_curve"]) for x in colds
+               if x.get("warm_started_from") and x["cold_curve"][-1] < worst]
     reaches = [r for r in reaches if r is not None]
     fmt = lambda v, f="{:.3f}": "-" if v is None else f.format(v)
     print(
@@ -55,5 +59,6 @@ for run in sorted(glob.glob(os.path.join(root, "*/run.json"))):
         f"{best['design'] if best else '-'} | {fmt(b_re)} | {fmt(improvement, '{:+.1f} %')} | "
         f"{fmt(len(designs) / design_time * 3600 if design_time else None, '{:.0f}')} | "
         f"{fmt(len(designs) / wall * 3600 if wall else None, '{:.0f}')} | "
-        f"{fmt(statistics.median(reaches) if reaches else None, '{:.2f}')} |"
+        f"{fmt(statistics.median(reaches) if reaches else None, '{:.2f}')}"
+        f"{f' (over {len(reaches)})' if reaches else ''} |"
     )

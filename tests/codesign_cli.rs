@@ -115,6 +115,10 @@ fn a_nested_run_writes_its_outputs_and_resumes_after_kills() {
     // ...and resumed to the end.
     let out = ok(&resume);
     assert!(out.contains("3 designs (3 scored, 3 resumed)"), "{out}");
+    let html = std::fs::read_to_string(run.join("report.html")).unwrap();
+    for needle in ["Co-design report", "Pareto front", "re-tuned score", "<svg"] {
+        assert!(html.contains(needle), "{needle} missing from report.html");
+    }
     let after = lines(&designs);
     assert_eq!(after, before, "finished designs are kept, none repeated");
     let ids: Vec<u64> = after.iter().map(|d| d["id"].as_u64().unwrap()).collect();
@@ -140,6 +144,7 @@ fn a_nested_run_writes_its_outputs_and_resumes_after_kills() {
         "pareto.json",
         "pareto.csv",
         "report.md",
+        "report.html",
         "finalists.jsonl",
     ] {
         assert!(run.join(f).exists(), "{f}");

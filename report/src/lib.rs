@@ -2,6 +2,7 @@
 //! model-tuning run, a control-tuning run, a `control eval` output, an experiment or a META
 //! directory. Plotting stays out of the core: this crate reads what the core writes.
 
+mod codesign;
 pub mod html;
 pub mod plot;
 mod sections;
@@ -19,6 +20,7 @@ pub enum Kind {
     ControlEval,
     Experiment,
     Meta,
+    Codesign,
 }
 
 /// Recognises a directory (or `control eval` file) by the files the core writes in it.
@@ -45,6 +47,7 @@ pub fn detect(path: &Path) -> Result<Kind> {
         return match format.as_str() {
             mpcfolio_core::tune::model_tuner::RUN_FORMAT => Ok(Kind::ModelRun),
             mpcfolio_core::tune::control_tuner::RUN_FORMAT => Ok(Kind::ControlRun),
+            mpcfolio_core::codesign::CODESIGN_FORMAT => Ok(Kind::Codesign),
             other => Err(Error::invalid(
                 run.display().to_string(),
                 "format",
@@ -79,6 +82,7 @@ pub fn render(path: &Path, registry: &Registry, options: &Options) -> Result<Str
         Kind::ControlEval => sections::control_eval(path),
         Kind::Experiment => sections::experiment(path),
         Kind::Meta => sections::meta(path),
+        Kind::Codesign => codesign::codesign(path),
     }
 }
 

@@ -216,6 +216,7 @@ pub fn run(a: CodesignArgs) -> Result<()> {
         );
     }
     println!("best design: {}", summary.best_file.display());
-    println!("report: {}", a.out.join("report.md").display());
+    println!("summary: {}", a.out.join("report.md").display());
+    crate::cli::write_report(&a.out);
     Ok(())
 }

@@ -27,7 +27,7 @@ use crate::tune::bo_run::{
 use crate::tune::control_tuner::{
     tune_control_on_simulator, ControlSummary, ControlTrialRecord, Event, Init, SimulatorTuningSpec,
 };
-use crate::tune::store::JsonLog;
+use crate::tune::store::{read_records, JsonLog};
 use crate::tune::worker::Executor;
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
@@ -435,17 +435,6 @@ pub fn run_codesign(
         pareto,
         resumed: finished.resumed,
     })
-}
-
-fn read_records(path: &Path) -> Result<Vec<DesignRecord>> {
-    if !path.exists() {
-        return Ok(Vec::new());
-    }
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    Ok(text
-        .lines()
-        .filter_map(|l| serde_json::from_str(l).ok())
-        .collect())
 }
 
 fn robot_file(designer: &dyn Designer) -> String {
