@@ -135,10 +135,8 @@ pub fn run(a: CodesignArgs) -> Result<()> {
     let designer = registry
         .designer(&robot)
         .map_err(|e| e.context_as("co-design robot", "--robot"))?;
-    // Errors about the file's content name the file.
+    // Errors about the file's content name the file (run_codesign checks it against the robot).
     let context = a.design.display().to_string();
-    design.check(&context)?;
-    designer.check(&context, &design.params)?;
     let optimizers = if a.optimizers.is_empty() {
         vec![DEFAULT_INNER_OPTIMIZER.to_string()]
     } else {

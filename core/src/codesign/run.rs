@@ -32,7 +32,6 @@ use crate::tune::worker::Executor;
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 use std::time::Instant;
 
 pub const CODESIGN_FORMAT: &str = "mpcfolio-codesign/1";
@@ -785,21 +784,4 @@ fn report(
     }
     out.push_str(").\n");
     out
-}
-
-/// Used by tests and the bench: the step at which a warm curve first comes within 10 % of the
-/// cold curve's final score, as a fraction of the inner budget (1 when it never does).
-pub fn warm_reach_fraction(warm: &[Option<f64>], cold: &[Option<f64>]) -> Option<f64> {
-    let target = (*cold.last()?)?;
-    let within = target + 0.1 * target.abs();
-    let k = warm
-        .iter()
-        .position(|b| b.is_some_and(|b| b <= within))
-        .map_or(warm.len(), |k| k + 1);
-    Some(k as f64 / warm.len().max(1) as f64)
-}
-
-/// The designers a registry offers, for messages.
-pub fn designers(registry: &Registry) -> Vec<Arc<dyn Designer>> {
-    registry.designers().map(|(d, _)| d.clone()).collect()
 }

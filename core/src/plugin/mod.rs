@@ -242,12 +242,6 @@ impl Registry {
         Ok(())
     }
 
-    pub fn designers(
-        &self,
-    ) -> impl Iterator<Item = (&Arc<dyn crate::codesign::Designer>, &Source)> {
-        self.designers.iter().map(|(d, s)| (d, s))
-    }
-
     pub fn optimizers(&self) -> impl Iterator<Item = (&Arc<dyn OptimizerClass>, &Source)> {
         self.optimizers.iter().map(|(o, s)| (o, s))
     }

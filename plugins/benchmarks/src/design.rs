@@ -78,11 +78,24 @@ impl UrdfDesigner {
         Ok(out)
     }
 
-    fn apply(&self, params: &[DesignParam], values: &[f64]) -> Result<urdf_rs::Robot> {
+    /// The design's URDF, and the links its parameters changed (in order, once each).
+    fn apply(
+        &self,
+        params: &[DesignParam],
+        values: &[f64],
+    ) -> Result<(urdf_rs::Robot, Vec<String>)> {
         let source = self.robot.file;
         let mut urdf = parse_robot(self.robot)?;
+        let mut changed: Vec<String> = Vec::new();
         for (p, &v) in params.iter().zip(values) {
             let targets = self.targets(source, &urdf, p)?;
+            if !p.kind.on_joints() {
+                for l in &targets {
+                    if !changed.contains(l) {
+                        changed.push(l.clone());
+                    }
+                }
+            }
             let names: Vec<&str> = targets.iter().map(String::as_str).collect();
             match p.kind {
                 ParamKind::Scale => mpcfolio_urdf::scale_links(source, &mut urdf, &names, v)?,
@@ -103,7 +116,7 @@ impl UrdfDesigner {
             }
         }
         mpcfolio_urdf::validate(source, &urdf)?;
-        Ok(urdf)
+        Ok((urdf, changed))
     }
 
     fn build(&self, urdf: urdf_rs::Robot, name: String) -> crate::urdf_robots::UrdfBenchmark {
@@ -155,7 +168,7 @@ impl Designer for UrdfDesigner {
     }
 
     fn realise(&self, params: &[DesignParam], values: &[f64], out: &Path) -> Result<Realised> {
-        let urdf = self.apply(params, values)?;
+        let (urdf, changed) = self.apply(params, values)?;
         // The simulator's own checks (positive masses, positive semi-definite inertias as
         // Rapier sees them, the joint tree) before any controller runs on the design.
         let bench = self.build(urdf.clone(), self.robot.name.to_string());
@@ -183,14 +196,6 @@ impl Designer for UrdfDesigner {
             .filter(|j| self.robot.controls.contains(&j.name.as_str()))
             .map(|j| j.limit.effort.abs())
             .sum();
-        let mut changed: Vec<String> = Vec::new();
-        for p in params.iter().filter(|p| !p.kind.on_joints()) {
-            for l in self.targets(self.robot.file, &urdf, p)? {
-                if !changed.contains(&l) {
-                    changed.push(l);
-                }
-            }
-        }
         let link_lengths = changed
             .into_iter()
             .map(|l| {

@@ -91,12 +91,7 @@ pub(super) fn gauss_reg_cost(
         return Ok(Err(quadratic));
     };
     let Some(sysid) = sysid else {
-        return Err(Error::invalid(
-            CONTEXT,
-            GAUSS_REG,
-            "the GaussReg term is fitted on data, and a controller that plans with the \
-             simulator has none",
-        ));
+        return Err(Error::invalid(CONTEXT, GAUSS_REG, GAUSS_REG_NEEDS_DATA));
     };
     let states = sysid
         .trajectories()
@@ -104,6 +99,10 @@ pub(super) fn gauss_reg_cost(
         .flat_map(|t| (0..t.len()).map(move |i| t.state(i)));
     GaussRegCost::fit(quadratic, states, weight).map(Ok)
 }
+
+/// Why GaussReg is refused without data.
+pub(super) const GAUSS_REG_NEEDS_DATA: &str =
+    "the GaussReg term is fitted on data, and a controller that plans with the simulator has none";
 
 /// The cost of a choice: its quadratic, plus the GaussRegTransformer's term when on.
 pub(super) fn controller_cost(

@@ -92,7 +92,25 @@ pub fn progress_cost(
     task: &Task,
     data: &Dataset,
 ) -> Result<Option<ProgressCost>> {
-    if spec.progress_weight == 0.0 {
+    progress_term(
+        spec.progress_weight,
+        &spec.benchmark,
+        task,
+        &data.system().state_names,
+        || state_ranges(data),
+    )
+}
+
+/// As [`progress_cost`] for a weight `weight` on `benchmark`'s task, each state scaled by
+/// `scale()`.
+pub(super) fn progress_term(
+    weight: f64,
+    benchmark: &str,
+    task: &Task,
+    state_names: &[String],
+    scale: impl FnOnce() -> Vec<f64>,
+) -> Result<Option<ProgressCost>> {
+    if weight == 0.0 {
         return Ok(None);
     }
     if !task.has_goal() {
@@ -100,17 +118,15 @@ pub fn progress_cost(
             CONTEXT,
             "progress_weight",
             format!(
-                "{}: the task of {} is scored by its reward ({}) and has no goal set for a \
-                 progress cost; use 0",
-                spec.progress_weight,
-                spec.benchmark,
-                task.score.describe(&data.system().state_names)
+                "{weight}: the task of {benchmark} is scored by its reward ({}) and has no goal \
+                 set for a progress cost; use 0",
+                task.score.describe(state_names)
             ),
         ));
     }
     Ok(Some(ProgressCost {
-        weight: spec.progress_weight,
-        scale: state_ranges(data),
+        weight,
+        scale: scale(),
     }))
 }
 

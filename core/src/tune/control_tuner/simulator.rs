@@ -102,12 +102,7 @@ pub fn tune_control_on_simulator(
         ));
     }
     if spec.transformers.gauss_reg {
-        return Err(Error::invalid(
-            CONTEXT,
-            "gauss_reg",
-            "the GaussReg term is fitted on data, and a controller that plans with the \
-             simulator has none",
-        ));
+        return Err(Error::invalid(CONTEXT, "gauss_reg", GAUSS_REG_NEEDS_DATA));
     }
     let bench = registry.benchmark(&spec.benchmark)?;
     let system = bench.simulator()?.system().clone();
@@ -121,26 +116,13 @@ pub fn tune_control_on_simulator(
         &spec.transformers,
         &goal,
     )?;
-    let progress_term = if spec.progress_weight == 0.0 {
-        None
-    } else if !task.has_goal() {
-        return Err(Error::invalid(
-            CONTEXT,
-            "progress_weight",
-            format!(
-                "{}: the task of {} is scored by its reward ({}) and has no goal set for a \
-                 progress cost; use 0",
-                spec.progress_weight,
-                spec.benchmark,
-                task.score.describe(&system.state_names)
-            ),
-        ));
-    } else {
-        Some(ProgressCost {
-            weight: spec.progress_weight,
-            scale: vec![1.0; system.n()],
-        })
-    };
+    let progress_term = progress_term(
+        spec.progress_weight,
+        &spec.benchmark,
+        &task,
+        &system.state_names,
+        || vec![1.0; system.n()],
+    )?;
     let mut spec = spec.clone();
     spec.optimizers = optimizers.iter().map(|o| o.name().to_string()).collect();
     let spec = &spec;
