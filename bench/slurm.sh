@@ -7,7 +7,8 @@
 #      configurations for both executors (a portfolio of 100 seeded random configurations,
 #      so the design, not the completion order, fixes what runs),
 # each with --executor local and --executor slurm, and the scheduling overhead per Slurm task
-# (submission to the task's start, from slurm/submissions.jsonl and the result files).
+# (submission to the task's start) and per list handed to a lingering task (hand-off to the
+# unit's start), from slurm/submissions.jsonl and the result files.
 # Results: bench/results/slurm/summary.md. Usage: bash bench/slurm.sh [OUT] [MLP_ITERS]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -55,13 +56,16 @@ run() { # run NAME EXECUTOR MODELS ITERS DATA [PORTFOLIO]
     python3 -c "print(f'{$end - $start:.2f}')" > "$WORK/$1.wall"
 }
 
-run tiny-local local arx,sindy 200 "$WORK/pendulum.npz"
-run tiny-slurm slurm arx,sindy 200 "$WORK/pendulum.npz"
+# The tiny runs take seconds and this machine's speed drifts: three alternating pairs.
+for k in 1 2 3; do
+    run tiny-local-$k local arx,sindy 200 "$WORK/pendulum.npz"
+    run tiny-slurm-$k slurm arx,sindy 200 "$WORK/pendulum.npz"
+done
 run mlp-local local mlp "$MLP_ITERS" "$WORK/cartpole.npz" "$WORK/mlp-portfolio.json"
 run mlp-slurm slurm mlp "$MLP_ITERS" "$WORK/cartpole.npz" "$WORK/mlp-portfolio.json"
 
 # Keep each run's trials and Slurm records (the work directory goes at exit).
-for r in tiny-local tiny-slurm mlp-local mlp-slurm; do
+for r in tiny-local-1 tiny-slurm-1 tiny-local-2 tiny-slurm-2 tiny-local-3 tiny-slurm-3 mlp-local mlp-slurm; do
     mkdir -p "$OUT/$r"
     cp "$WORK/$r/trials.jsonl" "$WORK/$r.wall" "$OUT/$r/"
     if [ -d "$WORK/$r/slurm" ]; then
@@ -76,28 +80,39 @@ import json, os, statistics, sys
 work, out, mlp_iters = sys.argv[1], sys.argv[2], sys.argv[3]
 wall = lambda name: float(open(f"{work}/{name}.wall").read())
 def slurm_stats(run):
+    """Per sbatch task: submission to the task's start; per list handed to a lingering task:
+    hand-off to its first unit's start."""
     subs = [json.loads(l) for l in open(f"{work}/{run}/slurm/submissions.jsonl")]
-    overheads, per_task = [], []
+    overheads, handoffs, per_task = [], [], []
     for s in subs:
         for keys in s["tasks"]:
+            if not keys:
+                continue
             r = json.load(open(f"{work}/{run}/slurm/jobs/{keys[0]}.result.json"))
-            overheads.append(r["task_started_unix"] - s["submitted_unix"])
+            if s.get("inbox"):
+                handoffs.append(r["unit_started_unix"] - s["submitted_unix"])
+            else:
+                overheads.append(r["task_started_unix"] - s["submitted_unix"])
             per_task.append(len(keys))
-    return overheads, per_task
+    return overheads, handoffs, per_task
 rows = []
-for kind, iters in (("tiny", 200), ("mlp", int(mlp_iters))):
-    local, slurm = wall(f"{kind}-local"), wall(f"{kind}-slurm")
-    o, b = slurm_stats(f"{kind}-slurm")
-    trials = sum(1 for _ in open(f"{work}/{kind}-slurm/trials.jsonl"))
+runs = [("tiny", 200, k) for k in (1, 2, 3)] + [("mlp", int(mlp_iters), None)]
+for kind, iters, k in runs:
+    suffix = f"-{k}" if k else ""
+    local, slurm = wall(f"{kind}-local{suffix}"), wall(f"{kind}-slurm{suffix}")
+    o, h, b = slurm_stats(f"{kind}-slurm{suffix}")
+    trials = sum(1 for _ in open(f"{work}/{kind}-slurm{suffix}/trials.jsonl"))
     assert trials == iters, f"{kind}: {trials} trials"
+    med_h = statistics.median(h) if h else float("nan")
     rows.append((kind, iters, local, slurm, slurm / local, statistics.median(o), max(o), len(o),
-                 statistics.mean(b), trials))
-print("| run | local wall | slurm wall | slurm / local | median overhead per task | max | tasks | units per task (mean) |")
-print("|---|---:|---:|---:|---:|---:|---:|---:|")
-for kind, iters, local, slurm, ratio, med, mx, tasks, batch, trials in rows:
+                 len(h), med_h, statistics.mean(b), trials))
+print("| run | local wall | slurm wall | slurm / local | median overhead per sbatch task | max | sbatch tasks | inbox lists | median hand-off | units per list (mean) |")
+print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+for kind, iters, local, slurm, ratio, med, mx, tasks, lists, med_h, batch, trials in rows:
     name = "ARX + SINDy" if kind == "tiny" else "MLP (the same 100 configurations)"
-    print(f"| {iters}-trial {name}, --jobs 2 | {local:.1f} s | {slurm:.1f} s | {ratio:.2f} | {med:.2f} s | {mx:.2f} s | {tasks} | {batch:.1f} |")
+    print(f"| {iters}-trial {name}, --jobs 2 | {local:.1f} s | {slurm:.1f} s | {ratio:.2f} | {med:.2f} s | {mx:.2f} s | {tasks} | {lists} | {med_h * 1000:.0f} ms | {batch:.1f} |")
 json.dump([dict(zip(["kind", "iters", "local_s", "slurm_s", "ratio", "median_overhead_s",
-                     "max_overhead_s", "tasks", "mean_units_per_task", "trials"], r)) for r in rows],
+                     "max_overhead_s", "sbatch_tasks", "inbox_lists", "median_handoff_s",
+                     "mean_units_per_list", "trials"], r)) for r in rows],
           open(f"{out}/summary.json", "w"), indent=1)
 PY

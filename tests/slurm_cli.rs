@@ -197,6 +197,104 @@ fn batched_tasks_give_each_trial_its_own_score() {
     }
 }
 
+/// The run's `submissions.jsonl`: each `sbatch` and each list sent to a lingering task.
+fn submissions(run: &Path) -> Vec<Value> {
+    std::fs::read_to_string(run.join("slurm/submissions.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+#[test]
+fn lingering_tasks_take_new_units_through_their_inbox() {
+    let cluster = Cluster::start(17140);
+    let tmp = tempfile::tempdir().unwrap();
+    let train = data(tmp.path(), "train.npz", "pendulum-swingup", "8", "1");
+    let run = tmp.path().join("run");
+    let mut args = tune_args(&train, &run, "30", "2");
+    // A long linger: the tasks must end because the driver closes their inboxes, not by
+    // waiting it out.
+    args.extend(["--executor", "slurm", "--slurm-linger", "60"]);
+    cluster.ok(&args);
+    let ended = Instant::now();
+    assert_eq!(trials(&run).len(), 30);
+    let subs = submissions(&run);
+    let sbatches = subs.iter().filter(|s| s["inbox"] == false).count();
+    let inbox = subs.iter().filter(|s| s["inbox"] == true).count();
+    assert!(inbox >= 1, "no unit went through an inbox: {subs:?}");
+    assert!(
+        sbatches <= 2,
+        "{sbatches} sbatch calls for 31 units: {subs:?}"
+    );
+    // Every unit was handed out once: 30 trials and the incumbent's fit.
+    let mut keys: Vec<String> = subs
+        .iter()
+        .flat_map(|s| s["tasks"].as_array().unwrap().clone())
+        .flat_map(|t| t.as_array().unwrap().clone())
+        .map(|k| k.as_str().unwrap().to_string())
+        .collect();
+    let all = keys.len();
+    keys.sort();
+    keys.dedup();
+    assert_eq!((all, keys.len()), (31, 31));
+    // The driver closed every inbox at its end, and the tasks left the queue long before the
+    // 60 s linger.
+    let inboxes: Vec<String> = std::fs::read_dir(run.join("slurm/inbox"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(!inboxes.is_empty());
+    assert!(
+        inboxes.iter().all(|n| n.ends_with(".closed")),
+        "{inboxes:?}"
+    );
+    loop {
+        let out = cluster
+            .command("squeue")
+            .args(["-h", "-o", "%i"])
+            .output()
+            .unwrap();
+        if String::from_utf8_lossy(&out.stdout).trim().is_empty() {
+            break;
+        }
+        assert!(
+            ended.elapsed() < Duration::from_secs(30),
+            "tasks still queued after the driver ended: {}",
+            String::from_utf8_lossy(&out.stdout)
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    // With lingering off, each batch is its own sbatch, and no inbox is made.
+    let run0 = tmp.path().join("run0");
+    let mut args = tune_args(&train, &run0, "12", "2");
+    args.extend(["--executor", "slurm", "--slurm-linger", "0"]);
+    cluster.ok(&args);
+    let subs = submissions(&run0);
+    assert!(subs.iter().all(|s| s["inbox"] == false), "{subs:?}");
+    assert!(subs.len() > 1);
+    assert!(!run0.join("slurm/inbox").exists());
+    assert!(cluster
+        .mpcfolio(
+            &[
+                "tune",
+                "model",
+                "--data",
+                p(&train),
+                "--out",
+                p(&tmp.path().join("bad")),
+                "--executor",
+                "slurm",
+                "--slurm-linger",
+                "-1"
+            ],
+            None
+        )
+        .status
+        .code()
+        .is_some_and(|c| c != 0));
+}
+
 /// The Slurm task (`ARRAYJOB_TASK`) that holds the unit of trial `id`, once it runs.
 fn task_of_trial(cluster: &Cluster, run: &Path, id: u64) -> String {
     let slurm = run.join("slurm");

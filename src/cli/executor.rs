@@ -35,6 +35,10 @@ pub struct ExecutorArgs {
     /// of the compute.
     #[arg(long = "slurm-batch")]
     pub slurm_batch: Option<usize>,
+    /// Seconds a Slurm task that ran out of units waits for more before it ends, so that new
+    /// units skip the scheduler's round trip (0: tasks end with their own units).
+    #[arg(long = "slurm-linger", default_value_t = 5.0)]
+    pub slurm_linger: f64,
 }
 
 /// The executor a command's units go to. For Slurm, a signal (Ctrl-C, SIGTERM) cancels the
@@ -54,6 +58,13 @@ pub fn executor(
             })?;
             if args.slurm_batch == Some(0) {
                 return Err(Error::invalid("--slurm-batch", "0", "must be at least 1"));
+            }
+            if !(args.slurm_linger.is_finite() && args.slurm_linger >= 0.0) {
+                return Err(Error::invalid(
+                    "--slurm-linger",
+                    args.slurm_linger.to_string(),
+                    "must be a number of seconds, 0 or more",
+                ));
             }
             let interrupted = Arc::new(AtomicUsize::new(0));
             for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
@@ -84,6 +95,7 @@ pub fn executor(
                 workdir: absolute(Path::new("."))?,
                 interrupted,
                 batch: args.slurm_batch,
+                linger: std::time::Duration::from_secs_f64(args.slurm_linger),
             })?))
         }
     }

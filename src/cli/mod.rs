@@ -119,6 +119,9 @@ pub struct WorkerArgs {
     job_list: Option<std::path::PathBuf>,
     #[arg(long)]
     index: Option<usize>,
+    /// Seconds a Slurm task waits in its inbox for more units once its own are done.
+    #[arg(long, default_value_t = 0.0)]
+    linger: f64,
     /// Job files to run (as a task would).
     #[arg(long, num_args = 1..)]
     job: Vec<std::path::PathBuf>,
@@ -189,7 +192,10 @@ fn worker(w: WorkerArgs) -> Result<()> {
             .env(WORKER_PARENT, std::process::id().to_string());
         c
     });
-    task::run_task(&units, spawn)
+    let inbox = w.job_list.as_deref().and_then(|list| {
+        task::Inbox::of_this_task(list, std::time::Duration::from_secs_f64(w.linger.max(0.0)))
+    });
+    task::run_task(&units, spawn, inbox)
 }
 
 /// The variable through which a worker learns its parent's process id.

@@ -81,6 +81,9 @@ pub fn sbatch(args: &[String]) -> Result<u64> {
 pub struct TaskState {
     pub state: String,
     pub reason: String,
+    /// Seconds left before the task's time limit (`%L`; `None` before it runs, or unlimited
+    /// as `f64::INFINITY`).
+    pub time_left_s: Option<f64>,
 }
 
 /// The tasks of jobs named `name` that Slurm still lists, by `ARRAYJOB_TASK` (a job that is
@@ -93,7 +96,7 @@ pub fn squeue(name: &str) -> Result<HashMap<String, TaskState>> {
             "--noheader".into(),
             "--array".into(),
             format!("--name={name}"),
-            "--format=%i|%T|%r".into(),
+            "--format=%i|%T|%L|%r".into(),
         ],
     )?;
     if !out.status.success() {
@@ -106,13 +109,39 @@ pub fn parse_squeue(stdout: &str) -> HashMap<String, TaskState> {
     stdout
         .lines()
         .filter_map(|line| {
-            let mut parts = line.trim().splitn(3, '|');
+            let mut parts = line.trim().splitn(4, '|');
             let id = parts.next()?.trim();
             let state = parts.next()?.trim().to_string();
+            let time_left_s = parse_time_left(parts.next().unwrap_or(""));
             let reason = parts.next().unwrap_or("").trim().to_string();
-            (!id.is_empty()).then(|| (id.to_string(), TaskState { state, reason }))
+            (!id.is_empty()).then(|| {
+                let task = TaskState {
+                    state,
+                    reason,
+                    time_left_s,
+                };
+                (id.to_string(), task)
+            })
         })
         .collect()
+}
+
+/// Slurm's `[days-]hours:minutes:seconds` (or `minutes:seconds`) in seconds; `UNLIMITED` is
+/// infinite, anything else (`INVALID`, `NOT_SET`) unknown.
+pub fn parse_time_left(text: &str) -> Option<f64> {
+    let text = text.trim();
+    if text == "UNLIMITED" {
+        return Some(f64::INFINITY);
+    }
+    let (days, clock) = match text.split_once('-') {
+        Some((d, rest)) => (d.parse::<f64>().ok()?, rest),
+        None => (0.0, text),
+    };
+    let mut seconds = 0.0;
+    for part in clock.split(':') {
+        seconds = seconds * 60.0 + part.parse::<f64>().ok()?;
+    }
+    Some(days * 86_400.0 + seconds)
 }
 
 /// What Slurm says about a task that has ended: its state, exit code and reason.
@@ -237,10 +266,23 @@ mod tests {
 
     #[test]
     fn squeue_lines_parse_into_task_states() {
-        let tasks = parse_squeue("12_0|RUNNING|None\n12_3|PENDING|launch_failed_requeued_held\n\n");
+        let tasks = parse_squeue(
+            "12_0|RUNNING|9:57|None\n12_3|PENDING|INVALID|launch_failed_requeued_held\n\n",
+        );
         assert_eq!(tasks.len(), 2);
         assert_eq!(tasks["12_0"].state, "RUNNING");
+        assert_eq!(tasks["12_0"].time_left_s, Some(597.0));
         assert_eq!(tasks["12_3"].reason, "launch_failed_requeued_held");
+        assert_eq!(tasks["12_3"].time_left_s, None);
+    }
+
+    #[test]
+    fn time_left_parses_as_slurm_writes_it() {
+        assert_eq!(parse_time_left("0:05"), Some(5.0));
+        assert_eq!(parse_time_left("1:02:03"), Some(3723.0));
+        assert_eq!(parse_time_left("2-01:00:00"), Some(2.0 * 86_400.0 + 3600.0));
+        assert_eq!(parse_time_left("UNLIMITED"), Some(f64::INFINITY));
+        assert_eq!(parse_time_left("NOT_SET"), None);
     }
 
     #[test]

@@ -49,8 +49,10 @@ pub struct ResultFile {
     pub slurm_task: Option<String>,
     #[serde(default)]
     pub node: Option<String>,
-    /// When the task that ran it started, and when the unit ended.
+    /// When the task that ran it started, when the unit started, and when it ended.
     pub task_started_unix: f64,
+    #[serde(default)]
+    pub unit_started_unix: Option<f64>,
     pub finished_unix: f64,
 }
 

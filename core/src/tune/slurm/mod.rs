@@ -58,14 +58,21 @@ pub struct SlurmSettings {
     pub interrupted: Arc<AtomicUsize>,
     /// Units per task; `None` adapts it to the measured overhead.
     pub batch: Option<usize>,
+    /// How long a task that ran out of units waits in its inbox for more (`--slurm-linger`;
+    /// zero: tasks end with their list).
+    pub linger: Duration,
 }
 
 /// Seconds a task may be gone from `squeue` before its missing results count as lost (a
 /// shared file system may show a file late).
 const GRACE_S: f64 = 3.0;
 const SQUEUE_EVERY: Duration = Duration::from_secs(1);
-const POLL: Duration = Duration::from_millis(100);
+const POLL: Duration = Duration::from_millis(20);
 const MAX_BATCH: usize = 256;
+/// Time a lingering task keeps in hand beyond its units' time-outs before it takes more.
+const LINGER_MARGIN_S: f64 = 30.0;
+/// The least time limit of a lingering task, in minutes.
+const LINGER_TIME_MIN: u64 = 60;
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 struct Submission {
@@ -77,6 +84,13 @@ struct Submission {
     /// When `sbatch` was called (the start of the scheduling overhead).
     #[serde(default)]
     submitted_unix: f64,
+    /// Units handed to a lingering task through its inbox (`tasks` holds them at the task's
+    /// index), not an `sbatch`.
+    #[serde(default)]
+    inbox: bool,
+    /// Whether the tasks linger for more units (`--slurm-linger` above zero).
+    #[serde(default)]
+    linger: bool,
 }
 
 struct Unit {
@@ -84,6 +98,11 @@ struct Unit {
     job: Job,
     attempts: u32,
     submitted_unix: f64,
+    /// Sent to a lingering task's inbox: its overhead runs to its own start.
+    via_inbox: bool,
+    /// The first of its task's list: its wait is the round trip's overhead (the others also
+    /// wait for the units before them).
+    first_in_list: bool,
 }
 
 struct Task {
@@ -91,11 +110,20 @@ struct Task {
     index: usize,
     keys: Vec<String>,
     gone_since: Option<Instant>,
+    /// Takes more units through its inbox once its own are done.
+    lingers: bool,
+    /// Seconds before its time limit, as `squeue` last said, and when.
+    time_left: Option<(f64, Instant)>,
 }
 
 impl Task {
     fn id(&self) -> String {
         format!("{}_{}", self.array_job, self.index)
+    }
+
+    /// Done with its units and waiting in its inbox for more.
+    fn idle(&self) -> bool {
+        self.lingers && self.keys.is_empty()
     }
 }
 
@@ -108,13 +136,15 @@ pub struct SlurmExecutor {
     in_flight: HashMap<String, (Unit, String)>,
     tasks: HashMap<String, Task>,
     ready: VecDeque<JobResult>,
-    /// Live tasks of an earlier driver of this run: key → (array job, task index).
-    adoptable: HashMap<String, (u64, usize)>,
+    /// Live tasks of an earlier driver of this run: key → (array job, task index, lingers).
+    adoptable: HashMap<String, (u64, usize, bool)>,
     ledger: JsonLog,
     seq: usize,
     overheads: Vec<f64>,
     walls: Vec<f64>,
     last_squeue: Option<Instant>,
+    /// When every unit in flight was last looked for (between, only each task's next one).
+    last_scan: Option<Instant>,
     squeue_failures: u32,
     /// The shared-directory probe, until it is settled.
     probe: Option<Probe>,
@@ -152,9 +182,14 @@ impl SlurmExecutor {
         }
         let tag = run_tag(&slurm_dir)?;
         let name = format!("mpcfolio-{tag}");
-        write_task_script(&slurm_dir, &settings.command_line())?;
+        write_task_script(&slurm_dir, &settings.command_line(), settings.linger)?;
         let (ledger, submissions) =
             JsonLog::open::<Submission>(&slurm_dir.join("submissions.jsonl"))?;
+        let lingers: HashMap<u64, bool> = submissions
+            .iter()
+            .filter(|s| !s.inbox)
+            .map(|s| (s.array_job, s.linger))
+            .collect();
         let mut executor = SlurmExecutor {
             files: JobDir::new(slurm_dir.join("jobs")),
             slurm_dir,
@@ -169,6 +204,7 @@ impl SlurmExecutor {
             overheads: Vec::new(),
             walls: Vec::new(),
             last_squeue: None,
+            last_scan: None,
             squeue_failures: 0,
             probe: None,
             probe_sent: false,
@@ -180,8 +216,11 @@ impl SlurmExecutor {
                 for (index, keys) in s.tasks.iter().enumerate() {
                     let id = format!("{}_{index}", s.array_job);
                     if live.get(&id).is_some_and(|t| is_active(&t.state)) {
+                        let linger = lingers.get(&s.array_job).copied().unwrap_or(false);
                         for key in keys {
-                            executor.adoptable.insert(key.clone(), (s.array_job, index));
+                            executor
+                                .adoptable
+                                .insert(key.clone(), (s.array_job, index, linger));
                         }
                     }
                 }
@@ -211,20 +250,28 @@ impl SlurmExecutor {
         ((overhead / (0.1 * mean.max(1e-6))).ceil() as usize).clamp(1, MAX_BATCH)
     }
 
+    /// A task's time limit: its units' time-outs and a minute; a lingering task asks for
+    /// at least `LINGER_TIME_MIN`, room for the units it takes through its inbox (each counted
+    /// at its full time-out, so that none is cut off by Slurm).
     fn time_minutes(&self, units: usize) -> u64 {
         let seconds = units as f64 * self.settings.timeout.as_secs_f64() + 60.0;
-        (seconds / 60.0).ceil() as u64
+        let minutes = (seconds / 60.0).ceil() as u64;
+        if self.lingers() {
+            minutes.max(LINGER_TIME_MIN)
+        } else {
+            minutes
+        }
     }
 
-    /// Sends queued units to Slurm as one array, as many tasks as there are free slots.
+    /// Sends queued units to the idle lingering tasks, then the rest to Slurm as one array, as
+    /// many tasks as there are free slots.
     fn flush(&mut self) -> Result<()> {
+        self.send_to_idle()?;
         let free = self.settings.jobs.saturating_sub(self.tasks.len());
         if free == 0 || self.queued.is_empty() {
             return Ok(());
         }
-        // The queue shared among the free slots, at most a batch each (the batch follows the
-        // mean unit time, so only units far shorter than a scheduling round trip share a task).
-        let per_task = self.queued.len().div_ceil(free).clamp(1, self.batch());
+        let per_task = self.per_task();
         let mut tasks: Vec<Vec<Unit>> = Vec::new();
         while !self.queued.is_empty() && tasks.len() < free {
             let n = per_task.min(self.queued.len());
@@ -284,6 +331,8 @@ impl SlurmExecutor {
                 .map(|units| units.iter().map(|u| u.key.clone()).collect())
                 .collect(),
             submitted_unix: submitted,
+            inbox: false,
+            linger: self.lingers(),
         })?;
         for (index, units) in tasks.into_iter().enumerate() {
             let task = Task {
@@ -291,15 +340,124 @@ impl SlurmExecutor {
                 index,
                 keys: units.iter().map(|u| u.key.clone()).collect(),
                 gone_since: None,
+                lingers: self.lingers(),
+                time_left: None,
             };
             let id = task.id();
-            for mut u in units {
+            for (k, mut u) in units.into_iter().enumerate() {
                 u.submitted_unix = submitted;
+                u.first_in_list = k == 0;
                 self.in_flight.insert(u.key.clone(), (u, id.clone()));
             }
             self.tasks.insert(id, task);
         }
         Ok(())
+    }
+
+    /// The queue shared among all slots, at most a batch each (the batch follows the mean unit
+    /// time, so only units far shorter than a scheduling round trip share a task). All slots,
+    /// not the free ones: a slot that frees a moment later gets its share too.
+    fn per_task(&self) -> usize {
+        self.queued
+            .len()
+            .div_ceil(self.settings.jobs.max(1))
+            .clamp(1, self.batch())
+    }
+
+    fn lingers(&self) -> bool {
+        !self.settings.linger.is_zero()
+    }
+
+    /// Hands queued units to the tasks waiting in their inboxes, shared as `flush` shares them
+    /// among new tasks, each only as many as its time limit still allows.
+    fn send_to_idle(&mut self) -> Result<()> {
+        if self.queued.is_empty() || !self.tasks.values().any(Task::idle) {
+            return Ok(());
+        }
+        if self
+            .tasks
+            .values()
+            .any(|t| t.idle() && t.time_left.is_none())
+        {
+            // It ran and finished before `squeue` saw it run: ask now, not a round trip later.
+            self.last_squeue = Some(Instant::now());
+            self.check_tasks()?;
+        }
+        let mut idle: Vec<String> = self
+            .tasks
+            .iter()
+            .filter(|(_, t)| t.idle())
+            .map(|(id, _)| id.clone())
+            .collect();
+        idle.sort();
+        let per_task = self.per_task();
+        let timeout = self.settings.timeout.as_secs_f64();
+        for id in idle {
+            if self.queued.is_empty() {
+                break;
+            }
+            let Some(task) = self.tasks.get(&id) else {
+                continue;
+            };
+            let left = task
+                .time_left
+                .map_or(0.0, |(left, seen)| left - seen.elapsed().as_secs_f64());
+            let room = (left - self.settings.linger.as_secs_f64() - LINGER_MARGIN_S) / timeout;
+            let n = per_task
+                .min(self.queued.len())
+                .min(room.max(0.0).floor() as usize);
+            if n == 0 {
+                // Too close to its time limit, or its time is unknown: let it go.
+                self.close_idle(&id);
+                continue;
+            }
+            let units: Vec<Unit> = self.queued.drain(..n).collect();
+            let seq = self.seq;
+            let dir = task::inbox_dir(&self.slurm_dir, &id);
+            let list = dir.join(format!("{seq}.list"));
+            let text: String = units
+                .iter()
+                .map(|u| format!("{}\n", self.files.job_path(&u.key).display()))
+                .collect();
+            if !drop_into_inbox(&dir, &list, &text) {
+                // It closed its inbox meanwhile: it is ending, and the units go elsewhere.
+                for u in units.into_iter().rev() {
+                    self.queued.push_front(u);
+                }
+                self.tasks.remove(&id);
+                continue;
+            }
+            self.seq += 1;
+            let submitted = unix_now();
+            let (array_job, index) = (task.array_job, task.index);
+            let mut tasks = vec![Vec::new(); index];
+            tasks.push(units.iter().map(|u| u.key.clone()).collect());
+            self.ledger.append(&Submission {
+                seq,
+                array_job,
+                list,
+                tasks,
+                submitted_unix: submitted,
+                inbox: true,
+                linger: true,
+            })?;
+            let task = self.tasks.get_mut(&id).expect("looked up above");
+            for (k, mut u) in units.into_iter().enumerate() {
+                u.submitted_unix = submitted;
+                u.via_inbox = true;
+                u.first_in_list = k == 0;
+                task.keys.push(u.key.clone());
+                self.in_flight.insert(u.key.clone(), (u, id.clone()));
+            }
+        }
+        Ok(())
+    }
+
+    /// Tells an idle task to end (it may already have), and frees its slot.
+    fn close_idle(&mut self, id: &str) {
+        let dir = task::inbox_dir(&self.slurm_dir, id);
+        let _ = std::fs::rename(&dir, task::closed_inbox(&dir));
+        self.tasks.remove(id);
     }
 
     /// A finished unit's result, if its file is there.
@@ -312,12 +470,20 @@ impl SlurmExecutor {
             // A task's result read here proves what the probe would.
             let _ = std::fs::remove_file(&probe.input);
         }
-        self.overheads
-            .push((file.task_started_unix - unit.submitted_unix).max(0.0));
+        if unit.first_in_list {
+            // From the submission to the start, and from the end to this look.
+            let started = match (unit.via_inbox, file.unit_started_unix) {
+                (true, Some(unit_started)) => unit_started,
+                _ => file.task_started_unix,
+            };
+            let dispatch = (started - unit.submitted_unix).max(0.0);
+            let pickup = (unix_now() - file.finished_unix).max(0.0);
+            self.overheads.push(dispatch + pickup);
+        }
         self.walls.push(file.result.wall_s);
         if let Some(task) = self.tasks.get_mut(&task_id) {
             task.keys.retain(|k| k != key);
-            if task.keys.is_empty() {
+            if task.keys.is_empty() && !task.lingers {
                 self.tasks.remove(&task_id);
             }
         }
@@ -346,11 +512,21 @@ impl SlurmExecutor {
             // Until the run directory is known to be shared, a missing result proves nothing.
             return Ok(());
         }
+        // An idle task that closed its own inbox is ending: its slot is free now.
+        let closed: Vec<String> = self
+            .tasks
+            .iter()
+            .filter(|(id, t)| t.idle() && !task::inbox_dir(&self.slurm_dir, id).exists())
+            .map(|(id, _)| id.clone())
+            .collect();
+        for id in closed {
+            self.tasks.remove(&id);
+        }
         let now = Instant::now();
         let mut ended = Vec::new();
         for (id, task) in &mut self.tasks {
             match live.get(id) {
-                Some(TaskState { state, reason })
+                Some(TaskState { state, reason, .. })
                     if state == "PENDING" && reason.contains("launch_failed_requeued_held") =>
                 {
                     commands::scancel(std::slice::from_ref(id))?;
@@ -359,13 +535,18 @@ impl SlurmExecutor {
                         Some(format!("Slurm requeued the task: {reason}")),
                     ));
                 }
-                Some(TaskState { state, reason })
+                Some(TaskState { state, reason, .. })
                     if matches!(state.as_str(), "REQUEUED" | "REQUEUE_HOLD" | "REQUEUE_FED") =>
                 {
                     commands::scancel(std::slice::from_ref(id))?;
                     ended.push((id.clone(), Some(format!("Slurm {state}: {reason}"))));
                 }
-                Some(t) if is_active(&t.state) => task.gone_since = None,
+                Some(t) if is_active(&t.state) => {
+                    task.gone_since = None;
+                    if let (Some(left), "RUNNING") = (t.time_left_s, t.state.as_str()) {
+                        task.time_left = Some((left, now));
+                    }
+                }
                 _ => {
                     let since = *task.gone_since.get_or_insert(now);
                     if now.duration_since(since).as_secs_f64() >= GRACE_S {
@@ -649,14 +830,18 @@ impl Executor for SlurmExecutor {
             job,
             attempts: 0,
             submitted_unix: unix_now(),
+            via_inbox: false,
+            first_in_list: false,
         };
-        if let Some((array_job, index)) = self.adoptable.remove(&key) {
+        if let Some((array_job, index, lingers)) = self.adoptable.remove(&key) {
             let id = format!("{array_job}_{index}");
             let task = self.tasks.entry(id.clone()).or_insert(Task {
                 array_job,
                 index,
                 keys: Vec::new(),
                 gone_since: None,
+                lingers,
+                time_left: None,
             });
             task.keys.push(key.clone());
             self.in_flight.insert(key, (unit, id));
@@ -680,7 +865,18 @@ impl Executor for SlurmExecutor {
                     "no job is running",
                 ));
             }
-            let keys: Vec<String> = self.in_flight.keys().cloned().collect();
+            // A task runs its units in order: its first unfinished one is the next to look for.
+            // Every unit is looked for each second (an adopted task's order is its own).
+            let full = self.last_scan.is_none_or(|t| t.elapsed() >= SQUEUE_EVERY);
+            let keys: Vec<String> = if full {
+                self.last_scan = Some(Instant::now());
+                self.in_flight.keys().cloned().collect()
+            } else {
+                self.tasks
+                    .values()
+                    .filter_map(|t| t.keys.first().cloned())
+                    .collect()
+            };
             for key in keys {
                 if let Some(result) = self.collect(&key)? {
                     return Ok(result);
@@ -699,8 +895,18 @@ impl Executor for SlurmExecutor {
 }
 
 impl Drop for SlurmExecutor {
-    /// A driver that stops early (an error) leaves nothing computing for nobody.
+    /// Idle tasks are told to end; a driver that stops early (an error) leaves nothing
+    /// computing for nobody.
     fn drop(&mut self) {
+        let idle: Vec<String> = self
+            .tasks
+            .iter()
+            .filter(|(_, t)| t.idle())
+            .map(|(id, _)| id.clone())
+            .collect();
+        for id in idle {
+            self.close_idle(&id);
+        }
         if !self.tasks.is_empty() {
             let _ = self.cancel_all();
         }
@@ -741,12 +947,13 @@ impl SlurmSettings {
     }
 }
 
-fn write_task_script(slurm_dir: &Path, command: &str) -> Result<()> {
+fn write_task_script(slurm_dir: &Path, command: &str, linger: Duration) -> Result<()> {
     let script = format!(
         "#!/bin/sh\n\
          # One array task of an mpcfolio run: the units on line $SLURM_ARRAY_TASK_ID of the list.\n\
          export RAYON_NUM_THREADS=\"${{RAYON_NUM_THREADS:-${{SLURM_CPUS_PER_TASK:-1}}}}\"\n\
-         exec {command} worker --job-list \"$1\" --index \"$SLURM_ARRAY_TASK_ID\"\n"
+         exec {command} worker --job-list \"$1\" --index \"$SLURM_ARRAY_TASK_ID\" --linger {linger}\n",
+        linger = linger.as_secs_f64()
     );
     let path = slurm_dir.join("task.sh");
     write_atomic_bytes(&path, script.as_bytes())?;
@@ -759,6 +966,36 @@ fn write_task_script(slurm_dir: &Path, command: &str) -> Result<()> {
     Ok(())
 }
 
+/// Writes a list into an inbox by rename, so the task reads it whole; `false` when the inbox
+/// is closed (the task renamed it away, so neither the file nor the rename can land there).
+fn drop_into_inbox(dir: &Path, list: &Path, text: &str) -> bool {
+    let part = dir.join(".part");
+    std::fs::write(&part, text).is_ok() && std::fs::rename(&part, list).is_ok()
+}
+
 fn shell_quote(text: &str) -> String {
     format!("'{}'", text.replace('\'', r"'\''"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_closed_inbox_refuses_lists_and_keeps_what_reached_it() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = task::inbox_dir(tmp.path(), "7_0");
+        std::fs::create_dir_all(&dir).unwrap();
+        assert!(drop_into_inbox(&dir, &dir.join("3.list"), "a.job.json\n"));
+        // The task gives up and closes: the list sent before is in the closed inbox, and a
+        // later one cannot land anywhere the task would miss it.
+        let closed = task::closed_inbox(&dir);
+        std::fs::rename(&dir, &closed).unwrap();
+        assert_eq!(
+            std::fs::read_to_string(closed.join("3.list")).unwrap(),
+            "a.job.json\n"
+        );
+        assert!(!drop_into_inbox(&dir, &dir.join("4.list"), "b.job.json\n"));
+        assert!(!dir.exists() && !closed.join("4.list").exists());
+    }
 }
