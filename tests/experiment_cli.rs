@@ -192,7 +192,7 @@ fn scipy_agrees(rows: &[Value]) {
             .unwrap();
         let script = format!(
             "from scipy.stats import ttest_ind\nprint(repr(float(ttest_ind({}, {}, equal_var=False).pvalue)))",
-            base["test_rmse"], r["test_rmse"]
+            base["values"], r["values"]
         );
         let out = Command::new("python3")
             .args(["-c", &script])
@@ -281,6 +281,141 @@ fn failed_cells_are_shown_with_their_reasons() {
     );
     let html = std::fs::read_to_string(exp.join("report.html")).unwrap();
     assert!(html.contains("3 failed"), "the report shows them");
+}
+
+/// A control-tuning method beside a model method: each cell tunes a controller on the training
+/// set, its task score is the one `control eval` gives the incumbent controller, the table
+/// compares the control methods with Welch's test (checked against SciPy), and the report
+/// shows them.
+#[test]
+fn control_methods_tune_controllers_in_an_experiment() {
+    let dir = tempfile::tempdir().unwrap();
+    generate(dir.path(), "di.npz", "double-integrator", "14", "5");
+    let spec = dir.path().join("spec.toml");
+    let control = |name: &str, extra: &str| {
+        format!(
+            "[[methods]]\nname = \"{name}\"\nkind = \"control\"\n\
+             benchmark = \"double-integrator\"\nmodels = [\"arx\"]\n\
+             surrogate_models = [\"arx\"]\nsurrogate_iterations = 3\n\
+             optimizers = [\"ilqr\"]\n{extra}"
+        )
+    };
+    std::fs::write(
+        &spec,
+        format!(
+            "name = \"ctl\"\ndata_dir = \".\"\ndatasets = [\"di\"]\nseeds = [0, 1, 2]\n\
+             iterations = 4\n[[methods]]\nname = \"BO\"\nmodels = [\"arx\"]\n{}{}",
+            control("Ctl", ""),
+            control("Ctl-P2", "portfolio_size = 2\n")
+        ),
+    )
+    .unwrap();
+    let exp = dir.path().join("exp");
+    ok(&run_args(&spec, &exp));
+    for method in ["Ctl", "Ctl-P2"] {
+        for seed in 0..3 {
+            let c = json(&cell(&exp, "di", method, seed).join("cell.json"));
+            assert_eq!(c["status"], "done", "{c}");
+            assert_eq!(c["trials"], 4, "{c}");
+            assert!(c["test_rmse"].is_null(), "{c}");
+            let run = cell(&exp, "di", method, seed).join("run");
+            let eval: Value =
+                serde_json::from_str(&ok(&["control", "eval", "--controller", p(&run), "--json"]))
+                    .unwrap();
+            assert_eq!(
+                eval["episodes"][0]["score"], c["task_score"],
+                "{method} {seed}"
+            );
+            assert_eq!(c["curve"].as_array().unwrap().len(), 4);
+            assert_eq!(
+                c["curve"][3], c["task_score"],
+                "the curve ends at the incumbent"
+            );
+        }
+    }
+    let results = json(&exp.join("results.json"));
+    let rows = results["rows"].as_array().unwrap();
+    assert_eq!(results["control_baseline"], "Ctl");
+    let ctl: Vec<&Value> = rows
+        .iter()
+        .filter(|r| r["metric"] == "task_score")
+        .collect();
+    assert_eq!(ctl.len(), 2);
+    assert!(ctl
+        .iter()
+        .all(|r| r["values"].as_array().unwrap().len() == 3));
+    assert!(rows
+        .iter()
+        .any(|r| r["method"] == "BO" && r["metric"] == "test_rmse"));
+    // The model method is not compared with the control baseline, nor the other way round.
+    assert!(rows.iter().find(|r| r["method"] == "BO").unwrap()["p_value"].is_null());
+    let p2 = ctl.iter().find(|r| r["method"] == "Ctl-P2").unwrap();
+    let base = ctl.iter().find(|r| r["method"] == "Ctl").unwrap();
+    if p2["p_value"].is_number() {
+        let script = format!(
+            "from scipy.stats import ttest_ind\nprint(repr(float(ttest_ind({}, {}, equal_var=False).pvalue)))",
+            base["values"], p2["values"]
+        );
+        let out = Command::new("python3")
+            .args(["-c", &script])
+            .output()
+            .unwrap();
+        let scipy: f64 = String::from_utf8_lossy(&out.stdout).trim().parse().unwrap();
+        assert!(
+            (scipy - p2["p_value"].as_f64().unwrap()).abs() < 1e-9,
+            "{p2}"
+        );
+    }
+    let table = std::fs::read_to_string(exp.join("table.md")).unwrap();
+    assert!(
+        table.contains("task score") && table.contains("Ctl-P2"),
+        "{table}"
+    );
+    let html = std::fs::read_to_string(exp.join("report.html")).unwrap();
+    assert!(
+        html.contains("Tuned controllers") && html.contains("Control tuning curves"),
+        "the report shows them"
+    );
+    // A control method's benchmark must match its datasets.
+    generate(dir.path(), "pendulum.npz", "pendulum-swingup", "8", "4");
+    let other = dir.path().join("other.toml");
+    std::fs::write(
+        &other,
+        std::fs::read_to_string(&spec)
+            .unwrap()
+            .replace("datasets = [\"di\"]", "datasets = [\"pendulum\"]"),
+    )
+    .unwrap();
+    user_error(
+        &[
+            "experiment",
+            "run",
+            "--spec",
+            p(&other),
+            "--out",
+            p(&dir.path().join("exp2")),
+        ],
+        &["pendulum.npz", "system", "double-integrator"],
+    );
+    std::fs::write(
+        &other,
+        std::fs::read_to_string(&spec).unwrap().replace(
+            "benchmark = \"double-integrator\"\nmodels",
+            "benchmark = \"nowhere\"\nmodels",
+        ),
+    )
+    .unwrap();
+    user_error(
+        &[
+            "experiment",
+            "run",
+            "--spec",
+            p(&other),
+            "--out",
+            p(&dir.path().join("exp3")),
+        ],
+        &["methods[1].benchmark", "nowhere"],
+    );
 }
 
 #[test]

@@ -736,3 +736,75 @@ fn sigterm_cancels_the_runs_jobs_and_the_run_resumes() {
         "{records:?}"
     );
 }
+
+#[test]
+fn an_experiment_on_slurm_gives_the_local_cells() {
+    let cluster = Cluster::start(17160);
+    let tmp = tempfile::tempdir().unwrap();
+    data(tmp.path(), "pendulum.npz", "pendulum-swingup", "14", "4");
+    let spec = tmp.path().join("spec.toml");
+    std::fs::write(
+        &spec,
+        r#"name = "lanes"
+data_dir = "."
+datasets = ["pendulum"]
+seeds = [0, 1]
+iterations = 5
+[[methods]]
+name = "BO"
+models = ["arx", "sindy"]
+[[methods]]
+name = "Portfolio-3"
+portfolio_size = 3
+models = ["arx", "sindy"]
+"#,
+    )
+    .unwrap();
+    let run = |exp: &Path, extra: &[&str]| {
+        let mut args = vec![
+            "experiment",
+            "run",
+            "--spec",
+            p(&spec),
+            "--out",
+            p(exp),
+            "--jobs",
+            "2",
+        ];
+        args.extend(extra);
+        cluster.ok(&args);
+    };
+    let (local, slurm) = (tmp.path().join("local"), tmp.path().join("slurm"));
+    run(&local, &[]);
+    run(&slurm, &["--executor", "slurm"]);
+    // Two lanes, each its own driver, as two cells ran at once locally.
+    for lane in ["lane-0", "lane-1"] {
+        assert!(slurm
+            .join("lanes")
+            .join(lane)
+            .join("slurm/submissions.jsonl")
+            .exists());
+    }
+    for method in ["BO", "Portfolio-3"] {
+        for seed in [0, 1] {
+            let cell = |exp: &Path| exp.join(format!("cells/pendulum/{method}/seed-{seed}"));
+            let a: Vec<_> = trials(&cell(&local).join("run"))
+                .iter()
+                .map(essence)
+                .collect();
+            let b: Vec<_> = trials(&cell(&slurm).join("run"))
+                .iter()
+                .map(essence)
+                .collect();
+            assert_eq!(a.len(), 5);
+            assert_eq!(a, b, "{method} seed {seed}");
+            let result = |exp: &Path| -> Value {
+                serde_json::from_str(&std::fs::read_to_string(cell(exp).join("cell.json")).unwrap())
+                    .unwrap()
+            };
+            let (a, b) = (result(&local), result(&slurm));
+            assert_eq!(a["status"], "done");
+            assert_eq!(a["test_rmse"], b["test_rmse"], "{method} seed {seed}");
+        }
+    }
+}

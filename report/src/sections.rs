@@ -7,7 +7,7 @@ use mpcfolio_core::control::closed_loop::{self, Rollout};
 use mpcfolio_core::control::controller_file::{ControllerFile, Weights};
 use mpcfolio_core::data::{read_npz, Dataset, Trajectory};
 use mpcfolio_core::experiment::run::{cell_dir, read_manifest, CellResult};
-use mpcfolio_core::experiment::summary::Summary;
+use mpcfolio_core::experiment::summary::{Metric, Row, Summary};
 use mpcfolio_core::plugin::{Model, Registry};
 use mpcfolio_core::portfolio::{CsvOptions, FailedCells, GreedyOptions, PerformanceMatrix};
 use mpcfolio_core::tune::bo_run::{best_so_far, read_json};
@@ -426,116 +426,142 @@ pub fn experiment(dir: &Path) -> Result<String> {
     })?;
     let spec = &manifest.spec;
     let mut sections = Vec::new();
-    let baseline = summary.baseline.clone().unwrap_or_default();
-    let rows: Vec<Vec<String>> = summary
-        .rows
-        .iter()
-        .map(|r| {
-            let p = match (r.p_value, r.significant) {
-                (Some(p), Some(true)) => format!("<span class=\"good\">{p:.3}</span>"),
-                (Some(p), _) => format!("{p:.3}"),
-                _ => "—".into(),
-            };
-            let failed = r
-                .failed
-                .iter()
-                .map(|f| format!("seed {}: {}", f.seed, escape(&f.reason)))
-                .collect::<Vec<_>>()
-                .join("<br>");
-            vec![
-                escape(&r.dataset),
-                escape(&r.method),
-                r.seeds.len().to_string(),
-                match (r.mean, r.std) {
-                    (Some(m), Some(s)) => format!("{m:.4} ± {s:.4}"),
-                    _ => "—".into(),
-                },
-                r.gain_percent.map_or("—".into(), |g| format!("{g:+.2}")),
-                p,
-                num(r.median_at(10), 4),
-                num(r.median_curve.last().copied().flatten(), 4),
-                if failed.is_empty() {
-                    String::new()
-                } else {
-                    format!(
-                        "<span class=\"fail\">{} failed</span><br>{failed}",
-                        r.failed.len()
-                    )
-                },
-            ]
-        })
-        .collect();
-    sections.push((
-        "Test RMSE".to_string(),
-        format!(
-            "<p>{}</p><p>{} of {} cells finished. Test RMSE of each incumbent (refitted on \
-             training and validation data), mean ± std over seeds; gain and Welch's two-sided \
-             p-value against {} (in green: p &lt; α = {}). Median best validation RMSE so far at \
-             trial 10 and at the end.</p>{}",
-            escape(&spec.note),
-            summary.cells_done,
-            summary.cells_total,
-            escape(&baseline),
-            summary.alpha,
-            table(
-                &[
-                    "dataset",
-                    "method",
-                    "seeds",
-                    "test RMSE",
-                    "gain %",
-                    "p",
-                    "median best @10",
-                    "median best @end",
-                    "failed"
-                ],
-                &rows
-            )
-        ),
-    ));
-    let mut charts = Vec::new();
-    for d in &spec.datasets {
-        let mut c = Chart::new(d.name(), "trial", "best validation RMSE so far");
-        // The y axis from the third trial on: a first trial far above the rest (a diverging
-        // model) would flatten every curve.
-        let after_start = summary
-            .rows
+    for metric in [Metric::TestRmse, Metric::TaskScore] {
+        let metric_rows: Vec<&Row> = summary.rows.iter().filter(|r| r.metric == metric).collect();
+        if metric_rows.is_empty() {
+            continue;
+        }
+        let rows: Vec<Vec<String>> = metric_rows
             .iter()
-            .filter(|r| r.dataset == d.name())
-            .flat_map(|r| r.curves.iter().flat_map(|c| c.iter().skip(2).flatten()))
-            .fold(f64::NEG_INFINITY, |a, &b| a.max(b));
-        if after_start.is_finite() && after_start > 0.0 {
-            c = c.clip_y(after_start * 1.25);
-        }
-        for m in spec.methods_of(d) {
-            // A method keeps its colour on every dataset.
-            let k = spec
-                .methods
+            .map(|r| {
+                let p = match (r.p_value, r.significant) {
+                    (Some(p), Some(true)) => format!("<span class=\"good\">{p:.3}</span>"),
+                    (Some(p), _) => format!("{p:.3}"),
+                    _ => "—".into(),
+                };
+                let failed = r
+                    .failed
+                    .iter()
+                    .map(|f| format!("seed {}: {}", f.seed, escape(&f.reason)))
+                    .collect::<Vec<_>>()
+                    .join("<br>");
+                vec![
+                    escape(&r.dataset),
+                    escape(&r.method),
+                    r.seeds.len().to_string(),
+                    match (r.mean, r.std) {
+                        (Some(m), Some(s)) => format!("{m:.4} ± {s:.4}"),
+                        _ => "—".into(),
+                    },
+                    r.gain_percent.map_or("—".into(), |g| format!("{g:+.2}")),
+                    p,
+                    num(r.median_at(10), 4),
+                    num(r.median_curve.last().copied().flatten(), 4),
+                    if failed.is_empty() {
+                        String::new()
+                    } else {
+                        format!(
+                            "<span class=\"fail\">{} failed</span><br>{failed}",
+                            r.failed.len()
+                        )
+                    },
+                ]
+            })
+            .collect();
+        let (title, what, baseline, curve_label) = match metric {
+            Metric::TestRmse => (
+                "Test RMSE",
+                "Test RMSE of each incumbent (refitted on training and validation data)",
+                summary.baseline.clone().unwrap_or_default(),
+                "best validation RMSE so far",
+            ),
+            Metric::TaskScore => (
+                "Tuned controllers",
+                "Control methods: each incumbent controller's task score on the true dynamics \
+                 (lower is better)",
+                summary.control_baseline.clone().unwrap_or_default(),
+                "incumbent's task score",
+            ),
+        };
+        sections.push((
+            title.to_string(),
+            format!(
+                "<p>{}</p><p>{} of {} cells finished. {what}, mean ± std over seeds; gain and \
+                 Welch's two-sided p-value against {} (in green: p &lt; α = {}). Median {} at \
+                 trial 10 and at the end.</p>{}",
+                escape(&spec.note),
+                summary.cells_done,
+                summary.cells_total,
+                escape(&baseline),
+                summary.alpha,
+                curve_label,
+                table(
+                    &[
+                        "dataset",
+                        "method",
+                        "seeds",
+                        metric.label(),
+                        "gain %",
+                        "p",
+                        "median best @10",
+                        "median best @end",
+                        "failed"
+                    ],
+                    &rows
+                )
+            ),
+        ));
+        let mut charts = Vec::new();
+        for d in &spec.datasets {
+            let here: Vec<&&Row> = metric_rows
                 .iter()
-                .position(|x| x.name == m.name)
-                .unwrap_or(0);
-            let Some(row) = summary
-                .rows
-                .iter()
-                .find(|r| r.dataset == d.name() && r.method == m.name)
-            else {
+                .filter(|r| r.dataset == d.name())
+                .collect();
+            if here.is_empty() {
                 continue;
-            };
-            for curve in &row.curves {
-                c = c.with(Series::line("", curve_points(curve), colour(k)).faint());
             }
-            c = c.with(Series::line(&m.name, curve_points(&row.median_curve), colour(k)).bold());
+            let mut c = Chart::new(d.name(), "trial", curve_label);
+            // The y axis from the third trial on: a first trial far above the rest (a
+            // diverging model) would flatten every curve.
+            let after_start = here
+                .iter()
+                .flat_map(|r| r.curves.iter().flat_map(|c| c.iter().skip(2).flatten()))
+                .fold(f64::NEG_INFINITY, |a, &b| a.max(b));
+            if metric == Metric::TestRmse && after_start.is_finite() && after_start > 0.0 {
+                c = c.clip_y(after_start * 1.25);
+            }
+            for row in here {
+                // A method keeps its colour on every dataset.
+                let k = spec
+                    .methods
+                    .iter()
+                    .position(|x| x.name == row.method)
+                    .unwrap_or(0);
+                for curve in &row.curves {
+                    c = c.with(Series::line("", curve_points(curve), colour(k)).faint());
+                }
+                c = c.with(
+                    Series::line(&row.method, curve_points(&row.median_curve), colour(k)).bold(),
+                );
+            }
+            charts.push(c.size(560, 340).svg());
         }
-        charts.push(c.size(560, 340).svg());
+        sections.push((
+            match metric {
+                Metric::TestRmse => "Tuning curves".to_string(),
+                Metric::TaskScore => "Control tuning curves".to_string(),
+            },
+            format!(
+                "<p>{} against the trial: the median over seeds in bold, each seed faint.</p>{}",
+                match metric {
+                    Metric::TestRmse => "Best validation RMSE so far",
+                    Metric::TaskScore =>
+                        "The task score on the true dynamics of the incumbent so far (BO's pick)",
+                },
+                figures(&charts)
+            ),
+        ));
     }
-    sections.push((
-        "Tuning curves".to_string(),
-        format!(
-            "<p>Best validation RMSE so far against the trial: the median over seeds in bold, \
-             each seed faint.</p>{}",
-            figures(&charts)
-        ),
-    ));
     if !summary.control.is_empty() {
         let rows: Vec<Vec<String>> = summary
             .control
@@ -586,6 +612,7 @@ pub fn experiment(dir: &Path) -> Result<String> {
                 format!("{:?}", c.status).to_lowercase(),
                 num(c.validation_rmse, 5),
                 num(c.test_rmse, 5),
+                num(c.task_score, 3),
                 escape(c.class.as_deref().unwrap_or("")),
                 format!("{} ({} failed)", c.trials, c.failed_trials),
                 escape(&c.reason),
@@ -600,8 +627,9 @@ pub fn experiment(dir: &Path) -> Result<String> {
                 "method",
                 "seed",
                 "status",
-                "validation",
-                "test",
+                "validation RMSE",
+                "test RMSE",
+                "task score",
                 "class",
                 "trials",
                 "reason",

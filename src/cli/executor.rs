@@ -102,7 +102,9 @@ pub fn executor(
 }
 
 /// The executors of an experiment's lanes: `lanes` cells at once, `jobs` workers in all, shared
-/// out evenly. Slurm runs one lane (its trials `jobs` wide): lanes would share one ledger.
+/// out evenly. On Slurm each lane is a driver of its own (`EXP/lanes/lane-K/slurm`, its own
+/// ledger and job name), so that a lane's cells run one trial at a time as locally, each
+/// lane's trials flowing through its lingering task.
 pub fn lane_executors(
     out: &Path,
     jobs: usize,
@@ -117,20 +119,22 @@ pub fn lane_executors(
             format!("must be between 1 and --jobs ({jobs})"),
         ));
     }
-    match args.executor {
-        ExecutorKind::Slurm if lanes > 1 => Err(Error::invalid(
-            "--parallel-cells",
-            lanes.to_string(),
-            "the Slurm executor runs one cell at a time, its trials --jobs wide; use 1",
-        )),
-        ExecutorKind::Slurm => Ok(vec![executor(out, jobs, timeout, args)?]),
-        ExecutorKind::Local => (0..lanes)
-            .map(|lane| {
-                // The first lanes take the remainder, so that all `jobs` workers run.
-                let own = jobs / lanes + usize::from(lane < jobs % lanes);
-                Ok(Box::new(worker_pool_sharing(out, own, jobs, timeout)?)
-                    as Box<dyn Executor + Send>)
-            })
-            .collect(),
-    }
+    (0..lanes)
+        .map(|lane| {
+            // The first lanes take the remainder, so that all `jobs` workers run.
+            let own = jobs / lanes + usize::from(lane < jobs % lanes);
+            match args.executor {
+                ExecutorKind::Local => Ok(Box::new(worker_pool_sharing(out, own, jobs, timeout)?)
+                    as Box<dyn Executor + Send>),
+                ExecutorKind::Slurm => {
+                    // One unit per hand-off unless asked otherwise: a batch would let BO ask
+                    // ahead of its results, and the cell would differ from the local one.
+                    let mut args = args.clone();
+                    args.slurm_batch = args.slurm_batch.or(Some(1));
+                    let dir = out.join("lanes").join(format!("lane-{lane}"));
+                    executor(&dir, own, timeout, &args)
+                }
+            }
+        })
+        .collect()
 }

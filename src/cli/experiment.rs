@@ -37,10 +37,10 @@ pub struct Common {
     /// Parallel trials (worker processes, or Slurm tasks in flight).
     #[arg(long, default_value_t = 2)]
     jobs: usize,
-    /// Cells run at once, the workers shared out over them. The default for the local
-    /// executor is one cell per worker: each cell's BO is then sequential (its trials do not
-    /// depend on timing) and no worker idles while a cell refits its incumbent. Slurm runs
-    /// one cell at a time, its trials --jobs wide.
+    /// Cells run at once, the workers shared out over them. The default is one cell per
+    /// worker: each cell's BO is then sequential (its trials do not depend on timing) and no
+    /// worker idles while a cell refits its incumbent. On Slurm each lane is its own driver,
+    /// its trials one Slurm task that lingers from trial to trial.
     #[arg(long = "parallel-cells")]
     parallel_cells: Option<usize>,
     #[command(flatten)]
@@ -122,12 +122,7 @@ fn absolute(p: &Path) -> Result<PathBuf> {
 fn execute(out: &Path, spec: &ExperimentSpec, common: &Common) -> Result<()> {
     let registry = crate::wiring::registry()?;
     let timeout = spec.timeout_s;
-    let lanes = common
-        .parallel_cells
-        .unwrap_or(match common.executor.executor {
-            crate::cli::executor::ExecutorKind::Local => common.jobs.max(1),
-            crate::cli::executor::ExecutorKind::Slurm => 1,
-        });
+    let lanes = common.parallel_cells.unwrap_or(common.jobs.max(1));
     let executors =
         crate::cli::executor::lane_executors(out, common.jobs, lanes, timeout, &common.executor)?;
     // One bar per lane.
@@ -198,8 +193,12 @@ fn execute(out: &Path, spec: &ExperimentSpec, common: &Common) -> Result<()> {
                 }
                 lane_bars[lane].set_prefix("");
                 lane_bars[lane].set_message("waiting for a cell");
-                let what = match (result.status, result.test_rmse) {
-                    (CellStatus::Done, Some(r)) => format!(
+                let what = match (result.status, result.test_rmse, result.task_score) {
+                    (CellStatus::Done, _, Some(score)) => format!(
+                        "task score {score:.3} ({})",
+                        result.class.as_deref().unwrap_or("-")
+                    ),
+                    (CellStatus::Done, Some(r), _) => format!(
                         "test RMSE {r:.6} (validation {:.6}, {})",
                         result.validation_rmse.unwrap_or(f64::NAN),
                         result.class.as_deref().unwrap_or("-")
@@ -331,6 +330,7 @@ pub fn paper_spec(
             portfolio_size: k,
             portfolio: "default".into(),
             models: vec!["auto".into()],
+            ..Method::default()
         })
         .collect();
     let mut datasets: Vec<DatasetEntry> = small

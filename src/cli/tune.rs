@@ -17,7 +17,7 @@ use mpcfolio_core::tune::evaluate::Protocol;
 use mpcfolio_core::tune::model_tuner::{select_classes, tune_models, ModelTuningSpec};
 use mpcfolio_core::tune::worker::WorkerPool;
 use mpcfolio_core::{Error, Result};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 #[derive(Subcommand, Debug)]
 pub enum TuneCommand {
@@ -357,7 +357,7 @@ fn tune_control_command(a: ControlArgs) -> Result<()> {
             round: a.round_controls,
         },
         warm_start: match &a.warm_start {
-            Some(path) => read_warm_start(path)?,
+            Some(path) => mpcfolio_core::tune::control_tuner::read_warm_start(path)?,
             None => Vec::new(),
         },
         model_portfolio: portfolio
@@ -630,30 +630,6 @@ fn parse_range(text: &str) -> std::result::Result<(String, f64, f64), String> {
         return Err(format!("`{text}`: need LO ≤ HI"));
     }
     Ok((name.trim().to_string(), lo, hi))
-}
-
-/// The members of a warm-start file: a JSON array of configurations, or a portfolio.
-fn read_warm_start(path: &Path) -> Result<Vec<serde_json::Value>> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    let json: serde_json::Value = serde_json::from_str(&text)
-        .map_err(|e| Error::invalid(path.display().to_string(), "warm start", e.to_string()))?;
-    if let serde_json::Value::Array(members) = json {
-        return Ok(members);
-    }
-    let p = Portfolio::read(path)?;
-    p.members
-        .iter()
-        .enumerate()
-        .map(|(i, m)| {
-            m.config.clone().ok_or_else(|| {
-                Error::invalid(
-                    path.display().to_string(),
-                    format!("member {i} (`{}`)", m.name),
-                    "has no configuration",
-                )
-            })
-        })
-        .collect()
 }
 
 /// A duration: seconds, or a number with `s`, `m`, `min` or `h` (`30m`, `1.5h`, `90s`).

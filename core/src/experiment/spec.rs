@@ -75,7 +75,7 @@ impl DatasetEntry {
 }
 
 /// A tuning setup.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Method {
     pub name: String,
@@ -90,6 +90,40 @@ pub struct Method {
     /// `auto`, `all` or model class names.
     #[serde(default = "auto")]
     pub models: Vec<String>,
+    // A `control` method's settings: `tune control` on the training set, the incumbent scored
+    // on `benchmark`'s true dynamics. Its portfolio, if any, is a model portfolio (the
+    // surrogate's tuning and the controller's initial design start from its first
+    // `portfolio_size` members).
+    /// The true dynamics; required for a control method.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub benchmark: Option<String>,
+    /// `auto` or optimizer names (default: auto).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub optimizers: Vec<String>,
+    /// The surrogates' model classes (default: auto).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub surrogate_models: Vec<String>,
+    /// The surrogate's tuning trials (default 100, as `tune control`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub surrogate_iterations: Option<usize>,
+    /// λ of score + λ·progress (default: tune control's, 0.1 where the task has a goal).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub progress_weight: Option<f64>,
+    /// A warm-start file of (partial) joint configurations (relative to the spec).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub warm_start: Option<PathBuf>,
+}
+
+impl Method {
+    /// Whether any control setting is given (only a control method may).
+    pub fn sets_control(&self) -> bool {
+        self.benchmark.is_some()
+            || !self.optimizers.is_empty()
+            || !self.surrogate_models.is_empty()
+            || self.surrogate_iterations.is_some()
+            || self.progress_weight.is_some()
+            || self.warm_start.is_some()
+    }
 }
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -98,7 +132,7 @@ pub enum MethodKind {
     /// `tune model` on the training set, scored on the validation set.
     #[default]
     Model,
-    /// `tune control`: not built yet, refused with that message.
+    /// `tune control` on the training set, its incumbent scored on the true dynamics.
     Control,
 }
 
@@ -204,6 +238,9 @@ impl ExperimentSpec {
             join(&mut c.controller);
         }
         for m in &mut self.methods {
+            if let Some(w) = &mut m.warm_start {
+                join(w);
+            }
             if !matches!(m.portfolio.as_str(), "default" | "none") {
                 let mut p = PathBuf::from(&m.portfolio);
                 join(&mut p);
@@ -258,14 +295,34 @@ impl ExperimentSpec {
                     format!("`{}` must be non-empty and without `/`", m.name),
                 );
             }
-            if m.kind == MethodKind::Control {
-                return bad(
-                    format!("methods[{i}].kind"),
-                    "`control` methods (control tuning in an experiment) are not built yet; \
-                     use a control table ([[control]]) to score tuned models with a fixed \
-                     controller"
-                        .into(),
-                );
+            match m.kind {
+                MethodKind::Control if m.benchmark.is_none() => {
+                    return bad(
+                        format!("methods[{i}].benchmark"),
+                        "missing: a control method needs the benchmark whose true dynamics \
+                         score its controllers"
+                            .into(),
+                    );
+                }
+                MethodKind::Model if m.sets_control() => {
+                    return bad(
+                        format!("methods[{i}]"),
+                        format!(
+                            "`{}` sets control settings (benchmark, optimizers, …) but is a \
+                             model method; add kind = \"control\"",
+                            m.name
+                        ),
+                    );
+                }
+                _ => {}
+            }
+            if let Some(w) = m.progress_weight {
+                if !(w.is_finite() && w >= 0.0) {
+                    return bad(
+                        format!("methods[{i}].progress_weight"),
+                        format!("must be 0 or more, got {w}"),
+                    );
+                }
             }
         }
         let method = |field: String, name: &str| -> Result<()> {
@@ -392,9 +449,27 @@ impl ExperimentSpec {
         self.baseline.as_deref().or_else(|| {
             self.methods
                 .iter()
-                .find(|m| m.portfolio_size == 0)
+                .find(|m| m.portfolio_size == 0 && m.kind == MethodKind::Model)
                 .map(|m| m.name.as_str())
         })
+    }
+
+    /// The method control methods are compared with: `baseline` if it is one, else the first
+    /// control method without a portfolio.
+    pub fn control_baseline(&self) -> Option<&str> {
+        let is_control = |name: &str| {
+            self.methods
+                .iter()
+                .any(|m| m.name == name && m.kind == MethodKind::Control)
+        };
+        match self.baseline.as_deref() {
+            Some(b) if is_control(b) => Some(b),
+            _ => self
+                .methods
+                .iter()
+                .find(|m| m.portfolio_size == 0 && m.kind == MethodKind::Control)
+                .map(|m| m.name.as_str()),
+        }
     }
 
     /// Every cell, in the order they run: dataset by dataset, seed by seed, method by method.
@@ -491,7 +566,18 @@ portfolio_size = 5
             ),
             (
                 format!("{BASE}[[methods]]\nname = \"C\"\nkind = \"control\"\n"),
-                "methods[2].kind",
+                "methods[2].benchmark",
+            ),
+            (
+                format!("{BASE}[[methods]]\nname = \"C\"\nbenchmark = \"pendulum-swingup\"\n"),
+                "kind = \"control\"",
+            ),
+            (
+                format!(
+                    "{BASE}[[methods]]\nname = \"C\"\nkind = \"control\"\n\
+                     benchmark = \"pendulum-swingup\"\nprogress_weight = -1\n"
+                ),
+                "methods[2].progress_weight",
             ),
             (
                 format!("{BASE}[[control]]\ndataset = \"Z\"\ncontroller = \"c.json\"\n"),

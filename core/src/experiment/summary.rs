@@ -4,7 +4,7 @@
 //! reason, never dropped from a row silently.
 
 use super::run::{CellResult, CellStatus, ControlResult};
-use super::spec::ExperimentSpec;
+use super::spec::{ExperimentSpec, MethodKind};
 use crate::stats::{gain_percent, mean, median, std, welch};
 use serde::{Deserialize, Serialize};
 
@@ -13,6 +13,9 @@ pub struct Summary {
     pub name: String,
     pub note: String,
     pub baseline: Option<String>,
+    /// What control methods are compared with.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub control_baseline: Option<String>,
     pub alpha: f64,
     pub cells_done: usize,
     pub cells_total: usize,
@@ -27,22 +30,47 @@ pub struct Failure {
     pub reason: String,
 }
 
+/// What a row's values are.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Metric {
+    /// A model method's incumbent on the test set.
+    #[default]
+    TestRmse,
+    /// A control method's incumbent controller on the true dynamics.
+    TaskScore,
+}
+
+impl Metric {
+    pub fn label(self) -> &'static str {
+        match self {
+            Metric::TestRmse => "test RMSE",
+            Metric::TaskScore => "task score",
+        }
+    }
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Row {
     pub dataset: String,
     pub method: String,
-    /// Seeds with a test RMSE.
+    #[serde(default)]
+    pub metric: Metric,
+    /// Seeds with a value.
     pub seeds: Vec<u64>,
-    pub test_rmse: Vec<f64>,
+    /// The test RMSE or task score of each seed in `seeds`.
+    #[serde(alias = "test_rmse")]
+    pub values: Vec<f64>,
     pub failed: Vec<Failure>,
     pub mean: Option<f64>,
     pub std: Option<f64>,
-    /// Over the baseline's mean, in % (positive: lower RMSE than the baseline).
+    /// Over the baseline's mean, in % (positive: lower than the baseline's).
     pub gain_percent: Option<f64>,
     /// Welch's two-sided p-value against the baseline.
     pub p_value: Option<f64>,
     pub significant: Option<bool>,
-    /// Median over seeds of the best validation RMSE so far, by trial.
+    /// Median over seeds of the best validation RMSE so far (a control method: the incumbent's
+    /// task score), by trial.
     pub median_curve: Vec<Option<f64>>,
     /// Each seed's curve.
     pub curves: Vec<Vec<Option<f64>>>,
@@ -70,11 +98,16 @@ pub fn summarise(spec: &ExperimentSpec, cells: &[(CellResult, Option<ControlResu
                 .iter()
                 .filter(|(c, _)| c.dataset == d.name() && c.method == m.name)
                 .collect();
+            let metric = match m.kind {
+                MethodKind::Model => Metric::TestRmse,
+                MethodKind::Control => Metric::TaskScore,
+            };
             let mut row = Row {
                 dataset: d.name().to_string(),
                 method: m.name.clone(),
+                metric,
                 seeds: Vec::new(),
-                test_rmse: Vec::new(),
+                values: Vec::new(),
                 failed: Vec::new(),
                 mean: None,
                 std: None,
@@ -85,10 +118,14 @@ pub fn summarise(spec: &ExperimentSpec, cells: &[(CellResult, Option<ControlResu
                 curves: Vec::new(),
             };
             for (c, _) in &here {
-                match (c.status, c.test_rmse) {
+                let value = match metric {
+                    Metric::TestRmse => c.test_rmse,
+                    Metric::TaskScore => c.task_score,
+                };
+                match (c.status, value) {
                     (CellStatus::Done, Some(r)) => {
                         row.seeds.push(c.seed);
-                        row.test_rmse.push(r);
+                        row.values.push(r);
                     }
                     _ => row.failed.push(Failure {
                         seed: c.seed,
@@ -99,9 +136,9 @@ pub fn summarise(spec: &ExperimentSpec, cells: &[(CellResult, Option<ControlResu
                     row.curves.push(c.curve.clone());
                 }
             }
-            if !row.test_rmse.is_empty() {
-                row.mean = Some(mean(&row.test_rmse));
-                row.std = Some(std(&row.test_rmse));
+            if !row.values.is_empty() {
+                row.mean = Some(mean(&row.values));
+                row.std = Some(std(&row.values));
             }
             row.median_curve = median_curve(&row.curves);
             rows.push(row);
@@ -138,13 +175,21 @@ pub fn summarise(spec: &ExperimentSpec, cells: &[(CellResult, Option<ControlResu
             }
         }
     }
-    if let Some(b) = &baseline {
+    let control_baseline = spec.control_baseline().map(str::to_string);
+    for (b, metric) in [
+        (&baseline, Metric::TestRmse),
+        (&control_baseline, Metric::TaskScore),
+    ] {
+        let Some(b) = b else { continue };
         let base: Vec<(String, Vec<f64>, Option<f64>)> = rows
             .iter()
             .filter(|r| &r.method == b)
-            .map(|r| (r.dataset.clone(), r.test_rmse.clone(), r.mean))
+            .map(|r| (r.dataset.clone(), r.values.clone(), r.mean))
             .collect();
-        for row in rows.iter_mut().filter(|r| &r.method != b) {
+        for row in rows
+            .iter_mut()
+            .filter(|r| &r.method != b && r.metric == metric)
+        {
             let Some((_, values, Some(bm))) = base.iter().find(|(d, _, _)| *d == row.dataset)
             else {
                 continue;
@@ -152,7 +197,7 @@ pub fn summarise(spec: &ExperimentSpec, cells: &[(CellResult, Option<ControlResu
             if let Some(m) = row.mean {
                 row.gain_percent = Some(gain_percent(*bm, m));
             }
-            if let Some(w) = welch(values, &row.test_rmse) {
+            if let Some(w) = welch(values, &row.values) {
                 row.p_value = Some(w.p);
                 row.significant = Some(w.p < spec.alpha);
             }
@@ -163,6 +208,7 @@ pub fn summarise(spec: &ExperimentSpec, cells: &[(CellResult, Option<ControlResu
         name: spec.name.clone(),
         note: spec.note.clone(),
         baseline,
+        control_baseline,
         alpha: spec.alpha,
         cells_done: cells.len(),
         cells_total,
@@ -207,49 +253,65 @@ impl Summary {
             out.push_str(&format!("{}\n\n", self.note));
         }
         out.push_str(&format!(
-            "{} of {} cells finished. Test RMSE of the incumbent (refitted on training and \
-             validation data), mean ± std over seeds; gain and Welch's p-value against {} \
-             (α = {}).\n\n",
-            self.cells_done,
-            self.cells_total,
-            self.baseline.as_deref().unwrap_or("no baseline"),
-            self.alpha
+            "{} of {} cells finished.\n\n",
+            self.cells_done, self.cells_total
         ));
-        out.push_str(
-            "| dataset | method | seeds | test RMSE | gain % | p | median best at 10 | failed |\n\
-             |---|---|---|---|---|---|---|---|\n",
-        );
-        for r in &self.rows {
-            let rmse = match (r.mean, r.std) {
-                (Some(m), Some(s)) => format!("{m:.4} ± {s:.4}"),
-                _ => "—".into(),
+        for metric in [Metric::TestRmse, Metric::TaskScore] {
+            let rows: Vec<&Row> = self.rows.iter().filter(|r| r.metric == metric).collect();
+            if rows.is_empty() {
+                continue;
+            }
+            let (what, baseline) = match metric {
+                Metric::TestRmse => (
+                    "Test RMSE of the incumbent (refitted on training and validation data)",
+                    &self.baseline,
+                ),
+                Metric::TaskScore => (
+                    "Tuned controllers (`kind = \"control\"`): the incumbent's task score on \
+                     the true dynamics (lower is better)",
+                    &self.control_baseline,
+                ),
             };
-            let p = match (r.p_value, r.significant) {
-                (Some(p), Some(true)) => format!("**{p:.3}**"),
-                (Some(p), _) => format!("{p:.3}"),
-                _ => "—".into(),
-            };
-            let failed = if r.failed.is_empty() {
-                String::new()
-            } else {
-                r.failed
+            out.push_str(&format!(
+                "{what}, mean ± std over seeds; gain and Welch's p-value against {} (α = {}).\n\n",
+                baseline.as_deref().unwrap_or("no baseline"),
+                self.alpha
+            ));
+            out.push_str(&format!(
+                "| dataset | method | seeds | {} | gain % | p | median best at 10 | failed |\n\
+                 |---|---|---|---|---|---|---|---|\n",
+                metric.label()
+            ));
+            for r in rows {
+                let value = match (r.mean, r.std) {
+                    (Some(m), Some(s)) => format!("{m:.4} ± {s:.4}"),
+                    _ => "—".into(),
+                };
+                let p = match (r.p_value, r.significant) {
+                    (Some(p), Some(true)) => format!("**{p:.3}**"),
+                    (Some(p), _) => format!("{p:.3}"),
+                    _ => "—".into(),
+                };
+                let failed = r
+                    .failed
                     .iter()
                     .map(|f| format!("seed {}: {}", f.seed, f.reason.replace('|', "/")))
                     .collect::<Vec<_>>()
-                    .join("; ")
-            };
-            out.push_str(&format!(
-                "| {} | {} | {} | {rmse} | {} | {p} | {} | {failed} |\n",
-                r.dataset,
-                r.method,
-                r.seeds.len(),
-                r.gain_percent.map_or("—".into(), |g| format!("{g:+.2}")),
-                num(r.median_at(10)),
-            ));
+                    .join("; ");
+                out.push_str(&format!(
+                    "| {} | {} | {} | {value} | {} | {p} | {} | {failed} |\n",
+                    r.dataset,
+                    r.method,
+                    r.seeds.len(),
+                    r.gain_percent.map_or("—".into(), |g| format!("{g:+.2}")),
+                    num(r.median_at(10)),
+                ));
+            }
+            out.push('\n');
         }
         if !self.control.is_empty() {
             out.push_str(
-                "\n## Control\n\nThe tuned model with the fixed controller, scored on the true \
+                "## Control\n\nThe tuned model with the fixed controller, scored on the true \
                  dynamics (lower is better), mean ± std over seeds.\n\n\
                  | dataset | benchmark | method | seeds | score | failed |\n|---|---|---|---|---|---|\n",
             );

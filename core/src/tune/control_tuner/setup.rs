@@ -184,6 +184,30 @@ pub fn split_data(data: &Dataset, mode: Mode, seed: u64) -> Result<(Vec<usize>, 
     Ok((surrogate, sysid))
 }
 
+/// The members of a warm-start file: a JSON array of configurations, or a portfolio.
+pub fn read_warm_start(path: &Path) -> Result<Vec<serde_json::Value>> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let json: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| Error::invalid(path.display().to_string(), "warm start", e.to_string()))?;
+    if let serde_json::Value::Array(members) = json {
+        return Ok(members);
+    }
+    let p = crate::portfolio::Portfolio::read(path)?;
+    p.members
+        .iter()
+        .enumerate()
+        .map(|(i, m)| {
+            m.config.clone().ok_or_else(|| {
+                Error::invalid(
+                    path.display().to_string(),
+                    format!("member {i} (`{}`)", m.name),
+                    "has no configuration",
+                )
+            })
+        })
+        .collect()
+}
+
 /// Checks that the data were recorded on the benchmark's system.
 pub fn check_system(
     data: &Dataset,
