@@ -208,7 +208,7 @@ fn submissions(run: &Path) -> Vec<Value> {
 
 #[test]
 fn lingering_tasks_take_new_units_through_their_inbox() {
-    let cluster = Cluster::start(17140);
+    let cluster = Cluster::start(17300);
     let tmp = tempfile::tempdir().unwrap();
     let train = data(tmp.path(), "train.npz", "pendulum-swingup", "8", "1");
     let run = tmp.path().join("run");
@@ -398,6 +398,9 @@ fn a_driver_killed_with_sigkill_resumes_with_nothing_lost_or_duplicated() {
         ids.keys().copied().collect::<Vec<_>>(),
         (0..16).collect::<Vec<_>>()
     );
+    // Units went to lingering tasks through their inboxes, so a resumed driver adopts those
+    // hand-offs too (recorded in the same ledger).
+    assert!(submissions(&run).iter().any(|s| s["inbox"] == true));
     // A unit is run once: every result file was written by one task.
     for record in &records[..before] {
         assert_eq!(record["status"], "success", "{record}");
@@ -739,7 +742,7 @@ fn sigterm_cancels_the_runs_jobs_and_the_run_resumes() {
 
 #[test]
 fn an_experiment_on_slurm_gives_the_local_cells() {
-    let cluster = Cluster::start(17160);
+    let cluster = Cluster::start(17320);
     let tmp = tempfile::tempdir().unwrap();
     data(tmp.path(), "pendulum.npz", "pendulum-swingup", "14", "4");
     let spec = tmp.path().join("spec.toml");
