@@ -44,13 +44,30 @@ def predict_overhead():
         u = rng.normal(size=(1000, 1))
         calls = 200 if cls == "MLP" else 2000
         buf = model.predict(x, u)
-        py = best_of(lambda: [model.predict(x, u) for _ in range(calls)]) / calls
-        py_out = best_of(lambda: [model.predict(x, u, out=buf) for _ in range(calls)]) / calls
-        rust = min(model._time_predict(x, u, calls) for _ in range(5))
-        rows.append({"class": cls, "config": model.config, "python_s": py,
-                     "python_out_s": py_out, "rust_s": rust,
-                     "overhead_percent": 100 * (py / rust - 1),
-                     "overhead_percent_with_out": 100 * (py_out / rust - 1)})
+
+        # Each result is dropped before the next call, as in a control loop (a list of 2,000
+        # results would time 784 MB of fresh pages, not the call).
+        def per_call(call):
+            t = time.perf_counter()
+            for _ in range(calls):
+                call()
+            return (time.perf_counter() - t) / calls
+
+        # This machine's speed drifts from second to second: the four are timed in turns,
+        # eleven rounds, and each ratio is the median over rounds of the same round's ratio.
+        rounds = []
+        for _ in range(11):
+            rust = model._time_predict(x, u, calls)
+            rounds.append((rust, per_call(lambda: model.predict(x, u)),
+                           per_call(lambda: model.predict(x, u, out=buf)),
+                           per_call(lambda: model.predict(x, u, check_finite=False))))
+        rust = float(np.median([r[0] for r in rounds]))
+        ratio = lambda k: float(np.median([r[k] / r[0] for r in rounds]))
+        rows.append({"class": cls, "config": model.config, "rust_s": rust,
+                     "python_s": float(np.median([r[1] for r in rounds])),
+                     "overhead_percent": 100 * (ratio(1) - 1),
+                     "overhead_percent_with_out": 100 * (ratio(2) - 1),
+                     "overhead_percent_unchecked": 100 * (ratio(3) - 1)})
     return rows
 
 

@@ -625,14 +625,18 @@ impl PyModel {
     /// One step from each row: model states (rows × state_dim, or rows × n for a model
     /// without history) and controls (rows × m) → next model states.
     /// `out`, a C-contiguous float64 array of rows × state_dim, receives the result instead of
-    /// a new array (as NumPy's `out=`): no allocation per call.
-    #[pyo3(signature = (states, controls, out=None))]
+    /// a new array (as NumPy's `out=`): no allocation per call. `check_finite=False` skips the
+    /// check that C-contiguous float64 inputs hold no NaN or infinity (as SciPy's
+    /// `check_finite`): one pass over the inputs, most of the call's overhead on a model as
+    /// quick as ARX; a NaN then gives whatever the model makes of it.
+    #[pyo3(signature = (states, controls, out=None, check_finite=true))]
     fn predict<'py>(
         &self,
         py: Python<'py>,
         states: &Bound<'py, PyAny>,
         controls: &Bound<'py, PyAny>,
         out: Option<Bound<'py, PyArray2<f64>>>,
+        check_finite: bool,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let (d, m) = (self.model.state_dim(), self.model.system().m());
         // C-contiguous float64 arrays of the right shapes pass without a copy: the model reads
@@ -650,7 +654,7 @@ impl PyModel {
             let rows = x.shape()[0];
             let shaped = x.shape()[1] == d && u.shape() == [rows, m];
             if let (true, Ok(xs), Ok(us)) = (shaped, xr.as_slice(), ur.as_slice()) {
-                if xs.iter().chain(us).all(|v| v.is_finite()) {
+                if !check_finite || (all_finite(xs) && all_finite(us)) {
                     let out = match out {
                         Some(out) if out.shape() == [rows, d] => out,
                         Some(out) => {
@@ -659,7 +663,10 @@ impl PyModel {
                                 out.shape()
                             )))
                         }
-                        None => PyArray2::<f64>::zeros(py, [rows, d], false),
+                        // Uninitialised (malloc, not calloc's fresh zero pages): every
+                        // element is written below before the array is returned.
+                        // SAFETY: `predict_batch` writes all rows × d values.
+                        None => unsafe { PyArray2::<f64>::new(py, [rows, d], false) },
                     };
                     let mut written = out
                         .try_readwrite()
@@ -1185,6 +1192,38 @@ fn array_arg(
         .as_slice()?
         .to_vec();
     finite(name, values, shape)
+}
+
+/// Whether every value is finite. `v - v` is 0 for a finite value and NaN otherwise, summed in
+/// independent lanes that the compiler vectorises (`all` would stop it); with AVX2 where the
+/// CPU has it, since on a model as quick as ARX this check is most of a call's overhead.
+fn all_finite(values: &[f64]) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2.
+        return unsafe { all_finite_avx2(values) };
+    }
+    all_finite_lanes(values)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn all_finite_avx2(values: &[f64]) -> bool {
+    all_finite_lanes(values)
+}
+
+#[inline(always)]
+#[allow(clippy::eq_op)] // `v - v` on purpose: 0 when finite, NaN otherwise.
+fn all_finite_lanes(values: &[f64]) -> bool {
+    let mut lanes = [0.0f64; 16];
+    let chunks = values.chunks_exact(16);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for (lane, v) in lanes.iter_mut().zip(c) {
+            *lane += v - v;
+        }
+    }
+    lanes.iter().all(|&l| l == 0.0) && rest.iter().all(|v| v.is_finite())
 }
 
 /// The values and shape of an array argument, or a `DataError` at its first non-finite value.

@@ -164,6 +164,28 @@ def test_model_predict_writes_into_out(arx_run, cartpole):
         model.predict(z, controls, out=np.zeros((1, model.state_dim)))
 
 
+def test_model_predict_refuses_non_finite_inputs_unless_told(arx_run):
+    model = arx_run.model
+    rng = np.random.default_rng(3)
+    # Long enough for the vectorised check's lanes and its remainder (1,000 × d is no
+    # multiple of 16 for every d).
+    z = rng.normal(size=(1000, model.state_dim))
+    u = rng.normal(size=(1000, 1))
+    for bad in (np.nan, np.inf, -np.inf):
+        for where in ((0, 0), (999, model.state_dim - 1), (517, 3)):
+            zz = z.copy()
+            zz[where] = bad
+            with pytest.raises(mpcfolio.DataError, match="states"):
+                model.predict(zz, u)
+            out = model.predict(zz, u, check_finite=False)  # no check: the model's answer
+            assert out.shape == (1000, model.state_dim)
+        uu = u.copy()
+        uu[999, 0] = bad
+        with pytest.raises(mpcfolio.DataError, match="controls"):
+            model.predict(z, uu)
+    np.testing.assert_array_equal(model.predict(z, u, check_finite=False), model.predict(z, u))
+
+
 def test_model_predict_refuses_a_wrong_shape(arx_run):
     model = arx_run.model
     with pytest.raises(mpcfolio.DataError, match=r"expected \(rows, \d+\) \(this ARX model's state"):
