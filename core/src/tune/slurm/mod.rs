@@ -17,10 +17,13 @@
 
 pub mod commands;
 pub mod files;
+mod inbox;
+mod probe;
 pub mod task;
 
 use self::commands::{FinalState, TaskState};
 use self::files::{unix_now, JobDir};
+use self::probe::Probe;
 use crate::bo::optimizer::Status;
 use crate::fsutil::write_atomic_bytes;
 use crate::stats::try_median as median;
@@ -151,15 +154,6 @@ pub struct SlurmExecutor {
     /// Whether the probe was sent: with the first unit, so that a driver refused by the run's
     /// lock has sent nothing.
     probe_sent: bool,
-}
-
-struct Probe {
-    job: u64,
-    nonce: String,
-    input: PathBuf,
-    output: PathBuf,
-    started: Instant,
-    gone: Option<Instant>,
 }
 
 /// Is this a state in which a task may still write results?
@@ -362,102 +356,6 @@ impl SlurmExecutor {
             .len()
             .div_ceil(self.settings.jobs.max(1))
             .clamp(1, self.batch())
-    }
-
-    fn lingers(&self) -> bool {
-        !self.settings.linger.is_zero()
-    }
-
-    /// Hands queued units to the tasks waiting in their inboxes, shared as `flush` shares them
-    /// among new tasks, each only as many as its time limit still allows.
-    fn send_to_idle(&mut self) -> Result<()> {
-        if self.queued.is_empty() || !self.tasks.values().any(Task::idle) {
-            return Ok(());
-        }
-        if self
-            .tasks
-            .values()
-            .any(|t| t.idle() && t.time_left.is_none())
-        {
-            // It ran and finished before `squeue` saw it run: ask now, not a round trip later.
-            self.last_squeue = Some(Instant::now());
-            self.check_tasks()?;
-        }
-        let mut idle: Vec<String> = self
-            .tasks
-            .iter()
-            .filter(|(_, t)| t.idle())
-            .map(|(id, _)| id.clone())
-            .collect();
-        idle.sort();
-        let per_task = self.per_task();
-        let timeout = self.settings.timeout.as_secs_f64();
-        for id in idle {
-            if self.queued.is_empty() {
-                break;
-            }
-            let Some(task) = self.tasks.get(&id) else {
-                continue;
-            };
-            let left = task
-                .time_left
-                .map_or(0.0, |(left, seen)| left - seen.elapsed().as_secs_f64());
-            let room = (left - self.settings.linger.as_secs_f64() - LINGER_MARGIN_S) / timeout;
-            let n = per_task
-                .min(self.queued.len())
-                .min(room.max(0.0).floor() as usize);
-            if n == 0 {
-                // Too close to its time limit, or its time is unknown: let it go.
-                self.close_idle(&id);
-                continue;
-            }
-            let units: Vec<Unit> = self.queued.drain(..n).collect();
-            let seq = self.seq;
-            let dir = task::inbox_dir(&self.slurm_dir, &id);
-            let list = dir.join(format!("{seq}.list"));
-            let text: String = units
-                .iter()
-                .map(|u| format!("{}\n", self.files.job_path(&u.key).display()))
-                .collect();
-            if !drop_into_inbox(&dir, &list, &text) {
-                // It closed its inbox meanwhile: it is ending, and the units go elsewhere.
-                for u in units.into_iter().rev() {
-                    self.queued.push_front(u);
-                }
-                self.tasks.remove(&id);
-                continue;
-            }
-            self.seq += 1;
-            let submitted = unix_now();
-            let (array_job, index) = (task.array_job, task.index);
-            let mut tasks = vec![Vec::new(); index];
-            tasks.push(units.iter().map(|u| u.key.clone()).collect());
-            self.ledger.append(&Submission {
-                seq,
-                array_job,
-                list,
-                tasks,
-                submitted_unix: submitted,
-                inbox: true,
-                linger: true,
-            })?;
-            let task = self.tasks.get_mut(&id).expect("looked up above");
-            for (k, mut u) in units.into_iter().enumerate() {
-                u.submitted_unix = submitted;
-                u.via_inbox = true;
-                u.first_in_list = k == 0;
-                task.keys.push(u.key.clone());
-                self.in_flight.insert(u.key.clone(), (u, id.clone()));
-            }
-        }
-        Ok(())
-    }
-
-    /// Tells an idle task to end (it may already have), and frees its slot.
-    fn close_idle(&mut self, id: &str) {
-        let dir = task::inbox_dir(&self.slurm_dir, id);
-        let _ = std::fs::rename(&dir, task::closed_inbox(&dir));
-        self.tasks.remove(id);
     }
 
     /// A finished unit's result, if its file is there.
@@ -691,101 +589,6 @@ impl SlurmExecutor {
         Ok(())
     }
 
-    /// Sends one probe task that must write a file the driver then reads: proof that the
-    /// nodes run this binary and share the run directory. It runs beside the first units;
-    /// `check_probe` settles it.
-    fn submit_probe(&mut self) -> Result<()> {
-        let dir = self.slurm_dir.join("probe");
-        std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
-        let nonce = format!("{:016x}", rand::random::<u64>());
-        let input = dir.join(format!("{nonce}.in"));
-        let output = dir.join(format!("{nonce}.out"));
-        write_atomic_bytes(&input, nonce.as_bytes())?;
-        let mut args = vec![
-            "--parsable".to_string(),
-            format!("--job-name={}", self.name),
-            format!("--output={}", dir.join("%j.log").display()),
-            format!("--chdir={}", self.settings.workdir.display()),
-            "--time=2".into(),
-            "--export=ALL".into(),
-        ];
-        args.extend(self.settings.slurm_args.iter().cloned());
-        args.push(format!(
-            "--wrap={} worker --probe {}",
-            self.settings.command_line(),
-            shell_quote(&input.display().to_string())
-        ));
-        let job = commands::sbatch(&args)?;
-        self.probe = Some(Probe {
-            job,
-            nonce,
-            input,
-            output,
-            started: Instant::now(),
-            gone: None,
-        });
-        Ok(())
-    }
-
-    /// Settles the probe when its file is there (or any unit's result is: that proves the same),
-    /// or fails the run when the probe job ended without it. `live`: this poll's `squeue`.
-    fn check_probe(&mut self, live: Option<&HashMap<String, TaskState>>) -> Result<()> {
-        let Some(probe) = &mut self.probe else {
-            return Ok(());
-        };
-        if std::fs::read_to_string(&probe.output).is_ok_and(|t| t.starts_with(&probe.nonce)) {
-            let _ = std::fs::remove_file(&probe.input);
-            let _ = std::fs::remove_file(&probe.output);
-            self.probe = None;
-            return Ok(());
-        }
-        let Some(live) = live else {
-            return Ok(());
-        };
-        let job = probe.job;
-        if live
-            .get(&job.to_string())
-            .is_some_and(|t| is_active(&t.state))
-        {
-            probe.gone = None;
-            if probe.started.elapsed() > Duration::from_secs(600) {
-                self.cancel_all()?;
-                commands::scancel(&[job.to_string()])?;
-                return Err(Error::invalid(
-                    "--executor slurm",
-                    "probe",
-                    format!(
-                        "the probe job {job} did not run within 10 minutes; is the partition \
-                         busy? (its state: {:?})",
-                        live.get(&job.to_string())
-                    ),
-                ));
-            }
-            return Ok(());
-        }
-        let since = *probe.gone.get_or_insert_with(Instant::now);
-        if since.elapsed().as_secs_f64() <= GRACE_S {
-            return Ok(());
-        }
-        let output = probe.output.clone();
-        self.cancel_all()?;
-        let state = commands::final_state(job, 0)
-            .or_else(|| commands::final_state_plain(job))
-            .map_or("unknown".to_string(), |s| {
-                format!("{} on {} (exit code {})", s.state, s.node, s.exit_code)
-            });
-        Err(Error::invalid(
-            self.settings.run_dir.display().to_string(),
-            "shared file system",
-            format!(
-                "the run directory is not visible to Slurm tasks: probe job {job} ended {state} \
-                 and was to write {}, which this host cannot read; put the run directory on a \
-                 file system the nodes share",
-                output.display()
-            ),
-        ))
-    }
-
     fn check_interrupted(&mut self) -> Result<()> {
         let signal = self.settings.interrupted.load(Ordering::SeqCst);
         if signal == 0 {
@@ -966,36 +769,6 @@ fn write_task_script(slurm_dir: &Path, command: &str, linger: Duration) -> Resul
     Ok(())
 }
 
-/// Writes a list into an inbox by rename, so the task reads it whole; `false` when the inbox
-/// is closed (the task renamed it away, so neither the file nor the rename can land there).
-fn drop_into_inbox(dir: &Path, list: &Path, text: &str) -> bool {
-    let part = dir.join(".part");
-    std::fs::write(&part, text).is_ok() && std::fs::rename(&part, list).is_ok()
-}
-
 fn shell_quote(text: &str) -> String {
     format!("'{}'", text.replace('\'', r"'\''"))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_closed_inbox_refuses_lists_and_keeps_what_reached_it() {
-        let tmp = tempfile::tempdir().unwrap();
-        let dir = task::inbox_dir(tmp.path(), "7_0");
-        std::fs::create_dir_all(&dir).unwrap();
-        assert!(drop_into_inbox(&dir, &dir.join("3.list"), "a.job.json\n"));
-        // The task gives up and closes: the list sent before is in the closed inbox, and a
-        // later one cannot land anywhere the task would miss it.
-        let closed = task::closed_inbox(&dir);
-        std::fs::rename(&dir, &closed).unwrap();
-        assert_eq!(
-            std::fs::read_to_string(closed.join("3.list")).unwrap(),
-            "a.job.json\n"
-        );
-        assert!(!drop_into_inbox(&dir, &dir.join("4.list"), "b.job.json\n"));
-        assert!(!dir.exists() && !closed.join("4.list").exists());
-    }
 }
