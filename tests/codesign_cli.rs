@@ -136,8 +136,14 @@ fn a_nested_run_writes_its_outputs_and_resumes_after_kills() {
         assert!(dir.join("robot.urdf").exists());
         assert!(dir.join("inner/controller.json").exists());
     }
-    // Designs after the first start from the nearest designs' incumbents.
-    assert_eq!(after[1]["warm_started_from"], serde_json::json!([0]));
+    // Designs after the first start from the nearest designs' incumbents, unless those
+    // achieved nothing (the task's worst score: 200 steps of 0.05 s outside the goal set).
+    let expected = if after[0]["score"].as_f64().unwrap() < 10.0 {
+        serde_json::json!([0])
+    } else {
+        serde_json::json!([])
+    };
+    assert_eq!(after[1]["warm_started_from"], expected, "{}", after[0]);
     for f in [
         "best.urdf",
         "best.json",

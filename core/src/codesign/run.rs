@@ -460,16 +460,21 @@ fn unit_point(spec: &CodesignSpec, config: &Configuration) -> Vec<f64> {
 }
 
 /// The incumbent controller configurations of the `k` evaluated designs nearest to `config`.
+/// A design whose incumbent scored the task's worst (`worst`: never in the goal set) gives
+/// none: its controller achieved nothing, and starting from it would only spend the new
+/// design's budget on a known failure instead of its initial design.
 fn neighbours_warm_start(
     root: &Path,
     spec: &CodesignSpec,
     config: &Configuration,
     done: &[DesignRecord],
+    worst: Option<f64>,
 ) -> (Vec<serde_json::Value>, Vec<u64>) {
     let here = unit_point(spec, config);
     let mut near: Vec<(f64, &DesignRecord)> = done
         .iter()
         .filter(|d| d.status == DesignStatus::Success)
+        .filter(|d| d.score.is_some_and(|s| worst.is_none_or(|w| s < w)))
         .map(|d| {
             let there = unit_point(spec, &d.config);
             let dist: f64 = here.iter().zip(&there).map(|(a, b)| (a - b).powi(2)).sum();
@@ -582,7 +587,9 @@ fn evaluate_design(
     )));
     let benchmark = design_benchmark_name(designer.robot(), &realised.file);
     let (warm, from) = if spec.warm_start {
-        neighbours_warm_start(root, spec, &trial.config, done)
+        let bench = registry.benchmark(&benchmark)?;
+        let worst = bench.task().worst_score(bench.simulator()?.system().dt);
+        neighbours_warm_start(root, spec, &trial.config, done, worst)
     } else {
         (Vec::new(), Vec::new())
     };

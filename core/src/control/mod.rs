@@ -162,6 +162,16 @@ impl Task {
         Some(dt * (total + last * (self.steps - visited) as f64))
     }
 
+    /// The score of an episode never in the goal set (every step outside it): what a
+    /// controller that achieved nothing scores. None for reward-scored tasks.
+    pub fn worst_score(&self, dt: f64) -> Option<f64> {
+        match self.score {
+            TaskScore::ThresholdSeconds { .. } => Some(seconds(self.steps, dt)),
+            TaskScore::StepsOutsideBox { .. } => Some(self.steps as f64),
+            TaskScore::RewardSum { .. } => None,
+        }
+    }
+
     /// Whether the task has a goal set for [`Task::progress`] to measure against.
     pub fn has_goal(&self) -> bool {
         !matches!(self.score, TaskScore::RewardSum { .. })
@@ -212,6 +222,30 @@ mod tests {
         // Outside, inside, outside (second dim), then a fourth row beyond `steps`.
         let states = [3.1, 0.0, 0.1, -0.1, 0.0, 0.3, 9.0, 9.0];
         assert!((task.score_states(&states, 2, 0.05).unwrap() - 0.1).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_worst_score_is_every_step_outside() {
+        let mut task = Task {
+            initial_state: vec![3.0, 0.0],
+            steps: 200,
+            score: TaskScore::ThresholdSeconds {
+                dims: vec![0],
+                goal: vec![0.0],
+                threshold: 0.2,
+            },
+        };
+        // An episode that never enters the goal set scores exactly the worst.
+        let far: Vec<f64> = [3.0, 0.0].repeat(200);
+        assert_eq!(task.score_states(&far, 2, 0.05), Some(10.0));
+        assert_eq!(task.worst_score(0.05), Some(10.0));
+        task.score = TaskScore::StepsOutsideBox {
+            lower: vec![-1.0, -1.0],
+            upper: vec![1.0, 1.0],
+        };
+        assert_eq!(task.score_states(&far, 2, 0.05), task.worst_score(0.05));
+        task.score = TaskScore::RewardSum { offset: 200.0 };
+        assert_eq!(task.worst_score(0.05), None);
     }
 
     struct Progress;
