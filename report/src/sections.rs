@@ -523,12 +523,14 @@ pub fn experiment(dir: &Path) -> Result<String> {
             let mut c = Chart::new(d.name(), "trial", curve_label);
             // The y axis from the third trial on: a first trial far above the rest (a
             // diverging model) would flatten every curve.
-            let after_start = here
-                .iter()
-                .flat_map(|r| r.curves.iter().flat_map(|c| c.iter().skip(2).flatten()))
-                .fold(f64::NEG_INFINITY, |a, &b| a.max(b));
-            if metric == Metric::TestRmse && after_start.is_finite() && after_start > 0.0 {
-                c = c.clip_y(after_start * 1.25);
+            if metric == Metric::TestRmse {
+                let after_start = here
+                    .iter()
+                    .flat_map(|r| r.curves.iter().flat_map(|c| c.iter().skip(2).flatten()))
+                    .fold(f64::NEG_INFINITY, |a, &b| a.max(b));
+                if after_start.is_finite() && after_start > 0.0 {
+                    c = c.clip_y(after_start * 1.25);
+                }
             }
             for row in here {
                 // A method keeps its colour on every dataset.

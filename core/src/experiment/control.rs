@@ -2,7 +2,7 @@
 //! incumbent scored on the true dynamics) and the control tables (a cell's tuned model driving
 //! a fixed controller).
 
-use super::run::{CellResult, CellStatus, ControlResult, DatasetInfo, Event};
+use super::run::{failed_cell, CellResult, CellStatus, ControlResult, DatasetInfo, Event};
 use super::spec::{CellKey, ControlTable, ExperimentSpec, Method, MethodKind};
 use crate::bo::optimizer::Status;
 use crate::control::controller_file::{ControllerFile, ModelSource};
@@ -15,7 +15,6 @@ use crate::tune::control_tuner::{
     ControlTuningSpec, Event as ControlEvent, Init, Mode, Transformers, DEFAULT_PROGRESS_WEIGHT,
 };
 use crate::tune::model_tuner::select_classes;
-use crate::tune::store::read_records;
 use crate::tune::worker::Executor;
 use crate::{Error, Result};
 use std::path::{Path, PathBuf};
@@ -169,15 +168,8 @@ pub(super) fn run_control_cell(
         Ok(s) => s,
         Err(e @ Error::Interrupted { .. }) => return Err(e),
         Err(e) => {
-            let trials: Vec<ControlTrialRecord> = read_records(&run_dir.join("trials.jsonl"))?;
-            result.status = CellStatus::Failed;
             result.reason = e.to_string();
-            result.trials = trials.len();
-            result.failed_trials = trials
-                .iter()
-                .filter(|t| t.status != Status::Success)
-                .count();
-            return Ok(result);
+            return failed_cell::<ControlTrialRecord>(result, &run_dir);
         }
     };
     // The incumbent after each trial (BO's objective picks it) and its true score.

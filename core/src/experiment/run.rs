@@ -20,7 +20,7 @@ use crate::portfolio::warm_start::{warm_start, PortfolioSource};
 use crate::portfolio::Portfolio;
 use crate::space::Configuration;
 use crate::tune::autoselect::autoselect_space;
-use crate::tune::bo_run::{best_so_far, read_json, write_json};
+use crate::tune::bo_run::{best_so_far, read_json, write_json, LoggedTrial};
 use crate::tune::evaluate::{rmse, Protocol};
 use crate::tune::model_tuner::{load_model, select_classes, tune_models, ModelTuningSpec};
 use crate::tune::store::{read_records, DirLock};
@@ -94,6 +94,22 @@ pub struct CellResult {
     pub failed_trials: usize,
     /// Summed trial wall time.
     pub trial_seconds: f64,
+}
+
+/// A cell whose tuning failed, with the counts of the trials that finished: they stay in the
+/// run directory, and the cell records why.
+pub(super) fn failed_cell<R: LoggedTrial>(
+    mut result: CellResult,
+    run_dir: &Path,
+) -> Result<CellResult> {
+    let trials: Vec<R> = read_records(&run_dir.join("trials.jsonl"))?;
+    result.status = CellStatus::Failed;
+    result.trials = trials.len();
+    result.failed_trials = trials
+        .iter()
+        .filter(|t| t.status() != Status::Success)
+        .count();
+    Ok(result)
 }
 
 impl CellResult {
@@ -717,16 +733,10 @@ fn run_cell(
         Ok(s) => s,
         Err(e @ Error::Interrupted { .. }) => return Err(e),
         Err(e) => {
-            // Whatever trials finished stay in the run directory; the cell records why.
-            let mut result = failed(e.to_string());
-            let trials: Vec<crate::tune::model_tuner::TrialRecord> =
-                read_records(&run_dir.join("trials.jsonl"))?;
-            result.trials = trials.len();
-            result.failed_trials = trials
-                .iter()
-                .filter(|t| t.status != Status::Success)
-                .count();
-            return Ok(result);
+            return failed_cell::<crate::tune::model_tuner::TrialRecord>(
+                failed(e.to_string()),
+                &run_dir,
+            )
         }
     };
     let curve = best_so_far(summary.trials.iter().map(|t| t.score));

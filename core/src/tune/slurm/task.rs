@@ -110,10 +110,7 @@ pub fn run_task(
             match lists_in(&inbox.dir) {
                 Ok(lists) if !lists.is_empty() => {
                     for list in lists {
-                        for path in read_list(&list)? {
-                            runner.run(&path)?;
-                        }
-                        std::fs::remove_file(&list).map_err(|e| Error::io(&list, e))?;
+                        run_list(&list, &mut runner)?;
                     }
                     idle_since = Instant::now();
                 }
@@ -146,12 +143,17 @@ fn close_and_drain(dir: &Path, runner: &mut TaskRunner) -> Result<()> {
         Err(e) => return Err(Error::io(dir, e)),
     }
     for list in lists_in(&closed).unwrap_or_default() {
-        for path in read_list(&list)? {
-            runner.run(&path)?;
-        }
-        let _ = std::fs::remove_file(&list);
+        run_list(&list, runner)?;
     }
     Ok(())
+}
+
+/// Runs the units of one inbox list, then removes it.
+fn run_list(list: &Path, runner: &mut TaskRunner) -> Result<()> {
+    for path in read_list(list)? {
+        runner.run(&path)?;
+    }
+    std::fs::remove_file(list).map_err(|e| Error::io(list, e))
 }
 
 /// One task's units, each in a worker process of its own time limit (one pool per limit).
