@@ -32,6 +32,10 @@ pub enum MetaCommand {
         #[arg(long, default_value_t = 2)]
         jobs: usize,
     },
+    /// Build a control portfolio: tune each benchmark's controller (planned with its simulator)
+    /// per seed, score every normalised candidate on every benchmark, and build the greedy
+    /// order, once over all and once without each robot family. Resumable at any point.
+    Control(ControlArgs),
     /// Leave one dataset out: rebuild the portfolio without its row and its own candidate and
     /// report its normalised loss at sizes 1 to --max-size.
     Evaluate {
@@ -78,6 +82,50 @@ pub struct InitArgs {
 }
 
 #[derive(Args, Debug)]
+pub struct ControlArgs {
+    /// The benchmarks: the matrix's rows, each tuned for candidates.
+    #[arg(long, value_delimiter = ',', required = true)]
+    benchmarks: Vec<String>,
+    /// The robot families' base benchmarks, for the leave-one-out orders (default: every
+    /// benchmark that is not a variant of another listed one).
+    #[arg(long, value_delimiter = ',')]
+    families: Vec<String>,
+    #[arg(long)]
+    out: PathBuf,
+    /// Seeds of each benchmark's candidate tuning.
+    #[arg(long, value_delimiter = ',', default_value = "0,1")]
+    seeds: Vec<u64>,
+    /// Trials of each candidate tuning.
+    #[arg(long, default_value_t = 30)]
+    iters: usize,
+    #[arg(long, value_delimiter = ',', default_value = "iLQR")]
+    optimizers: Vec<String>,
+    /// λ of the objective score + λ·progress, for candidates and cells.
+    #[arg(long = "progress-weight", default_value_t = 0.1)]
+    progress_weight: f64,
+    /// The planner's simulator steps per time step (default: the benchmark's own).
+    #[arg(long = "plan-substeps")]
+    plan_substeps: Option<usize>,
+    /// The greedy portfolio's size.
+    #[arg(long, default_value_t = 8)]
+    size: usize,
+    /// Each benchmark's data (for normalisation): trajectories, steps and seed.
+    #[arg(long = "data-trajs", default_value_t = 20)]
+    data_trajs: usize,
+    #[arg(long = "data-steps", default_value_t = 200)]
+    data_steps: usize,
+    #[arg(long = "data-seed", default_value_t = 100)]
+    data_seed: u64,
+    #[arg(long, default_value_t = 2)]
+    jobs: usize,
+    /// Seconds a trial may take.
+    #[arg(long, default_value_t = 600.0)]
+    timeout: f64,
+    #[command(flatten)]
+    executor: crate::cli::executor::ExecutorArgs,
+}
+
+#[derive(Args, Debug)]
 pub struct RunArgs {
     meta: PathBuf,
     /// Parallel evaluations (worker processes, or Slurm tasks in flight).
@@ -91,6 +139,7 @@ pub fn run(cmd: MetaCommand) -> Result<()> {
     match cmd {
         MetaCommand::Init(a) => init(a),
         MetaCommand::Run(a) => run_command(a),
+        MetaCommand::Control(a) => control(a),
         MetaCommand::Status { meta, jobs } => show_status(&meta, jobs),
         MetaCommand::Evaluate {
             meta,
@@ -410,5 +459,82 @@ fn evaluate(meta: &Path, max_size: usize, json: bool) -> Result<()> {
         );
     }
     println!("written to {}", meta.join("loo.json").display());
+    Ok(())
+}
+
+fn control(a: ControlArgs) -> Result<()> {
+    use mpcfolio_benchmarks::generate::{generate, GenerateSpec, OnUnstable};
+    use mpcfolio_core::meta::control::{run_control_meta, ControlMetaPlan, CONTROL_PLAN_FORMAT};
+    let registry = crate::wiring::registry()?;
+    for b in &a.benchmarks {
+        registry
+            .benchmark(b)
+            .map_err(|e| e.context_as("benchmark", "--benchmarks"))?;
+    }
+    let families = if a.families.is_empty() {
+        a.benchmarks
+            .iter()
+            .filter(|b| {
+                !a.benchmarks
+                    .iter()
+                    .any(|o| o != *b && b.starts_with(&format!("{o}-")))
+            })
+            .cloned()
+            .collect()
+    } else {
+        a.families.clone()
+    };
+    let plan = ControlMetaPlan {
+        format: CONTROL_PLAN_FORMAT.into(),
+        benchmarks: a.benchmarks.clone(),
+        families,
+        seeds: a.seeds.clone(),
+        iterations: a.iters,
+        optimizers: a.optimizers.clone(),
+        progress_weight: a.progress_weight,
+        plan_substeps: a.plan_substeps,
+        size: a.size,
+        data: (a.data_trajs, a.data_steps, a.data_seed),
+    };
+    plan.write_or_check(&a.out)?;
+    let dir = a.out.join("data");
+    std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+    let mut data = std::collections::BTreeMap::new();
+    for b in &a.benchmarks {
+        let path = dir.join(format!("{b}.npz"));
+        if !path.exists() {
+            eprintln!("data: {} × {} steps of {b}", a.data_trajs, a.data_steps);
+            let spec = GenerateSpec {
+                trajectories: a.data_trajs,
+                steps: a.data_steps,
+                seed: a.data_seed,
+                input: Default::default(),
+                on_unstable: OnUnstable::Drop,
+            };
+            spec.validate()?;
+            let generated = generate(registry.benchmark(b)?.as_ref(), &spec, &|| {})?;
+            mpcfolio_core::data::write_npz(&generated.dataset, &path)?;
+        }
+        data.insert(b.clone(), mpcfolio_core::data::read_npz(&path)?);
+    }
+    let mut pool = crate::cli::executor::executor(&a.out, a.jobs, a.timeout, &a.executor)?;
+    let started = std::time::Instant::now();
+    let portfolio = run_control_meta(&a.out, &plan, &data, &registry, &mut *pool, &mut |event| {
+        if let mpcfolio_core::tune::control_tuner::Event::Stage(line) = event {
+            eprintln!("{line}");
+        }
+    })?;
+    println!(
+        "control portfolio: {} candidates, order {} ({:.0} s); {}",
+        portfolio.members.len(),
+        portfolio.order.join(", "),
+        started.elapsed().as_secs_f64(),
+        a.out
+            .join(mpcfolio_core::meta::control::CONTROL_PORTFOLIO_FILE)
+            .display()
+    );
+    for (f, order) in &portfolio.held_out {
+        println!("  without {f}: {}", order.join(", "));
+    }
     Ok(())
 }

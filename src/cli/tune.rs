@@ -9,6 +9,7 @@ use mpcfolio_core::data::read_npz;
 use mpcfolio_core::portfolio::warm_start::{portfolio_members, warm_start, PortfolioSource};
 use mpcfolio_core::portfolio::Portfolio;
 use mpcfolio_core::tune::autoselect::autoselect_space;
+use mpcfolio_core::tune::control_tuner::portfolio::{resolve_warm_start, WarmStartSource};
 use mpcfolio_core::tune::control_tuner::{
     check_system, select_optimizers, tune_control, ControlTuningSpec, Event, GoalRange, Init, Mode,
     Transformers,
@@ -174,12 +175,22 @@ pub struct ControlArgs {
     /// Round every control to an integer (the Rounded wrapper).
     #[arg(long)]
     round_controls: bool,
-    /// Warm start: a JSON array of (partial) joint configurations, or a portfolio file whose
-    /// members are; they are evaluated first, in order, instead of the --init design. A member
-    /// may give only some hyperparameters (e.g. cost weights and the optimizer): the rest take
-    /// their defaults.
+    /// The controller's warm start, evaluated first, in order, instead of the --init design:
+    /// `default` (the shipped control portfolio, built on pendulum, double integrator, acrobot
+    /// and reacher, never on the run's own benchmark), `none` (the --init design alone: the
+    /// reference's protocol), or a file: a control portfolio (`meta control`), a JSON array of
+    /// (partial) joint configurations, or a portfolio file whose members are. A member that
+    /// gives no model plans with the tuned surrogate's configuration; other missing
+    /// hyperparameters take their defaults.
+    #[arg(long, default_value = "default")]
+    warm_start: String,
+    /// How many control portfolio members to start from.
+    #[arg(long = "warm-start-size", default_value_t = 8)]
+    warm_start_size: usize,
+    /// Refuse a control portfolio member that does not map onto this robot, instead of
+    /// skipping it with a warning.
     #[arg(long)]
-    warm_start: Option<PathBuf>,
+    strict: bool,
     /// The model portfolio: `default` (shipped in this binary), a portfolio file, or `none`.
     /// Its first --portfolio-size members start the surrogate's model tuning and give the
     /// models of the controller's initial design (unless --warm-start gives that design).
@@ -318,6 +329,28 @@ fn tune_control_command(a: ControlArgs) -> Result<()> {
         a.portfolio_size,
         &data.content_hash(),
     )?;
+    let control_start = resolve_warm_start(
+        &WarmStartSource::parse(&a.warm_start),
+        bench.name(),
+        &registry,
+        &data,
+        &a.optimizers,
+        a.warm_start_size,
+        a.strict,
+    )?;
+    if !control_start.names.is_empty() {
+        notes.push(format!(
+            "warm start: {} ({})",
+            control_start.names.join(", "),
+            a.warm_start
+        ));
+    }
+    notes.extend(
+        control_start
+            .notes
+            .iter()
+            .map(|n| format!("warm start: {n}")),
+    );
     let spec = ControlTuningSpec {
         benchmark: bench.name().to_string(),
         mode,
@@ -356,9 +389,11 @@ fn tune_control_command(a: ControlArgs) -> Result<()> {
                 .collect(),
             round: a.round_controls,
         },
-        warm_start: match &a.warm_start {
-            Some(path) => mpcfolio_core::tune::control_tuner::read_warm_start(path)?,
-            None => Vec::new(),
+        warm_start: control_start.members,
+        warm_start_source: match WarmStartSource::parse(&a.warm_start) {
+            WarmStartSource::File(path) => path.display().to_string(),
+            WarmStartSource::Default => "the shipped control portfolio".into(),
+            WarmStartSource::None => String::new(),
         },
         model_portfolio: portfolio
             .map(|p| p.members.into_iter().map(|(_, c)| c).collect())

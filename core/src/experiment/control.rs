@@ -61,6 +61,11 @@ pub(super) fn control_spec(
             Some(path) => read_warm_start(path)?,
             None => Vec::new(),
         },
+        warm_start_source: method
+            .warm_start
+            .as_ref()
+            .map(|p| p.display().to_string())
+            .unwrap_or_default(),
         model_portfolio,
         progress_weight: method
             .progress_weight

@@ -3,6 +3,7 @@
 //! and build greedy portfolios; `meta evaluate` checks how they generalise by leaving one
 //! dataset out. Everything in a META directory is small text, resumable unit by unit.
 
+pub mod control;
 pub mod loo;
 pub mod pipeline;
 pub mod plan;

@@ -505,6 +505,7 @@ fn spec(iterations: usize) -> ControlTuningSpec {
         seed: 3,
         transformers: Default::default(),
         warm_start: Vec::new(),
+        warm_start_source: String::new(),
         model_portfolio: Vec::new(),
         progress_weight: 0.0,
         surrogate_horizon: 1,

@@ -39,9 +39,14 @@ pub fn tune_control(
             &spec.transformers,
             &task_goal(&bench.task(), system.n()),
         )?;
+        let context = if spec.warm_start_source.is_empty() {
+            CONTEXT
+        } else {
+            &spec.warm_start_source
+        };
         for (i, m) in spec.warm_start.iter().enumerate() {
             complete_member(&space, m).map_err(|e| {
-                Error::invalid(CONTEXT, format!("warm-start member {i}"), e.to_string())
+                Error::invalid(context, format!("warm-start member {i}"), e.to_string())
             })?;
         }
     }
@@ -138,7 +143,16 @@ pub fn tune_control(
     for (o, why) in &usable_optimizers(model_part, &optimizers).left_out {
         progress(Event::Stage(format!("optimizer {o} is left out: it {why}")));
     }
-    let initial_design = open_initial_design(dir, &space, &spec.warm_start, || {
+    // Warm-start members that give no model (a control portfolio's never do) plan with the
+    // tuned surrogate's configuration, refitted on the SysID half: the best model by CV on
+    // this robot's data, where the space's default model is a guess.
+    let warm_start = match (&model_part, set.surrogates.first()) {
+        (ModelPart::Tuned(classes), Some(s)) if classes.iter().any(|c| c.name() == s.class) => {
+            with_model(&spec.warm_start, &autoselect::join(&s.class, &s.config))
+        }
+        _ => spec.warm_start.clone(),
+    };
+    let initial_design = open_initial_design(dir, &space, &warm_start, || {
         let base = match spec.init {
             Init::Sobol => InitialDesign::smac_sobol(&space, spec.iterations),
             Init::Default => InitialDesign::Default,
@@ -470,4 +484,21 @@ fn ranking_line(trials: &[ControlTrialRecord]) -> String {
              side scored every trial the same)\n"
         ),
     }
+}
+
+/// `members` with `model`'s keys added to each member that has no `model` key.
+pub fn with_model(members: &[serde_json::Value], model: &Configuration) -> Vec<serde_json::Value> {
+    members
+        .iter()
+        .map(|m| match m {
+            serde_json::Value::Object(o) if !o.contains_key(MODEL) => {
+                let mut o = o.clone();
+                for (k, v) in model.iter() {
+                    o.insert(k.to_string(), v.to_json());
+                }
+                serde_json::Value::Object(o)
+            }
+            other => other.clone(),
+        })
+        .collect()
 }

@@ -168,6 +168,9 @@ pub struct ControlTuningSpec {
     /// `init` design (see [`complete_member`]).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub warm_start: Vec<serde_json::Value>,
+    /// Where `warm_start` came from (a file, or the shipped control portfolio), for messages.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub warm_start_source: String,
     /// A model portfolio (AutoSelect configurations, in order): the surrogate's and the
     /// two-stage model's tuning evaluate its members first, and the controller's initial
     /// design takes its model part from them (without a `warm_start`). Members outside a
@@ -354,6 +357,7 @@ pub struct ControlSummary {
 
 mod driver;
 mod episodes;
+pub mod portfolio;
 mod setup;
 mod simulator;
 mod space;

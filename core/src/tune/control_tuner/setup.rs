@@ -133,18 +133,17 @@ pub(super) fn progress_term(
 /// Each state's range (max − min) over the data; 1 where it does not vary, so that a
 /// constant state never divides by 0.
 pub fn state_ranges(data: &Dataset) -> Vec<f64> {
-    data.ranges()
-        .0
-        .iter()
-        .map(|(lo, hi)| {
-            let range = hi - lo;
-            if range.is_finite() && range > 0.0 {
-                range
-            } else {
-                1.0
-            }
-        })
-        .collect()
+    data.ranges().0.iter().map(|&r| positive_range(r)).collect()
+}
+
+/// hi − lo, or 1 where that is not a positive number.
+pub fn positive_range((lo, hi): (f64, f64)) -> f64 {
+    let range = hi - lo;
+    if range.is_finite() && range > 0.0 {
+        range
+    } else {
+        1.0
+    }
 }
 
 /// The run's split of `data`: seeded 50/50 by trajectory, with the checks of the stages.
