@@ -412,7 +412,7 @@ def tune_control(
     iters: int = 100,
     models: Union[str, Sequence[str]] = "auto",
     optimizers: Union[str, Sequence[str]] = "auto",
-    surrogate_iters: int = 100,
+    surrogate_iters: int = 20,
     warm_start: Optional[PathLike] = None,
     jobs: int = 2,
     timeout: float = 600.0,

@@ -128,8 +128,11 @@ pub struct ControlArgs {
     /// The classes the surrogate model is tuned over (`auto`, `all` or a list).
     #[arg(long, default_value = "auto", value_delimiter = ',')]
     surrogate_models: Vec<String>,
-    /// Trials of the surrogate's tuning (3-fold CV on the surrogate half).
-    #[arg(long, default_value_t = 100)]
+    /// Trials of the surrogate's tuning (3-fold CV on the surrogate half, started from the
+    /// model portfolio). 20 by default, not the reference's 100, so that a 50-trial cart-pole
+    /// run stays within 15 minutes on 2 cores (BENCHMARKS.md, "Control tuning from its
+    /// defaults").
+    #[arg(long, default_value_t = mpcfolio_core::tune::control_tuner::DEFAULT_SURROGATE_ITERATIONS)]
     surrogate_iters: usize,
     /// The surrogate's tuning (and a two-stage model's) scores h-step open-loop RMSE instead
     /// of one-step (1, the reference's).
@@ -139,7 +142,9 @@ pub struct ControlArgs {
     #[arg(long)]
     model_iters: Option<usize>,
     /// Extra surrogates: the tuned surrogate's configuration fitted on this many bootstrap
-    /// resamples of the surrogate half; the score is the median over all surrogates.
+    /// resamples of the surrogate half; the score is the median over all surrogates. 0 by
+    /// default: on the pendulum 5 bootstraps ranked a little better on one seed and worse on
+    /// the next, at up to twice the trial time (BENCHMARKS.md, "A dense objective").
     #[arg(long, default_value_t = 0)]
     bootstraps: usize,
     /// Initial design of the controller's BO: sobol (SMAC's size rule) or default.

@@ -13,6 +13,7 @@ use crate::tune::bo_run::LoggedTrial;
 use crate::tune::control_tuner::{
     check_system, read_warm_start, select_optimizers, tune_control, ControlTrialRecord,
     ControlTuningSpec, Event as ControlEvent, Init, Mode, Transformers, DEFAULT_PROGRESS_WEIGHT,
+    DEFAULT_SURROGATE_ITERATIONS,
 };
 use crate::tune::model_tuner::select_classes;
 use crate::tune::worker::Executor;
@@ -39,7 +40,7 @@ pub(super) fn control_spec(
     let classes = select_classes(registry, &method.models)?;
     let surrogate_classes = select_classes(registry, &names(&method.surrogate_models))?;
     let optimizers = select_optimizers(registry, &names(&method.optimizers))?;
-    let surrogate_iterations = method.surrogate_iterations.unwrap_or(100);
+    let surrogate_iterations = method.surrogate_iterations.unwrap_or(DEFAULT_SURROGATE_ITERATIONS);
     Ok(ControlTuningSpec {
         benchmark: bench.name().to_string(),
         mode: Mode::EndToEnd,

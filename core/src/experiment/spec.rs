@@ -103,7 +103,7 @@ pub struct Method {
     /// The surrogates' model classes (default: auto).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub surrogate_models: Vec<String>,
-    /// The surrogate's tuning trials (default 100, as `tune control`).
+    /// The surrogate's tuning trials (default 20, as `tune control`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub surrogate_iterations: Option<usize>,
     /// λ of score + λ·progress (default: tune control's, 0.1 where the task has a goal).

@@ -91,6 +91,9 @@ pub use crate::tune::jobs::{
 /// Cross-validation folds of the surrogate's (and, two-stage, the model's) tuning.
 pub const SURROGATE_FOLDS: usize = 3;
 
+/// The surrogate's tuning budget by default (`tune control --help` says why).
+pub const DEFAULT_SURROGATE_ITERATIONS: usize = 20;
+
 /// The categorical that chooses the optimizer.
 pub const OPTIMIZER: &str = "optimizer";
 
