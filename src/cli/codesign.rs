@@ -58,6 +58,14 @@ pub struct CodesignArgs {
     /// How many nearest designs warm-start an inner tuning.
     #[arg(long, default_value_t = 3)]
     neighbours: usize,
+    /// The inner warm start of a design with no usable neighbour (the first designs): the
+    /// shipped control portfolio (`default`), a control portfolio file, or `none`. Its members
+    /// are mapped onto the robot by role and data range (README, "The warm start").
+    #[arg(long = "inner-portfolio", default_value = "default")]
+    inner_portfolio: String,
+    /// How many control portfolio members start such a design.
+    #[arg(long = "inner-portfolio-size", default_value_t = 3)]
+    inner_portfolio_size: usize,
     /// How many of the best designs are re-tuned at the end (the default design is too).
     #[arg(long, default_value_t = 3)]
     finalists: usize,
@@ -142,6 +150,17 @@ pub fn run(a: CodesignArgs) -> Result<()> {
     } else {
         a.optimizers.clone()
     };
+    let control_start = if warm_start && a.inner_portfolio != "none" {
+        inner_portfolio_start(
+            &registry,
+            designer.robot(),
+            &a.inner_portfolio,
+            a.inner_portfolio_size,
+            &optimizers,
+        )?
+    } else {
+        Vec::new()
+    };
     let spec = CodesignSpec {
         design_source: context.clone(),
         robot: designer.robot().to_string(),
@@ -157,6 +176,7 @@ pub fn run(a: CodesignArgs) -> Result<()> {
         progress_weight: a.progress_weight,
         cold_baseline: a.cold_baseline,
         plan_substeps: a.plan_substeps,
+        control_start,
     };
     let mut pool = crate::cli::executor::executor(&a.out, a.jobs, a.timeout, &a.executor)?;
     let bar = ProgressBar::new(a.designs as u64).with_style(
@@ -217,4 +237,42 @@ pub fn run(a: CodesignArgs) -> Result<()> {
     println!("summary: {}", a.out.join("report.md").display());
     crate::cli::write_report(&a.out);
     Ok(())
+}
+
+/// The control portfolio's members mapped onto `robot`'s stock benchmark, its scales read from
+/// 20 random-input trajectories of it (seed 100).
+fn inner_portfolio_start(
+    registry: &mpcfolio_core::plugin::Registry,
+    robot: &str,
+    source: &str,
+    size: usize,
+    optimizers: &[String],
+) -> Result<Vec<serde_json::Value>> {
+    use mpcfolio_benchmarks::generate::{generate, GenerateSpec, OnUnstable};
+    use mpcfolio_core::tune::control_tuner::portfolio::{resolve_warm_start, WarmStartSource};
+    let spec = GenerateSpec {
+        trajectories: 20,
+        steps: 200,
+        seed: 100,
+        input: Default::default(),
+        on_unstable: OnUnstable::Drop,
+    };
+    let data = generate(registry.benchmark(robot)?.as_ref(), &spec, &|| {})?.dataset;
+    let start = resolve_warm_start(
+        &WarmStartSource::parse(source),
+        robot,
+        registry,
+        &data,
+        optimizers,
+        size,
+        false,
+    )?;
+    for note in start.notes.iter().filter(|n| n.contains("skipped")) {
+        eprintln!("inner portfolio: {note}");
+    }
+    eprintln!(
+        "inner portfolio: {} (for designs with no usable neighbour)",
+        start.names.join(", ")
+    );
+    Ok(start.members)
 }

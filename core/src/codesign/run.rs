@@ -111,6 +111,10 @@ pub struct CodesignSpec {
     /// The inner planner's simulator steps per time step (None: the robot's own).
     #[serde(default)]
     pub plan_substeps: Option<usize>,
+    /// Control portfolio members mapped onto the robot: the inner warm start of a design whose
+    /// neighbours give none (the first designs, and those near only failures).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub control_start: Vec<serde_json::Value>,
 }
 
 /// Whether a design was scored.
@@ -150,6 +154,9 @@ pub struct DesignRecord {
     /// The designs whose incumbents warm-started this one.
     #[serde(default)]
     pub warm_started_from: Vec<u64>,
+    /// Its inner tuning started from the control portfolio (`control_start`).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub portfolio_start: bool,
     /// With `cold_baseline`: the cold-start inner run's curve.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub cold_curve: Vec<Option<f64>>,
@@ -559,6 +566,7 @@ fn evaluate_design(
         energy: None,
         inner_curve: Vec::new(),
         warm_started_from: Vec::new(),
+        portfolio_start: false,
         cold_curve: Vec::new(),
         episode_steps: 0,
         wall_s: 0.0,
@@ -589,7 +597,13 @@ fn evaluate_design(
     let (warm, from) = if spec.warm_start {
         let bench = registry.benchmark(&benchmark)?;
         let worst = bench.task().worst_score(bench.simulator()?.system().dt);
-        neighbours_warm_start(root, spec, &trial.config, done, worst)
+        match neighbours_warm_start(root, spec, &trial.config, done, worst) {
+            (warm, _) if warm.is_empty() && !spec.control_start.is_empty() => {
+                record.portfolio_start = true;
+                (spec.control_start.clone(), Vec::new())
+            }
+            near => near,
+        }
     } else {
         (Vec::new(), Vec::new())
     };

@@ -40,7 +40,9 @@ pub(super) fn control_spec(
     let classes = select_classes(registry, &method.models)?;
     let surrogate_classes = select_classes(registry, &names(&method.surrogate_models))?;
     let optimizers = select_optimizers(registry, &names(&method.optimizers))?;
-    let surrogate_iterations = method.surrogate_iterations.unwrap_or(DEFAULT_SURROGATE_ITERATIONS);
+    let surrogate_iterations = method
+        .surrogate_iterations
+        .unwrap_or(DEFAULT_SURROGATE_ITERATIONS);
     Ok(ControlTuningSpec {
         benchmark: bench.name().to_string(),
         mode: Mode::EndToEnd,

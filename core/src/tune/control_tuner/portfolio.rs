@@ -263,12 +263,7 @@ impl ControlMember {
         let names = cost_names(system);
         let mut out = serde_json::Map::new();
         let mut notes = Vec::new();
-        let mut put = |name: &str, value: f64, out: &mut serde_json::Map<String, _>| {
-            let (v, note) = clamp(space, name, value)?;
-            notes.extend(note);
-            out.insert(name.to_string(), v);
-            Ok::<(), String>(())
-        };
+        let mut weights: Vec<(&str, f64)> = Vec::new();
         for (i, &role) in scales.roles.iter().enumerate() {
             let r2 = scales.state_ranges[i] * scales.state_ranges[i];
             let (Some(q), Some(f)) = (by_role(&self.q, role), by_role(&self.f, role)) else {
@@ -289,13 +284,22 @@ impl ControlMember {
                     }
                 ));
             };
-            put(&names.q[i], q / r2, &mut out)?;
-            put(&names.f[i], f / r2, &mut out)?;
+            weights.push((&names.q[i], q / r2));
+            weights.push((&names.f[i], f / r2));
         }
         let r = geometric_mean(&self.r).ok_or("the member has no control weights")?;
         for (k, name) in names.r.iter().enumerate() {
             let r2 = scales.control_ranges[k] * scales.control_ranges[k];
-            put(name, r / r2, &mut out)?;
+            weights.push((name, r / r2));
+        }
+        // A quadratic cost's minimiser is the same for c·(Q, F, R), c > 0: scale the member
+        // into the space's bounds as a whole, so that clamping, where the weights' spread is
+        // wider than the bounds', distorts the ratios least.
+        let c = common_scale(space, &weights);
+        for (name, w) in weights {
+            let (v, note) = clamp(space, name, c * w)?;
+            notes.extend(note);
+            out.insert(name.to_string(), v);
         }
         let offered = match space.get(OPTIMIZER).map(|h| h.domain()) {
             Some(Domain::Categorical { choices, .. }) => choices
@@ -336,6 +340,34 @@ impl ControlMember {
             }
         }
         Ok((serde_json::Value::Object(out), notes))
+    }
+}
+
+/// The factor c that brings every weight into its float bounds when their spread allows,
+/// else that centres the weights' log-span on the bounds' (1 when they fit already).
+fn common_scale(space: &ConfigSpace, weights: &[(&str, f64)]) -> f64 {
+    // ln c must lie in [ln lo − ln w, ln hi − ln w] for every weight.
+    let (mut lower, mut upper) = (f64::NEG_INFINITY, f64::INFINITY);
+    for (name, w) in weights {
+        if let Some(Domain::Float {
+            lower: lo,
+            upper: hi,
+            ..
+        }) = space.get(name).map(|h| h.domain())
+        {
+            if *w > 0.0 && *lo > 0.0 {
+                lower = lower.max(lo.ln() - w.ln());
+                upper = upper.min(hi.ln() - w.ln());
+            }
+        }
+    }
+    if !(lower.is_finite() && upper.is_finite()) {
+        return 1.0;
+    }
+    if lower <= upper {
+        0.0f64.clamp(lower, upper).exp()
+    } else {
+        (0.5 * (lower + upper)).exp()
     }
 }
 
@@ -782,6 +814,24 @@ mod tests {
         assert!((q("x_Q") - m.q[2] / (r2[0] * r2[0])).abs() < 1e-9 * q("x_Q"));
         assert!((q("v_Q") - m.q[1] / (r2[1] * r2[1])).abs() < 1e-9 * q("v_Q"));
         assert_eq!(json2["iLQR:horizon"], 10);
+
+        // Weights beyond the bounds are scaled as a whole, keeping their ratios.
+        let mut big = m.clone();
+        big.q
+            .iter_mut()
+            .chain(&mut big.f)
+            .chain(&mut big.r)
+            .for_each(|w| *w *= 1e6);
+        let (json3, _) = big
+            .map(&Target {
+                space: &space,
+                system: &system,
+                scales: &scales,
+            })
+            .unwrap();
+        let ratio = |a: &str, b: &str| json3[a].as_f64().unwrap() / json3[b].as_f64().unwrap();
+        assert!((ratio("x_Q", "u_R") - 20.0 / 0.02).abs() < 1e-6 * 1000.0);
+        assert!(json3["x_Q"].as_f64().unwrap() <= 1e4);
 
         // A member with no velocity does not map onto a robot with one.
         let mut no_velocity = m.clone();
