@@ -146,12 +146,8 @@ import sys, json, numpy as np
 d = np.load(sys.argv[1]); m = json.loads(sys.argv[2])
 r = d["states"].max(axis=0) - d["states"].min(axis=0)
 ru = d["controls"].max(axis=0) - d["controls"].min(axis=0)
-w = np.array([m["q"][0] / r[0]**2, m["q"][1] / r[1]**2, m["r"][0] / ru[0]**2,
-              m["f"][0] / r[0]**2, m["f"][1] / r[1]**2])
-# One factor for the whole cost (its minimiser does not change), into [1e-3, 1e4] if it fits.
-lo, hi = np.max(np.log(1e-3) - np.log(w)), np.min(np.log(1e4) - np.log(w))
-c = np.exp(np.clip(0.0, lo, hi)) if lo <= hi else np.exp(0.5 * (lo + hi))
-print(json.dumps(list(c * w[:3]) + [round(m["horizon_s"] / 0.05)]))
+print(json.dumps([m["q"][0] / r[0]**2, m["q"][1] / r[1]**2, m["r"][0] / ru[0]**2,
+                  round(m["horizon_s"] / 0.05)]))
 "#,
         &[p(&d), &member.to_string()],
     );

@@ -292,12 +292,11 @@ impl ControlMember {
             let r2 = scales.control_ranges[k] * scales.control_ranges[k];
             weights.push((name, r / r2));
         }
-        // A quadratic cost's minimiser is the same for c·(Q, F, R), c > 0: scale the member
-        // into the space's bounds as a whole, so that clamping, where the weights' spread is
-        // wider than the bounds', distorts the ratios least.
-        let c = common_scale(space, &weights);
+        // Each weight is clamped on its own. Scaling the member into the bounds as a whole
+        // (a quadratic cost's minimiser is the same for c·(Q, F, R)) keeps its ratios, but
+        // measured worse on cart-pole (BENCHMARKS.md, "Control tuning from its defaults").
         for (name, w) in weights {
-            let (v, note) = clamp(space, name, c * w)?;
+            let (v, note) = clamp(space, name, w)?;
             notes.extend(note);
             out.insert(name.to_string(), v);
         }
@@ -340,34 +339,6 @@ impl ControlMember {
             }
         }
         Ok((serde_json::Value::Object(out), notes))
-    }
-}
-
-/// The factor c that brings every weight into its float bounds when their spread allows,
-/// else that centres the weights' log-span on the bounds' (1 when they fit already).
-fn common_scale(space: &ConfigSpace, weights: &[(&str, f64)]) -> f64 {
-    // ln c must lie in [ln lo − ln w, ln hi − ln w] for every weight.
-    let (mut lower, mut upper) = (f64::NEG_INFINITY, f64::INFINITY);
-    for (name, w) in weights {
-        if let Some(Domain::Float {
-            lower: lo,
-            upper: hi,
-            ..
-        }) = space.get(name).map(|h| h.domain())
-        {
-            if *w > 0.0 && *lo > 0.0 {
-                lower = lower.max(lo.ln() - w.ln());
-                upper = upper.min(hi.ln() - w.ln());
-            }
-        }
-    }
-    if !(lower.is_finite() && upper.is_finite()) {
-        return 1.0;
-    }
-    if lower <= upper {
-        0.0f64.clamp(lower, upper).exp()
-    } else {
-        (0.5 * (lower + upper)).exp()
     }
 }
 
@@ -815,23 +786,23 @@ mod tests {
         assert!((q("v_Q") - m.q[1] / (r2[1] * r2[1])).abs() < 1e-9 * q("v_Q"));
         assert_eq!(json2["iLQR:horizon"], 10);
 
-        // Weights beyond the bounds are scaled as a whole, keeping their ratios.
+        // Weights beyond the bounds are clamped, and the clamp is reported.
         let mut big = m.clone();
-        big.q
-            .iter_mut()
-            .chain(&mut big.f)
-            .chain(&mut big.r)
-            .for_each(|w| *w *= 1e6);
-        let (json3, _) = big
+        big.q[0] *= 1e6;
+        let (json3, notes3) = big
             .map(&Target {
                 space: &space,
                 system: &system,
                 scales: &scales,
             })
             .unwrap();
-        let ratio = |a: &str, b: &str| json3[a].as_f64().unwrap() / json3[b].as_f64().unwrap();
-        assert!((ratio("x_Q", "u_R") - 20.0 / 0.02).abs() < 1e-6 * 1000.0);
-        assert!(json3["x_Q"].as_f64().unwrap() <= 1e4);
+        assert_eq!(json3["x_Q"], 1e4);
+        assert!(
+            notes3
+                .iter()
+                .any(|n| n.contains("x_Q") && n.contains("clamped")),
+            "{notes3:?}"
+        );
 
         // A member with no velocity does not map onto a robot with one.
         let mut no_velocity = m.clone();
