@@ -229,7 +229,11 @@ fn a_mass_constraint_excludes_heavy_designs_before_any_tuning() {
     let text = format!("{CARTPOLE}\n[constraints]\nmax_mass = 1.12\n");
     let design = design_file(tmp.path(), "design.toml", &text);
     let run = tmp.path().join("run");
-    ok(&args(&design, &run, "6", "1"));
+    // Inner runs from Sobol points alone: the outer proposals this test's seed gives (heavy
+    // ones among them) then do not depend on the control portfolio's contents.
+    let mut a = args(&design, &run, "6", "1");
+    a.extend(["--inner-portfolio", "none"]);
+    ok(&a);
     let designs = lines(&run.join("designs.jsonl"));
     assert_eq!(designs.len(), 6);
     let mut infeasible = 0;
