@@ -5,6 +5,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use mpcfolio_core::codesign::{
     run_codesign, CodesignEvent, CodesignMode, CodesignSpec, DesignFile, DesignStatus, Inner,
 };
+use mpcfolio_core::tune::control_tuner::portfolio::WarmStartSource;
 use mpcfolio_core::{Error, Result};
 use std::path::PathBuf;
 
@@ -150,11 +151,12 @@ pub fn run(a: CodesignArgs) -> Result<()> {
     } else {
         a.optimizers.clone()
     };
-    let control_start = if warm_start && a.inner_portfolio != "none" {
+    let inner_portfolio = WarmStartSource::parse(&a.inner_portfolio);
+    let control_start = if warm_start && inner_portfolio != WarmStartSource::None {
         inner_portfolio_start(
             &registry,
             designer.robot(),
-            &a.inner_portfolio,
+            &inner_portfolio,
             a.inner_portfolio_size,
             &optimizers,
         )?
@@ -244,29 +246,13 @@ pub fn run(a: CodesignArgs) -> Result<()> {
 fn inner_portfolio_start(
     registry: &mpcfolio_core::plugin::Registry,
     robot: &str,
-    source: &str,
+    source: &WarmStartSource,
     size: usize,
     optimizers: &[String],
 ) -> Result<Vec<serde_json::Value>> {
-    use mpcfolio_benchmarks::generate::{generate, GenerateSpec, OnUnstable};
-    use mpcfolio_core::tune::control_tuner::portfolio::{resolve_warm_start, WarmStartSource};
-    let spec = GenerateSpec {
-        trajectories: 20,
-        steps: 200,
-        seed: 100,
-        input: Default::default(),
-        on_unstable: OnUnstable::Drop,
-    };
-    let data = generate(registry.benchmark(robot)?.as_ref(), &spec, &|| {})?.dataset;
-    let start = resolve_warm_start(
-        &WarmStartSource::parse(source),
-        robot,
-        registry,
-        &data,
-        optimizers,
-        size,
-        false,
-    )?;
+    use mpcfolio_core::tune::control_tuner::portfolio::resolve_warm_start;
+    let data = crate::cli::data::scale_data(registry.benchmark(robot)?.as_ref(), 20, 200, 100)?;
+    let start = resolve_warm_start(source, robot, registry, &data, optimizers, size, false)?;
     for note in start.notes.iter().filter(|n| n.contains("skipped")) {
         eprintln!("inner portfolio: {note}");
     }

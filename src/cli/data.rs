@@ -114,6 +114,26 @@ fn parse_bounds(s: &str) -> std::result::Result<(f64, f64), String> {
 }
 
 /// Runs `f` on a pool of `jobs` threads (None: rayon's default, one per core).
+/// `trajectories` × `steps` of the benchmark's default (uniform) inputs from `seed`, unstable
+/// trajectories dropped: the data a control portfolio reads a robot's scales and roles from
+/// when none were recorded.
+pub fn scale_data(
+    benchmark: &dyn mpcfolio_core::plugin::Benchmark,
+    trajectories: usize,
+    steps: usize,
+    seed: u64,
+) -> Result<mpcfolio_core::data::Dataset> {
+    let spec = GenerateSpec {
+        trajectories,
+        steps,
+        seed,
+        input: Default::default(),
+        on_unstable: OnUnstable::Drop,
+    };
+    spec.validate()?;
+    Ok(generate(benchmark, &spec, &|| {})?.dataset)
+}
+
 pub fn with_jobs<T: Send>(jobs: Option<usize>, f: impl FnOnce() -> T + Send) -> Result<T> {
     let Some(jobs) = jobs else {
         return Ok(f());

@@ -463,7 +463,6 @@ fn evaluate(meta: &Path, max_size: usize, json: bool) -> Result<()> {
 }
 
 fn control(a: ControlArgs) -> Result<()> {
-    use mpcfolio_benchmarks::generate::{generate, GenerateSpec, OnUnstable};
     use mpcfolio_core::meta::control::{run_control_meta, ControlMetaPlan, CONTROL_PLAN_FORMAT};
     let registry = crate::wiring::registry()?;
     for b in &a.benchmarks {
@@ -504,16 +503,13 @@ fn control(a: ControlArgs) -> Result<()> {
         let path = dir.join(format!("{b}.npz"));
         if !path.exists() {
             eprintln!("data: {} × {} steps of {b}", a.data_trajs, a.data_steps);
-            let spec = GenerateSpec {
-                trajectories: a.data_trajs,
-                steps: a.data_steps,
-                seed: a.data_seed,
-                input: Default::default(),
-                on_unstable: OnUnstable::Drop,
-            };
-            spec.validate()?;
-            let generated = generate(registry.benchmark(b)?.as_ref(), &spec, &|| {})?;
-            mpcfolio_core::data::write_npz(&generated.dataset, &path)?;
+            let generated = crate::cli::data::scale_data(
+                registry.benchmark(b)?.as_ref(),
+                a.data_trajs,
+                a.data_steps,
+                a.data_seed,
+            )?;
+            mpcfolio_core::data::write_npz(&generated, &path)?;
         }
         data.insert(b.clone(), mpcfolio_core::data::read_npz(&path)?);
     }

@@ -1,7 +1,7 @@
 mod benchmarks;
 mod codesign;
 mod control;
-mod data;
+pub(crate) mod data;
 mod executor;
 mod experiment;
 mod meta;

@@ -395,11 +395,7 @@ fn tune_control_command(a: ControlArgs) -> Result<()> {
             round: a.round_controls,
         },
         warm_start: control_start.members,
-        warm_start_source: match WarmStartSource::parse(&a.warm_start) {
-            WarmStartSource::File(path) => path.display().to_string(),
-            WarmStartSource::Default => "the shipped control portfolio".into(),
-            WarmStartSource::None => String::new(),
-        },
+        warm_start_source: control_start.source,
         model_portfolio: portfolio
             .map(|p| p.members.into_iter().map(|(_, c)| c).collect())
             .unwrap_or_default(),

@@ -117,21 +117,29 @@ pub fn roles(task: &Task, data: &Dataset) -> Vec<Role> {
     let n = data.system().n();
     let dt = data.system().dt;
     let goal = goal_states(task, n);
+    // Per state, over every step t with a successor: x_t, x_{t+1} and (x_{t+1} − x_t)/dt.
+    let (mut now, mut next, mut diff) = (
+        vec![Vec::new(); n],
+        vec![Vec::new(); n],
+        vec![Vec::new(); n],
+    );
+    for t in data.trajectories() {
+        for k in 0..t.len().saturating_sub(1) {
+            for i in 0..n {
+                let (a, b) = (t.states[k * n + i], t.states[(k + 1) * n + i]);
+                now[i].push(a);
+                next[i].push(b);
+                diff[i].push((b - a) / dt);
+            }
+        }
+    }
+    let correlates =
+        |x: &[f64], d: &[f64]| pearson(x, d).is_some_and(|c| c >= VELOCITY_CORRELATION);
     (0..n)
         .map(|i| {
-            let velocity = (0..n).filter(|&j| j != i).any(|j| {
-                [0usize, 1].iter().any(|&lag| {
-                    let (mut a, mut b) = (Vec::new(), Vec::new());
-                    for t in data.trajectories() {
-                        let s = &t.states;
-                        for k in 0..t.len().saturating_sub(1) {
-                            a.push(s[(k + lag) * n + i]);
-                            b.push((s[(k + 1) * n + j] - s[k * n + j]) / dt);
-                        }
-                    }
-                    pearson(&a, &b).is_some_and(|c| c >= VELOCITY_CORRELATION)
-                })
-            });
+            let velocity = (0..n)
+                .filter(|&j| j != i)
+                .any(|j| correlates(&now[i], &diff[j]) || correlates(&next[i], &diff[j]));
             Role::new(goal[i], velocity)
         })
         .collect()
@@ -423,6 +431,9 @@ pub struct ControlStart {
     pub names: Vec<String>,
     /// Members skipped, clamps, and which order was used.
     pub notes: Vec<String>,
+    /// Where the members came from (the file, or the shipped portfolio), for messages; empty
+    /// with no warm start.
+    pub source: String,
 }
 
 impl ControlPortfolio {
@@ -538,6 +549,7 @@ impl ControlPortfolio {
         let (members, note) = self.order_for(benchmark);
         let mut start = ControlStart {
             notes: vec![format!("control portfolio: {note}")],
+            source: context.to_string(),
             ..ControlStart::default()
         };
         for m in members {
@@ -606,28 +618,25 @@ pub fn resolve_warm_start(
     size: usize,
     strict: bool,
 ) -> Result<ControlStart> {
-    let portfolio = match source {
+    let (portfolio, context) = match source {
         WarmStartSource::None => return Ok(ControlStart::default()),
-        WarmStartSource::Default => default_control_portfolio()?,
+        WarmStartSource::Default => (default_control_portfolio()?, SHIPPED.to_string()),
         WarmStartSource::File(path) => {
+            let context = path.display().to_string();
             let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-            let json: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
-                Error::invalid(path.display().to_string(), "warm start", e.to_string())
-            })?;
+            let json: serde_json::Value = serde_json::from_str(&text)
+                .map_err(|e| Error::invalid(&context, "warm start", e.to_string()))?;
             if !ControlPortfolio::is_control_portfolio(&json) {
-                let members = read_warm_start(path)?;
+                let members = warm_start_members(&text, path)?;
                 return Ok(ControlStart {
                     names: (0..members.len()).map(|i| format!("member {i}")).collect(),
                     members,
                     notes: Vec::new(),
+                    source: context,
                 });
             }
-            ControlPortfolio::from_json_str(&text, &path.display().to_string())?
+            (ControlPortfolio::from_json_str(&text, &context)?, context)
         }
-    };
-    let context = match source {
-        WarmStartSource::File(path) => path.display().to_string(),
-        _ => "the shipped control portfolio".to_string(),
     };
     let bench = registry.benchmark(benchmark)?;
     let task = bench.task();
@@ -649,13 +658,16 @@ pub fn resolve_warm_start(
     portfolio.start(&context, benchmark, &target, size, strict)
 }
 
+/// How messages name the shipped control portfolio.
+const SHIPPED: &str = "the shipped control portfolio";
+
 /// The shipped control portfolio (`portfolios/control/portfolio.json`), built by `mpcfolio
-/// meta control` without cart-pole (BENCHMARKS.md, "A control portfolio").
+/// meta control` without cart-pole (BENCHMARKS.md, "Control tuning from its defaults").
 pub const DEFAULT_CONTROL_PORTFOLIO: &str =
     include_str!("../../../../portfolios/control/portfolio.json");
 
 pub fn default_control_portfolio() -> Result<ControlPortfolio> {
-    ControlPortfolio::from_json_str(DEFAULT_CONTROL_PORTFOLIO, "the shipped control portfolio")
+    ControlPortfolio::from_json_str(DEFAULT_CONTROL_PORTFOLIO, SHIPPED)
 }
 
 #[cfg(test)]

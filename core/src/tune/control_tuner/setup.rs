@@ -186,12 +186,17 @@ pub fn split_data(data: &Dataset, mode: Mode, seed: u64) -> Result<(Vec<usize>, 
 /// The members of a warm-start file: a JSON array of configurations, or a portfolio.
 pub fn read_warm_start(path: &Path) -> Result<Vec<serde_json::Value>> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    let json: serde_json::Value = serde_json::from_str(&text)
+    warm_start_members(&text, path)
+}
+
+/// As [`read_warm_start`], for the text of the file at `path`.
+pub fn warm_start_members(text: &str, path: &Path) -> Result<Vec<serde_json::Value>> {
+    let json: serde_json::Value = serde_json::from_str(text)
         .map_err(|e| Error::invalid(path.display().to_string(), "warm start", e.to_string()))?;
     if let serde_json::Value::Array(members) = json {
         return Ok(members);
     }
-    let p = crate::portfolio::Portfolio::read(path)?;
+    let p = crate::portfolio::Portfolio::from_json_str(text, &path.display().to_string())?;
     p.members
         .iter()
         .enumerate()
