@@ -144,7 +144,7 @@ print(names[int(np.argmin(mean))] if len(set(mean)) == len(mean) else "tie")
         r#"
 import sys, json, numpy as np
 d = np.load(sys.argv[1]); m = json.loads(sys.argv[2])
-r = d["states"].max(axis=0) - d["states"].min(axis=0)
+r = np.minimum(d["states"].max(axis=0) - d["states"].min(axis=0), 2 * np.pi)
 ru = d["controls"].max(axis=0) - d["controls"].min(axis=0)
 print(json.dumps([m["q"][0] / r[0]**2, m["q"][1] / r[1]**2, m["r"][0] / ru[0]**2,
                   round(m["horizon_s"] / 0.05)]))
@@ -164,7 +164,8 @@ print(json.dumps([m["q"][0] / r[0]**2, m["q"][1] / r[1]**2, m["r"][0] / ru[0]**2
     assert_eq!(first_trial["optimizer"], member["optimizer"]);
     assert_eq!(
         first_trial["iLQR:horizon"].as_f64().unwrap(),
-        want[3].clamp(5.0, 25.0)
+        want[3].max(20.0).clamp(5.0, 25.0),
+        "the member's seconds in steps, never fewer than the space's default 20"
     );
     // The member gave no model: it plans with the tuned surrogate's configuration.
     let surrogate = json(&run.join("surrogates.json"));
@@ -200,12 +201,12 @@ print(json.dumps([m["q"][0] / r[0]**2, m["q"][1] / r[1]**2, m["r"][0] / ru[0]**2
     );
 
     // A portfolio of another format version, and a raw member naming another robot's states.
-    let mut v2 = portfolio.clone();
-    v2["version"] = 2.into();
-    std::fs::write(&bad_path, v2.to_string()).unwrap();
+    let mut old_version = portfolio.clone();
+    old_version["version"] = 1.into();
+    std::fs::write(&bad_path, old_version.to_string()).unwrap();
     let mut a = control_args(&d, &run2, "1");
     a.extend(["--warm-start", p(&bad_path)]);
-    user_error(&a, &[p(&bad_path), "version", "2"]);
+    user_error(&a, &[p(&bad_path), "version", "1, this build reads 2"]);
     std::fs::write(&bad_path, r#"[{"theta_Q": 1.0, "optimizer": "iLQR"}]"#).unwrap();
     user_error(&a, &[p(&bad_path), "warm-start member 0", "theta_Q"]);
 }

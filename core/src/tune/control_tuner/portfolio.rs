@@ -3,11 +3,13 @@
 //!
 //! Cost weights do not transfer by state name (a pendulum has no cart). A member is therefore
 //! *normalised* on the robot it was tuned on: each weight times the squared range of its state
-//! (or control) over that robot's data, Q̃ᵢ = Qᵢ·rᵢ², and the optimizer's horizon in seconds.
+//! (or control) over that robot's data, Q̃ᵢ = Qᵢ·rᵢ² (a state's range capped at one turn,
+//! [`STATE_SCALE_CAP`]), and the optimizer's horizon in seconds.
 //! States are matched across robots by [`Role`]: whether the task's goal set constrains the
 //! state, and whether it is a velocity or a position. On the target robot a state of role ρ gets
 //! the geometric mean of the member's normalised weights of role ρ, divided by its own squared
-//! range; a role the member lacks takes the same kind (position or velocity) with the other
+//! range, and a horizon of the member's seconds but never fewer steps than the space's default;
+//! a role the member lacks takes the same kind (position or velocity) with the other
 //! goal status; a kind the member lacks entirely does not map, and the member is skipped (or
 //! refused with `strict`). Values are clamped into the target space's bounds, and the clamps are
 //! reported.
@@ -16,10 +18,21 @@ use super::*;
 use crate::space::Domain;
 
 pub const CONTROL_PORTFOLIO_FORMAT: &str = "mpcfolio-control-portfolio";
-pub const CONTROL_PORTFOLIO_VERSION: u32 = 1;
+/// 2: state scales capped at one turn ([`STATE_SCALE_CAP`]), so version 1's members mean
+/// other weights.
+pub const CONTROL_PORTFOLIO_VERSION: u32 = 2;
 
 /// The optimizer hyperparameter that is a horizon in steps, mapped through seconds.
 pub const HORIZON: &str = "horizon";
+
+/// A state's scale is its data range up to one turn. Random-input data spin free joints through
+/// many turns (the pendulum's angle spans 102 rad, the acrobot's up to 415) and drive carts and
+/// velocities far past anything a controlled run visits, so a larger range says how far the
+/// data wandered, not how large an error the cost weighs. Measured on the build's robots held
+/// out by family, the cap lowered the pendulum's median held-out member from 2.53 to 2.00 s and
+/// the double integrator's best from 2.80 to 2.20 s (BENCHMARKS.md, "the horizon floor").
+/// Controls keep their range: uniform random inputs span the actuator's bounds.
+pub const STATE_SCALE_CAP: f64 = std::f64::consts::TAU;
 
 /// A velocity's finite-difference correlation must reach this (module docs of [`roles`]).
 const VELOCITY_CORRELATION: f64 = 0.9;
@@ -73,14 +86,17 @@ pub struct RobotScales {
 }
 
 impl RobotScales {
-    /// Roles from the task and the data ([`roles`]); ranges as the progress term's
-    /// ([`state_ranges`]).
+    /// Roles from the task and the data ([`roles`]); a state's range as the progress term's
+    /// ([`state_ranges`]) but at most one turn, [`STATE_SCALE_CAP`]; a control's range as is.
     pub fn new(task: &Task, data: &Dataset) -> RobotScales {
         let system = data.system();
         let (_, controls) = data.ranges();
         RobotScales {
             roles: roles(task, data),
-            state_ranges: state_ranges(data),
+            state_ranges: state_ranges(data)
+                .into_iter()
+                .map(|r| r.min(STATE_SCALE_CAP))
+                .collect(),
             control_ranges: controls.iter().map(|&r| positive_range(r)).collect(),
             dt: system.dt,
         }
@@ -324,8 +340,18 @@ impl ControlMember {
         let prefixed = |k: &str| format!("{}:{k}", self.optimizer);
         if let Some(h) = self.horizon_s {
             let name = prefixed(HORIZON);
-            if space.get(&name).is_some() {
-                let (v, note) = clamp(space, &name, (h / scales.dt).round())?;
+            if let Some(hp) = space.get(&name) {
+                // Never shorter than the space's default: a horizon that sufficed on a fast,
+                // strongly actuated robot is too short on a slower one, where a longer one
+                // costs only solve time (BENCHMARKS.md, "the horizon floor").
+                let steps = (h / scales.dt).round();
+                let floor = hp.default_value().as_f64().unwrap_or(0.0);
+                if steps < floor {
+                    notes.push(format!(
+                        "{name} {steps} raised to the space's default {floor}"
+                    ));
+                }
+                let (v, note) = clamp(space, &name, steps.max(floor))?;
                 notes.extend(note);
                 out.insert(name, v);
             }
@@ -779,12 +805,12 @@ mod tests {
         assert_eq!(back.get("iLQR:horizon"), config.get("iLQR:horizon"));
 
         // On a robot at dt 0.1 whose goal is the noise state: each state takes the member's
-        // weight of its role (noise ← x, x ← noise, v ← v), over its own squared range, and the
-        // horizon keeps its seconds.
+        // weight of its role (noise ← x, x ← noise, v ← v), over its own squared range; the
+        // horizon's 1 s is 10 steps there, raised to the space's default 20 with a note.
         let (system2, data2) = robot(0.1);
         let task2 = threshold(vec![2]);
         let scales2 = RobotScales::new(&task2, &data2);
-        let (json2, _) = m
+        let (json2, notes2) = m
             .map(&Target {
                 space: &space,
                 system: &system2,
@@ -796,7 +822,21 @@ mod tests {
         assert!((q("noise_Q") - m.q[0] / (r2[2] * r2[2])).abs() < 1e-9 * q("noise_Q"));
         assert!((q("x_Q") - m.q[2] / (r2[0] * r2[0])).abs() < 1e-9 * q("x_Q"));
         assert!((q("v_Q") - m.q[1] / (r2[1] * r2[1])).abs() < 1e-9 * q("v_Q"));
-        assert_eq!(json2["iLQR:horizon"], 10);
+        assert_eq!(json2["iLQR:horizon"], 20);
+        assert!(
+            notes2.iter().any(|n| n.contains("iLQR:horizon 10 raised")),
+            "{notes2:?}"
+        );
+        // At dt 0.025 the same second is 40 steps, clamped to the bound 25.
+        let (system4, data4) = robot(0.025);
+        let (json4, _) = m
+            .map(&Target {
+                space: &space,
+                system: &system4,
+                scales: &RobotScales::new(&task2, &data4),
+            })
+            .unwrap();
+        assert_eq!(json4["iLQR:horizon"], 25);
 
         // Weights beyond the bounds are clamped, and the clamp is reported.
         let mut big = m.clone();
