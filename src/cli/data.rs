@@ -113,7 +113,6 @@ fn parse_bounds(s: &str) -> std::result::Result<(f64, f64), String> {
     Ok((lo, hi))
 }
 
-/// Runs `f` on a pool of `jobs` threads (None: rayon's default, one per core).
 /// `trajectories` × `steps` of the benchmark's default (uniform) inputs from `seed`, unstable
 /// trajectories dropped: the data a control portfolio reads a robot's scales and roles from
 /// when none were recorded.
@@ -134,6 +133,7 @@ pub fn scale_data(
     Ok(generate(benchmark, &spec, &|| {})?.dataset)
 }
 
+/// Runs `f` on a pool of `jobs` threads (None: rayon's default, one per core).
 pub fn with_jobs<T: Send>(jobs: Option<usize>, f: impl FnOnce() -> T + Send) -> Result<T> {
     let Some(jobs) = jobs else {
         return Ok(f());

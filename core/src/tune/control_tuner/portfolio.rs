@@ -30,7 +30,7 @@ pub const HORIZON: &str = "horizon";
 /// velocities far past anything a controlled run visits, so a larger range says how far the
 /// data wandered, not how large an error the cost weighs. Measured on the build's robots held
 /// out by family, the cap lowered the pendulum's median held-out member from 2.53 to 2.00 s and
-/// the double integrator's best from 2.80 to 2.20 s (BENCHMARKS.md, "the horizon floor").
+/// the double integrator's best from 2.80 to 2.20 s (BENCHMARKS.md, "Control tuning from its defaults").
 /// Controls keep their range: uniform random inputs span the actuator's bounds.
 pub const STATE_SCALE_CAP: f64 = std::f64::consts::TAU;
 
@@ -343,7 +343,7 @@ impl ControlMember {
             if let Some(hp) = space.get(&name) {
                 // Never shorter than the space's default: a horizon that sufficed on a fast,
                 // strongly actuated robot is too short on a slower one, where a longer one
-                // costs only solve time (BENCHMARKS.md, "the horizon floor").
+                // costs only solve time (BENCHMARKS.md, "Control tuning from its defaults").
                 let steps = (h / scales.dt).round();
                 let floor = hp.default_value().as_f64().unwrap_or(0.0);
                 if steps < floor {
