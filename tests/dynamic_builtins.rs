@@ -163,6 +163,7 @@ fn optimizer_dynamic_equals_static() {
                     model: model.as_ref(),
                     state_bounds: None,
                     reward: None,
+                    deadline: None,
                 };
                 run(&mut plant, controller.as_mut(), episode).unwrap()
             })

@@ -32,6 +32,24 @@ pub fn median(x: &[f64]) -> f64 {
     }
 }
 
+/// numpy's `quantile(x, q)` (linear interpolation between the order statistics at (n − 1)·q);
+/// NaN for no values.
+pub fn quantile(x: &[f64], q: f64) -> f64 {
+    if x.is_empty() {
+        return f64::NAN;
+    }
+    let mut v = x.to_vec();
+    v.sort_by(f64::total_cmp);
+    let position = (v.len() - 1) as f64 * q.clamp(0.0, 1.0);
+    let (low, high) = (position.floor() as usize, position.ceil() as usize);
+    v[low] + (v[high] - v[low]) * (position - low as f64)
+}
+
+/// The quantile, or None for no values.
+pub fn try_quantile(x: &[f64], q: f64) -> Option<f64> {
+    (!x.is_empty()).then(|| quantile(x, q))
+}
+
 /// The median, or None for no values.
 pub fn try_median(x: &[f64]) -> Option<f64> {
     (!x.is_empty()).then(|| median(x))

@@ -142,11 +142,22 @@ pub struct ControlArgs {
     #[arg(long)]
     model_iters: Option<usize>,
     /// Extra surrogates: the tuned surrogate's configuration fitted on this many bootstrap
-    /// resamples of the surrogate half; the score is the median over all surrogates. 0 by
-    /// default: on the pendulum 5 bootstraps ranked a little better on one seed and worse on
-    /// the next, at up to twice the trial time (BENCHMARKS.md, "A dense objective").
-    #[arg(long, default_value_t = 0)]
+    /// resamples of the surrogate half; the score is the median over all surrogates. 2 by
+    /// default: one surrogate alone can be optimistic exactly where BO pushes it (cart-pole
+    /// seed 1 crowned a trial that its surrogate scored 3.45 and the true dynamics 8.10); the
+    /// median of three cut the worst of three seeds' incumbents from 8.10 to 4.20 s and their
+    /// mean from 4.22 to 3.00 s, and a 50-trial run still fits in 15 minutes (BENCHMARKS.md,
+    /// "Control tuning from its defaults"). 0 is the reference's single surrogate.
+    #[arg(long, default_value_t = mpcfolio_core::tune::control_tuner::DEFAULT_BOOTSTRAPS)]
     bootstraps: usize,
+    /// A trial's score over its surrogates: this quantile of their scores (numpy's, linear).
+    /// 0.75 by default, halfway between the middle of three surrogates and the worst: on five
+    /// cart-pole runs with three surrogates, selecting by it would have crowned 2.05–3.05 s on
+    /// the true dynamics where the median crowned up to 4.55 (BENCHMARKS.md, "Control tuning
+    /// from its defaults"). 0.5 is the reference's median; with one surrogate it does not
+    /// matter.
+    #[arg(long, default_value_t = mpcfolio_core::tune::control_tuner::DEFAULT_SURROGATE_QUANTILE)]
+    surrogate_quantile: f64,
     /// Initial design of the controller's BO: sobol (SMAC's size rule) or default.
     #[arg(long, default_value = "sobol", value_parser = super::names_of::<Init>())]
     init: Init,
@@ -160,7 +171,8 @@ pub struct ControlArgs {
     #[arg(long, default_value_t = 2)]
     jobs: usize,
     /// Seconds an evaluation (a model trial, a fit or a controller trial) may take before it
-    /// is stopped and recorded as timed out.
+    /// is stopped and recorded as timed out. A controller trial stops as soon as its
+    /// episodes' pace says they cannot end in time, instead of holding a worker until then.
     #[arg(long, default_value_t = 600.0)]
     timeout: f64,
     #[command(flatten)]
@@ -230,6 +242,7 @@ const CONTROL_FLAGS: &[(&str, &str)] = &[
     ("iterations", "--iters"),
     ("surrogate_iterations", "--surrogate-iters"),
     ("surrogate_horizon", "--surrogate-horizon"),
+    ("surrogate_quantile", "--surrogate-quantile"),
     ("progress_weight", "--progress-weight"),
     ("model_iterations", "--model-iters"),
     ("classes", "--models"),
@@ -294,7 +307,11 @@ pub(crate) fn worker_pool_sharing(
             let mut c = std::process::Command::new(&exe);
             c.args(&leading)
                 .arg("worker")
-                .env(crate::cli::WORKER_PARENT, std::process::id().to_string());
+                .env(crate::cli::WORKER_PARENT, std::process::id().to_string())
+                .env(
+                    mpcfolio_core::tune::worker::JOB_TIME_LIMIT_VAR,
+                    limit.as_secs_f64().to_string(),
+                );
             if std::env::var_os("RAYON_NUM_THREADS").is_none() {
                 c.env("RAYON_NUM_THREADS", threads.to_string());
             }
@@ -370,6 +387,7 @@ fn tune_control_command(a: ControlArgs) -> Result<()> {
         surrogate_horizon: a.surrogate_horizon,
         model_iterations: a.model_iters.unwrap_or(a.surrogate_iters),
         bootstraps: a.bootstraps,
+        surrogate_quantile: a.surrogate_quantile,
         init,
         seed: a.seed,
         transformers: Transformers {

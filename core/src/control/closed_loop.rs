@@ -111,6 +111,9 @@ pub enum Termination {
     Unstable { step: usize, reason: String },
     /// The controller produced no usable control.
     ControllerFailed { step: usize, reason: String },
+    /// Stopped at this step: at its pace so far the episode would end after its deadline
+    /// (`projected_s` from its start), so waiting for the time-out would only burn a worker.
+    OverTime { step: usize, projected_s: f64 },
 }
 
 impl Termination {
@@ -136,6 +139,11 @@ impl std::fmt::Display for Termination {
             Termination::ControllerFailed { step, reason } => {
                 write!(f, "the controller failed at step {step}: {reason}")
             }
+            Termination::OverTime { step, projected_s } => write!(
+                f,
+                "stopped at step {step}: at its pace the episode would take {projected_s:.0} s, \
+                 past its time limit"
+            ),
         }
     }
 }
@@ -143,6 +151,9 @@ impl std::fmt::Display for Termination {
 /// Added to the task score of an episode that ends early (reference §4: "+100 if the run ends
 /// infeasible"), so that no failed episode scores better than one that ran.
 pub const INFEASIBLE_PENALTY: f64 = 100.0;
+
+/// The fewest steps an episode runs before its pace may stop it ([`Episode::deadline`]).
+const PACE_STEPS: usize = 5;
 
 /// A finished episode.
 #[derive(Clone, Debug, serde::Serialize)]
@@ -190,6 +201,9 @@ pub struct Episode<'a, 'r> {
     pub state_bounds: Option<&'a [(f64, f64)]>,
     /// The reward of a reward-scored task.
     pub reward: Option<&'a mut (dyn StepReward + 'r)>,
+    /// When the episode must be over (a trial's time-out): it stops early with
+    /// [`Termination::OverTime`] once its pace says it cannot finish by then.
+    pub deadline: Option<Instant>,
 }
 
 /// The model state z after the history x_0..x_t (`states`, t+1 rows) and u_0..u_{t−1}
@@ -250,6 +264,7 @@ pub fn run(
     let mut solve_seconds = Vec::with_capacity(task.steps);
     let mut fallbacks = Vec::new();
     let mut termination = Termination::Steps;
+    let episode_started = Instant::now();
     for t in 0..task.steps {
         model_state_of_history(episode.model, &states, &controls, &mut z)?;
         let started = Instant::now();
@@ -287,6 +302,19 @@ pub fn run(
         if !feasible {
             termination = Termination::InfeasibleState { step: t + 1 };
             break;
+        }
+        if let Some(deadline) = episode.deadline {
+            let elapsed = episode_started.elapsed();
+            let projected = elapsed.mul_f64(task.steps as f64 / (t + 1) as f64);
+            // A pace from a few steps: a warm-started solver's first solves are its slowest.
+            let paced = t + 1 >= PACE_STEPS.max(task.steps / 20);
+            if paced && t + 1 < task.steps && episode_started + projected > deadline {
+                termination = Termination::OverTime {
+                    step: t + 1,
+                    projected_s: projected.as_secs_f64(),
+                };
+                break;
+            }
         }
     }
     let score = task

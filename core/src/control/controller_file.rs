@@ -214,6 +214,7 @@ impl BuiltController {
             model: self.model.as_ref(),
             state_bounds: self.state_bounds.as_deref(),
             reward: reward.as_deref_mut(),
+            deadline: None,
         };
         closed_loop::run(&mut plant, self.controller.as_mut(), episode)
     }

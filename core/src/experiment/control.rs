@@ -13,7 +13,7 @@ use crate::tune::bo_run::LoggedTrial;
 use crate::tune::control_tuner::{
     check_system, read_warm_start, select_optimizers, tune_control, ControlTrialRecord,
     ControlTuningSpec, Event as ControlEvent, Init, Mode, Transformers, DEFAULT_PROGRESS_WEIGHT,
-    DEFAULT_SURROGATE_ITERATIONS,
+    DEFAULT_SURROGATE_ITERATIONS, REFERENCE_SURROGATE_QUANTILE,
 };
 use crate::tune::model_tuner::select_classes;
 use crate::tune::worker::Executor;
@@ -57,6 +57,7 @@ pub(super) fn control_spec(
         surrogate_horizon: 1,
         model_iterations: surrogate_iterations,
         bootstraps: 0,
+        surrogate_quantile: REFERENCE_SURROGATE_QUANTILE,
         init: Init::Sobol,
         seed,
         transformers: Transformers::default(),

@@ -290,6 +290,7 @@ pub fn check_closed_loop(
             model: model.as_ref(),
             state_bounds: None,
             reward: None,
+            deadline: None,
         };
         let rollout =
             run(&mut plant, controller.as_mut(), episode).map_err(|e| what(e.to_string()))?;

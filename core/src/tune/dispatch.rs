@@ -5,7 +5,7 @@ use super::control_tuner::evaluate_control;
 use super::evaluate::evaluate;
 use super::jobs::{ControlMeasurements, DataRef, Job, JobResult, Outcome};
 use super::model_file::{ModelFile, FORMAT};
-use super::worker::{Executor, TestFault};
+use super::worker::{Executor, TestFault, JOB_TIME_LIMIT_VAR};
 use crate::bo::optimizer::Status;
 use crate::data::{read_npz, Dataset};
 use crate::plugin::Registry;
@@ -21,7 +21,7 @@ pub fn run_job(
     job: &Job,
     cache: &mut Option<(DataRef, Arc<Dataset>)>,
 ) -> Outcome {
-    run_job_measured(registry, job, cache).0
+    run_job_measured(registry, job, cache, None).0
 }
 
 fn write_model(
@@ -47,18 +47,22 @@ fn write_model(
     .write(out)
 }
 
-/// As `run_job`, with a control evaluation's measurements.
+/// As `run_job`, with a control evaluation's measurements; a control evaluation stops early,
+/// timed out, when its episodes cannot end by `deadline`.
 pub fn run_job_measured(
     registry: &Registry,
     job: &Job,
     cache: &mut Option<(DataRef, Arc<Dataset>)>,
+    deadline: Option<Instant>,
 ) -> (Outcome, Option<ControlMeasurements>) {
     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(
         || -> Result<(Outcome, Option<ControlMeasurements>)> {
             let Some(data_ref) = job.data() else {
                 // Only a controller that plans with the simulator needs no data.
                 return match job {
-                    Job::Control(control) => Ok(evaluate_control(registry, control, None)),
+                    Job::Control(control) => {
+                        Ok(evaluate_control(registry, control, None, deadline))
+                    }
                     _ => unreachable!("model jobs carry their data"),
                 };
             };
@@ -149,7 +153,9 @@ pub fn run_job_measured(
                     )?;
                     Ok((Outcome::Fitted { path: out.clone() }, None))
                 }
-                Job::Control(control) => Ok(evaluate_control(registry, control, Some(&data))),
+                Job::Control(control) => {
+                    Ok(evaluate_control(registry, control, Some(&data), deadline))
+                }
             }
         },
     ));
@@ -180,9 +186,29 @@ fn panic_text(panic: &Box<dyn std::any::Any + Send>) -> String {
         .unwrap_or_else(|| "unknown panic".into())
 }
 
+/// The per-job time limit its pool gave this worker ([`JOB_TIME_LIMIT_VAR`]), if any.
+fn job_time_limit() -> Result<Option<std::time::Duration>> {
+    match std::env::var(JOB_TIME_LIMIT_VAR) {
+        Err(_) => Ok(None),
+        Ok(text) => text
+            .parse::<f64>()
+            .ok()
+            .filter(|s| s.is_finite() && *s > 0.0)
+            .map(|s| Some(std::time::Duration::from_secs_f64(s)))
+            .ok_or_else(|| {
+                Error::invalid(
+                    "worker",
+                    JOB_TIME_LIMIT_VAR,
+                    format!("{text:?} is not a positive number of seconds"),
+                )
+            }),
+    }
+}
+
 /// The worker process's loop: one job per input line, one result per output line.
 pub fn serve(registry: &Registry, input: impl BufRead, mut output: impl Write) -> Result<()> {
     let fault = TestFault::from_env()?;
+    let time_limit = job_time_limit()?;
     let mut cache = None;
     for line in input.lines() {
         let line = line.map_err(|e| Error::io("<worker stdin>", e))?;
@@ -196,7 +222,8 @@ pub fn serve(registry: &Registry, input: impl BufRead, mut output: impl Write) -
             fault.inject(&job);
         }
         let started = Instant::now();
-        let (outcome, control) = run_job_measured(registry, &job, &mut cache);
+        let deadline = time_limit.map(|limit| started + limit);
+        let (outcome, control) = run_job_measured(registry, &job, &mut cache, deadline);
         let result = JobResult {
             id: job.id(),
             outcome,
@@ -237,7 +264,7 @@ impl Executor for InProcess<'_> {
     }
     fn submit(&mut self, job: Job) -> Result<()> {
         let started = Instant::now();
-        let (outcome, control) = run_job_measured(self.registry, &job, &mut self.cache);
+        let (outcome, control) = run_job_measured(self.registry, &job, &mut self.cache, None);
         self.done.push_back(JobResult {
             id: job.id(),
             outcome,

@@ -186,6 +186,9 @@ pub struct ControlJob {
     /// The dense term of the BO objective; None: the objective is the task score alone.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub progress: Option<ProgressCost>,
+    /// The quantile over surrogates that scores the trial; None: the median.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub surrogate_quantile: Option<f64>,
 }
 
 /// BO minimises score + weight · progress on each surrogate, where progress is the task's

@@ -33,6 +33,11 @@ pub fn check_pool(jobs: usize, timeout_s: f64) -> Result<Duration> {
 /// The variable of [`TestFault`].
 pub const TEST_FAULT_VAR: &str = "MPCFOLIO_TEST_FAULT";
 
+/// A worker process's time limit per job (seconds), set by the pool that starts it: a control
+/// evaluation whose episodes cannot finish within it stops early as timed out instead of
+/// running until the pool kills it.
+pub const JOB_TIME_LIMIT_VAR: &str = "MPCFOLIO_JOB_TIME_LIMIT";
+
 /// Fault injection for end-to-end tests, so that none depends on timing: with
 /// `MPCFOLIO_TEST_FAULT=ACTION:KIND:IDS` a worker makes the jobs of that kind (`evaluate`,
 /// `fit`, `control`) with those ids (`3`, `1,4` or `2..` for 2 and after) hang until their

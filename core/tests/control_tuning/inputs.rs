@@ -198,8 +198,9 @@ fn transformers_extend_the_space_and_reach_the_controller_file() {
         seed: 0,
         progress: None,
         transformers: all_transformers(),
+        surrogate_quantile: None,
     };
-    let (outcome, _) = evaluate_control(&registry, &job, Some(&data));
+    let (outcome, _) = evaluate_control(&registry, &job, Some(&data), None);
     assert!(matches!(outcome, Outcome::Scored { .. }), "{outcome:?}");
     let path = dir.join("controller.json");
     let file = ControllerFile::read(&path).unwrap();

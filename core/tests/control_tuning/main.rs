@@ -501,6 +501,7 @@ fn spec(iterations: usize) -> ControlTuningSpec {
         surrogate_iterations: 2,
         model_iterations: 2,
         bootstraps: 2,
+        surrogate_quantile: 0.5,
         init: Init::Sobol,
         seed: 3,
         transformers: Default::default(),

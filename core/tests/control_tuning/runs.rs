@@ -105,6 +105,7 @@ fn a_run_writes_its_directory_and_a_controller_that_runs() {
             model: built.model.as_ref(),
             state_bounds: None,
             reward: None,
+            deadline: None,
         },
     )
     .unwrap();
@@ -350,8 +351,9 @@ fn failing_controllers_and_fits_are_failed_trials_with_reasons() {
         seed: 0,
         progress: None,
         transformers: Default::default(),
+        surrogate_quantile: None,
     };
-    let (outcome, measured) = evaluate_control(&registry, &job, Some(&data));
+    let (outcome, measured) = evaluate_control(&registry, &job, Some(&data), None);
     match outcome {
         Outcome::Failed { status, message } => {
             assert_eq!(status, Status::Crashed);
@@ -369,11 +371,33 @@ fn failing_controllers_and_fits_are_failed_trials_with_reasons() {
         config: config.with("Scaled:fail", "no"),
         ..job
     };
-    let (outcome, measured) = evaluate_control(&registry, &job, Some(&data));
+    let (outcome, measured) = evaluate_control(&registry, &job, Some(&data), None);
     assert!(matches!(outcome, Outcome::Scored { .. }), "{outcome:?}");
     let m = measured.unwrap();
     assert_eq!(m.surrogates.len(), 1);
     assert_eq!(m.true_dynamics.unwrap().plant, "true-dynamics");
+
+    // A deadline its episodes cannot meet stops them after a few steps, timed out; a distant
+    // one changes nothing.
+    let now = std::time::Instant::now();
+    let (outcome, measured) = evaluate_control(&registry, &job, Some(&data), Some(now));
+    match outcome {
+        Outcome::Failed { status, message } => {
+            assert_eq!(status, Status::Timeout);
+            assert!(message.contains("stopped at step"), "{message}");
+        }
+        other => panic!("{other:?}"),
+    }
+    let stopped = &measured.unwrap().surrogates[0];
+    assert_eq!(stopped.termination["kind"], "over-time");
+    assert!(stopped.steps < bench_steps(&registry), "{stopped:?}");
+    let later = now + std::time::Duration::from_secs(3600);
+    let (outcome, _) = evaluate_control(&registry, &job, Some(&data), Some(later));
+    assert!(matches!(outcome, Outcome::Scored { .. }), "{outcome:?}");
+}
+
+fn bench_steps(registry: &mpcfolio_core::plugin::Registry) -> usize {
+    registry.benchmark("di").unwrap().task().steps
 }
 
 #[test]
@@ -385,19 +409,21 @@ fn with_a_progress_weight_bo_minimises_score_plus_weighted_progress() {
     let dir = tmp.path().join("run");
     let mut s = spec(6);
     s.progress_weight = 0.5;
+    s.surrogate_quantile = 0.75;
     let summary = run(&dir, false, &s, &registry, &data, &data_path).unwrap();
     let mut checked = 0;
     for t in trials(&dir).iter().filter(|t| t.status == Status::Success) {
         // Per surrogate: the task score plus λ·progress; the trial's objective is their
-        // median, its score the median of the task scores alone.
+        // quantile 0.75, its score the quantile of the task scores alone.
+        assert_eq!(t.surrogates.len(), 3, "trial {}", t.id);
         let objectives: Vec<f64> = t
             .surrogates
             .iter()
             .map(|e| e.score.unwrap() + 0.5 * e.progress.unwrap())
             .collect();
-        let median = mpcfolio_core::stats::median;
-        assert_eq!(t.objective, Some(median(&objectives)), "trial {}", t.id);
-        assert_eq!(t.score, Some(median(&t.surrogate_scores)), "trial {}", t.id);
+        let q = |x: &[f64]| mpcfolio_core::stats::quantile(x, 0.75);
+        assert_eq!(t.objective, Some(q(&objectives)), "trial {}", t.id);
+        assert_eq!(t.score, Some(q(&t.surrogate_scores)), "trial {}", t.id);
         // Progress is 0 only for an episode that never counts against the score.
         for e in &t.surrogates {
             assert!(e.progress.unwrap() >= 0.0);

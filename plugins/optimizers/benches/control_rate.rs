@@ -142,6 +142,7 @@ fn row(
             model: model.as_ref(),
             state_bounds: None,
             reward: None,
+            deadline: None,
         },
     )
     .unwrap();

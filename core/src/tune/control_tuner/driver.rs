@@ -364,11 +364,19 @@ impl Objective for ControllerObjective<'_> {
             seed: self.spec.seed,
             transformers: self.spec.transformers.clone(),
             progress: self.progress.cloned(),
+            surrogate_quantile: (self.spec.surrogate_quantile != REFERENCE_SURROGATE_QUANTILE)
+                .then_some(self.spec.surrogate_quantile),
         }))
     }
 
     fn record(&self, trial: &Trial, result: JobResult) -> Result<ControlTrialRecord> {
-        record_of(trial, result, self.system, self.fixed_class)
+        record_of(
+            trial,
+            result,
+            self.system,
+            self.fixed_class,
+            self.spec.surrogate_quantile,
+        )
     }
 }
 

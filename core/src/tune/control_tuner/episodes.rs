@@ -122,6 +122,7 @@ pub fn evaluate_control(
     registry: &Registry,
     job: &ControlJob,
     sysid: Option<&Dataset>,
+    deadline: Option<Instant>,
 ) -> (Outcome, Option<ControlMeasurements>) {
     let failed = |status: Status, message: String, m: Option<ControlMeasurements>| {
         (Outcome::Failed { status, message }, m)
@@ -258,6 +259,10 @@ pub fn evaluate_control(
         .map(Some)
         .chain(job.true_dynamics.then_some(None))
         .collect();
+    // What is left of the job's time, shared by the waves of episodes its threads run: an
+    // episode that cannot end within its share would take the job past its deadline.
+    let waves = plants.len().div_ceil(rayon::current_num_threads().max(1)) as u32;
+    let share = deadline.map(|d| d.saturating_duration_since(Instant::now()) / waves.max(1));
     let rollouts: Vec<std::result::Result<Rollout, (Status, String)>> = plants
         .par_iter()
         .map(|plant| {
@@ -279,6 +284,7 @@ pub fn evaluate_control(
                 model: model.as_ref(),
                 state_bounds: state_bounds.as_deref(),
                 reward: reward.as_deref_mut(),
+                deadline: share.map(|s| Instant::now() + s),
             };
             match plant {
                 Some(surrogate) => {
@@ -315,6 +321,12 @@ pub fn evaluate_control(
                 if scored {
                     solve_total += rollout.solve_seconds.iter().sum::<f64>();
                     steps_total += rollout.steps();
+                }
+                if first_failure.is_none() {
+                    if let Termination::OverTime { .. } = &rollout.termination {
+                        first_failure =
+                            Some((Status::Timeout, format!("{name}: {}", rollout.termination)));
+                    }
                 }
                 if scored && first_failure.is_none() {
                     if let Termination::ControllerFailed { step, reason } = &rollout.termination {
@@ -372,7 +384,10 @@ pub fn evaluate_control(
             }
         }
     };
-    match median(&scores) {
+    let q = job
+        .surrogate_quantile
+        .unwrap_or(REFERENCE_SURROGATE_QUANTILE);
+    match crate::stats::try_quantile(&scores, q) {
         Some(score) => (
             Outcome::Scored {
                 score,

@@ -5,15 +5,18 @@
 //! **Protocol.** The data are split 50/50 by trajectory (seeded by the run's seed, recorded in
 //! `run.json`) into *surrogate* data and *SysID* data. A surrogate model is tuned on the
 //! surrogate half with the model tuner (AutoSelect, 3-fold CV, one-step RMSE) and its
-//! incumbent fitted on that half; with `bootstraps = B` the incumbent configuration is also
-//! fitted on B bootstrap resamples of the surrogate half's trajectories. A controller
+//! incumbent fitted on that half; with `bootstraps = B` (2 by default) the incumbent
+//! configuration is also fitted on B bootstrap resamples of the surrogate half's trajectories. A controller
 //! configuration is evaluated in a worker (isolated, with the run's time-out): its model is
 //! fitted on the SysID half, its cost and optimizer built, and the benchmark's task run in
 //! closed loop on every surrogate (in parallel). A surrogate's score is the task score, plus
 //! [`INFEASIBLE_PENALTY`] when the episode ends early (state out of bounds or non-finite, the
-//! surrogate unstable); the trial's score is the median over surrogates (numpy's quantile 0.5:
-//! the mean of the middle two for an even count). The same controller also runs on the
-//! benchmark's true dynamics; that score (same definition) is logged, never used for selection.
+//! surrogate unstable); the trial's score is a quantile over surrogates (numpy's, linear):
+//! `surrogate_quantile`, 0.5 in the reference (the median), 0.75 by default here, so that a
+//! controller only some surrogates rate well ranks below one they all do. The same controller
+//! also runs on the benchmark's true dynamics; that score (same definition) is logged, never
+//! used for selection. A job given a deadline (its worker's time limit) stops an episode whose
+//! pace cannot meet its share of the time left, and the trial is timed out.
 //! A fitting failure, a controller that cannot be built, a controller that produces no usable
 //! control (e.g. NaN) on a surrogate, and a non-finite score are failed trials with a reason.
 //!
@@ -94,6 +97,9 @@ pub const SURROGATE_FOLDS: usize = 3;
 /// The surrogate's tuning budget by default (`tune control --help` says why).
 pub const DEFAULT_SURROGATE_ITERATIONS: usize = 20;
 
+/// Bootstrap surrogates by default beside the tuned one (`tune control --help` says why).
+pub const DEFAULT_BOOTSTRAPS: usize = 2;
+
 /// The categorical that chooses the optimizer.
 pub const OPTIMIZER: &str = "optimizer";
 
@@ -162,6 +168,10 @@ pub struct ControlTuningSpec {
     /// Two-stage: the trials of the model's tuning (ignored end-to-end).
     pub model_iterations: usize,
     pub bootstraps: usize,
+    /// A trial's score over its surrogates: this quantile (numpy's, linear) of their scores.
+    /// 0.5 is the reference's median; runs from before it was offered read 0.5.
+    #[serde(default = "reference_quantile")]
+    pub surrogate_quantile: f64,
     pub init: Init,
     pub seed: u64,
     /// The optional transformers of the joint space.
@@ -194,6 +204,18 @@ pub struct ControlTuningSpec {
 fn one_step() -> usize {
     1
 }
+
+fn reference_quantile() -> f64 {
+    REFERENCE_SURROGATE_QUANTILE
+}
+
+/// The reference's aggregate over surrogates: the median.
+pub const REFERENCE_SURROGATE_QUANTILE: f64 = 0.5;
+
+/// The default aggregate over surrogates, a pessimistic quantile: with three surrogates it
+/// lies halfway between the middle score and the worst, so a controller that only one or two
+/// surrogates rate well ranks below one they all do (`tune control --help` says why).
+pub const DEFAULT_SURROGATE_QUANTILE: f64 = 0.75;
 
 /// The default λ: progress is in seconds × scaled distance, so λ = 0.1 moves a trial's
 /// objective by a tenth of a second per second spent one data range away from the goal set.
@@ -278,10 +300,11 @@ pub struct ControlTrialRecord {
     pub model: String,
     pub optimizer: String,
     pub status: Status,
-    /// The median over surrogates of the (penalised) task score.
+    /// The surrogate quantile (`ControlTuningSpec::surrogate_quantile`) of the (penalised)
+    /// task scores.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub score: Option<f64>,
-    /// What BO minimised: the median over surrogates of score + λ·progress (absent when λ is
+    /// What BO minimised: the surrogate quantile of score + λ·progress (absent when λ is
     /// 0: then it is `score`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub objective: Option<f64>,

@@ -71,6 +71,13 @@ pub(super) fn check_spec(spec: &ControlTuningSpec) -> Result<()> {
     positive("iterations", spec.iterations)?;
     positive("surrogate_iterations", spec.surrogate_iterations)?;
     positive("surrogate_horizon", spec.surrogate_horizon)?;
+    if !(0.0..=1.0).contains(&spec.surrogate_quantile) {
+        return Err(Error::invalid(
+            CONTEXT,
+            "surrogate_quantile",
+            format!("must be in [0, 1], got {}", spec.surrogate_quantile),
+        ));
+    }
     if spec.mode == Mode::TwoStage {
         positive("model_iterations", spec.model_iterations)?;
     }
@@ -279,6 +286,11 @@ impl Manifest for ControlRunManifest {
             )?;
         }
         same.json("bootstraps", &old.spec.bootstraps, &new.spec.bootstraps)?;
+        same.json(
+            "surrogate_quantile",
+            &old.spec.surrogate_quantile,
+            &new.spec.surrogate_quantile,
+        )?;
         same.json("init", &old.spec.init, &new.spec.init)?;
         same.json("seed", &old.spec.seed, &new.spec.seed)?;
         same.json("split", &old.split, &new.split)

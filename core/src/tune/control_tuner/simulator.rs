@@ -225,11 +225,18 @@ impl Objective for SimulatorObjective<'_> {
             seed: self.spec.seed,
             transformers: self.spec.transformers.clone(),
             progress: self.progress.cloned(),
+            surrogate_quantile: None,
         }))
     }
 
     fn record(&self, trial: &Trial, result: JobResult) -> Result<ControlTrialRecord> {
-        let mut record = record_of(trial, result, self.system, None)?;
+        let mut record = record_of(
+            trial,
+            result,
+            self.system,
+            None,
+            REFERENCE_SURROGATE_QUANTILE,
+        )?;
         record.model = "true-dynamics".into();
         Ok(record)
     }

@@ -243,12 +243,14 @@ pub(super) struct SpaceFile {
     pub(super) initial_design: InitialDesign,
 }
 
-/// A controller trial's record from its unit's result.
+/// A controller trial's record from its unit's result; `quantile` aggregates its surrogates'
+/// task scores as the job aggregated their objectives.
 pub(super) fn record_of(
     trial: &Trial,
     result: JobResult,
     system: &System,
     fixed_class: Option<&str>,
+    quantile: f64,
 ) -> Result<ControlTrialRecord> {
     let choice = split_config(&trial.config, system)?;
     let model = match (fixed_class, &choice.model) {
@@ -288,7 +290,10 @@ pub(super) fn record_of(
     let scored_scores: Vec<f64> = scored.iter().filter_map(|s| s.score).collect();
     let with_progress = scored.iter().any(|s| s.progress.is_some());
     let (score, objective) = match score {
-        Some(objective) if with_progress => (median(&scored_scores), Some(objective)),
+        Some(objective) if with_progress => (
+            crate::stats::try_quantile(&scored_scores, quantile),
+            Some(objective),
+        ),
         other => (other, None),
     };
     Ok(ControlTrialRecord {

@@ -19,6 +19,20 @@ fn names_are_sanitised_deterministically() {
 }
 
 #[test]
+fn quantile_is_numpys_linear_quantile() {
+    // Expected values from numpy.quantile.
+    use crate::stats::{quantile, try_quantile};
+    assert_eq!(quantile(&[3.0], 0.75), 3.0);
+    assert_eq!(quantile(&[3.0, 1.0, 2.0], 0.75), 2.5);
+    assert_eq!(quantile(&[4.0, 1.0, 2.0, 3.0], 0.75), 3.25);
+    assert!((quantile(&[2.4, 2.45, 10.0], 0.75) - 6.225).abs() < 1e-12);
+    assert!((quantile(&[1.0, 5.0], 0.1) - 1.4).abs() < 1e-12);
+    assert_eq!(quantile(&[2.0, 9.0, 4.0], 1.0), 9.0);
+    assert_eq!(quantile(&[2.0, 9.0, 4.0], 0.0), 2.0);
+    assert_eq!(try_quantile(&[], 0.75), None);
+}
+
+#[test]
 fn median_is_numpy_quantile_half() {
     assert_eq!(median(&[3.0]), Some(3.0));
     assert_eq!(median(&[3.0, 1.0, 2.0]), Some(2.0));

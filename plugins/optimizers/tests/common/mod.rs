@@ -74,6 +74,7 @@ pub fn run_cartpole(
             model,
             state_bounds: None,
             reward: None,
+            deadline: None,
         },
     )
     .unwrap()
