@@ -307,11 +307,7 @@ pub(crate) fn worker_pool_sharing(
             let mut c = std::process::Command::new(&exe);
             c.args(&leading)
                 .arg("worker")
-                .env(crate::cli::WORKER_PARENT, std::process::id().to_string())
-                .env(
-                    mpcfolio_core::tune::worker::JOB_TIME_LIMIT_VAR,
-                    limit.as_secs_f64().to_string(),
-                );
+                .env(crate::cli::WORKER_PARENT, std::process::id().to_string());
             if std::env::var_os("RAYON_NUM_THREADS").is_none() {
                 c.env("RAYON_NUM_THREADS", threads.to_string());
             }

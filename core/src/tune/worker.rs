@@ -33,9 +33,9 @@ pub fn check_pool(jobs: usize, timeout_s: f64) -> Result<Duration> {
 /// The variable of [`TestFault`].
 pub const TEST_FAULT_VAR: &str = "MPCFOLIO_TEST_FAULT";
 
-/// A worker process's time limit per job (seconds), set by the pool that starts it: a control
-/// evaluation whose episodes cannot finish within it stops early as timed out instead of
-/// running until the pool kills it.
+/// A worker process's time limit per job (seconds), set by the [`WorkerPool`] that starts it:
+/// a control evaluation whose episodes cannot finish within it stops early as timed out
+/// instead of running until the pool kills it.
 pub const JOB_TIME_LIMIT_VAR: &str = "MPCFOLIO_JOB_TIME_LIMIT";
 
 /// Fault injection for end-to-end tests, so that none depends on timing: with
@@ -203,7 +203,10 @@ impl WorkerPool {
 
     fn start(&mut self, slot: usize) -> Result<()> {
         let mut command = (self.spawn)();
-        command.stdin(Stdio::piped()).stdout(Stdio::piped());
+        command
+            .env(JOB_TIME_LIMIT_VAR, self.timeout.as_secs_f64().to_string())
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped());
         let mut child = command
             .spawn()
             .map_err(|e| Error::io(format!("{:?}", command.get_program()), e))?;

@@ -6,9 +6,9 @@
 //! `run.json`) into *surrogate* data and *SysID* data. A surrogate model is tuned on the
 //! surrogate half with the model tuner (AutoSelect, 3-fold CV, one-step RMSE) and its
 //! incumbent fitted on that half; with `bootstraps = B` (2 by default) the incumbent
-//! configuration is also fitted on B bootstrap resamples of the surrogate half's trajectories. A controller
-//! configuration is evaluated in a worker (isolated, with the run's time-out): its model is
-//! fitted on the SysID half, its cost and optimizer built, and the benchmark's task run in
+//! configuration is also fitted on B bootstrap resamples of the surrogate half's trajectories.
+//! A controller configuration is evaluated in a worker (isolated, with the run's time-out):
+//! its model is fitted on the SysID half, its cost and optimizer built, and the task run in
 //! closed loop on every surrogate (in parallel). A surrogate's score is the task score, plus
 //! [`INFEASIBLE_PENALTY`] when the episode ends early (state out of bounds or non-finite, the
 //! surrogate unstable); the trial's score is a quantile over surrogates (numpy's, linear):

@@ -234,12 +234,7 @@ impl TaskRunner {
         let timeout = time_limit(job.timeout_s, "timeout_s")?;
         if self.pool.as_ref().is_none_or(|(t, _)| *t != job.timeout_s) {
             let spawn = self.spawn.clone();
-            let limit = timeout.as_secs_f64().to_string();
-            let pool_spawn: Box<dyn Fn() -> Command + Send> = Box::new(move || {
-                let mut c = spawn();
-                c.env(crate::tune::worker::JOB_TIME_LIMIT_VAR, &limit);
-                c
-            });
+            let pool_spawn: Box<dyn Fn() -> Command + Send> = Box::new(move || spawn());
             self.pool = Some((job.timeout_s, WorkerPool::new(1, timeout, pool_spawn)?));
         }
         let (_, workers) = self.pool.as_mut().expect("made above");
