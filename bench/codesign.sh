@@ -3,6 +3,9 @@
 # one seed, DESIGNS designs × INNER inner trials, the finalists re-tuned at 3× INNER; a run
 # that was stopped resumes. Then bench/codesign_summary.py tabulates every run in OUT.
 # Usage: bash bench/codesign.sh ROBOT SEED [DESIGNS] [INNER] [PLAN_SUBSTEPS] [EXTRA ARGS...]
+# PLAN_SUBSTEPS `-` leaves the planner at the robot's own step (data-driven mode plans with a
+# learned model: OUT=bench/results/codesign/data-driven bash bench/codesign.sh cartpole-urdf 0
+# 8 10 - --inner data-driven).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROBOT=$1
@@ -16,12 +19,15 @@ if [ -z "${BIN:-}" ]; then
     BIN=target/release/mpcfolio
     cargo build --release --locked -q
 fi
+mkdir -p "$OUT"
 RUN=$OUT/$ROBOT-s$SEED${TAG:+-$TAG}
 resume=()
 [ -f "$RUN/run.json" ] && resume=(--resume)
+plan=()
+[ "$PLAN" = "-" ] || plan=(--plan-substeps "$PLAN")
 start=$(date +%s.%N)
 "$BIN" codesign --design "examples/codesign/$ROBOT.toml" --out "$RUN" --designs "$DESIGNS" \
-    --inner-iters "$INNER" --plan-substeps "$PLAN" --seed "$SEED" --jobs 2 "${resume[@]}" "$@" \
+    --inner-iters "$INNER" "${plan[@]}" --seed "$SEED" --jobs 2 "${resume[@]}" "$@" \
     2>"$RUN.log" | tee "$RUN.out"
 end=$(date +%s.%N)
 python3 -c "print(f'{$end - $start:.1f}')" >> "$RUN.wall"

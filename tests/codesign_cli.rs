@@ -327,7 +327,125 @@ fn bad_design_files_are_refused_naming_the_file_field_and_value() {
         assert!(!run.join("designs.jsonl").exists(), "{what}: nothing ran");
     }
     let design = design_file(tmp.path(), "good.toml", CARTPOLE);
+    let mut joint = args(&design, &run, "2", "1");
+    joint.extend(["--mode", "joint"]);
+    user_error(&joint, &["--mode", "not available yet"]);
+    // A learned model is planned with at its own step: a planner substep is refused.
     let mut data_driven = args(&design, &run, "2", "1");
     data_driven.extend(["--inner", "data-driven"]);
-    user_error(&data_driven, &["--inner", "not available yet"]);
+    user_error(&data_driven, &["--plan-substeps", "true-dynamics only"]);
+    assert!(!run.join("designs.jsonl").exists(), "nothing ran");
+}
+
+/// A small data-driven run: each design gets its own random-input data (the same inputs for
+/// every design, so that only the body differs), a surrogate-tuned controller, and the
+/// true-dynamics score of the controller its surrogates crowned; a second call resumes with
+/// nothing repeated.
+#[test]
+fn a_data_driven_run_learns_each_designs_model_from_its_own_data() {
+    let tmp = tempfile::tempdir().unwrap();
+    let design = design_file(tmp.path(), "design.toml", CARTPOLE);
+    let run = tmp.path().join("run");
+    let a = vec![
+        "codesign",
+        "--design",
+        p(&design),
+        "--out",
+        p(&run),
+        "--inner",
+        "data-driven",
+        "--designs",
+        "2",
+        "--inner-iters",
+        "2",
+        "--finalists",
+        "1",
+        "--final-factor",
+        "1",
+        "--data-trajs",
+        "12",
+        "--data-steps",
+        "60",
+        "--models",
+        "arx",
+        "--surrogate-models",
+        "arx",
+        "--surrogate-iters",
+        "2",
+        "--bootstraps",
+        "1",
+        "--jobs",
+        "2",
+    ];
+    let out = ok(&a);
+    assert!(out.contains("2 designs (2 scored, 0 resumed)"), "{out}");
+    let designs = lines(&run.join("designs.jsonl"));
+    assert_eq!(designs.len(), 2);
+    let mut data = Vec::new();
+    for d in &designs {
+        assert_eq!(d["status"], "success", "{d}");
+        let dir = run.join(d["dir"].as_str().unwrap());
+        // The design's score is the true-dynamics score of the incumbent the surrogates chose.
+        let incumbent: Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.join("inner/incumbent.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(d["score"], incumbent["true_score"], "{d}");
+        let trials = lines(&dir.join("inner/trials.jsonl"));
+        assert_eq!(trials.len(), 2);
+        for t in &trials {
+            assert_eq!(
+                t["surrogate_scores"].as_array().map(Vec::len),
+                Some(2),
+                "{t}"
+            );
+            assert!(t["model"].as_str().unwrap().contains("ARX"), "{t}");
+        }
+        assert_eq!(d["inner_curve"].as_array().unwrap().len(), 2);
+        assert_eq!(d["inner_curve"][1], d["score"], "{d}");
+        let npz = dir.join("data.npz");
+        assert!(npz.exists());
+        data.push(npz);
+    }
+    // NumPy reads both designs' data: 12 trajectories of 60 steps each, identical inputs,
+    // states that differ (the bodies do).
+    let check = r#"
+import sys, numpy as np
+a, b = (np.load(f) for f in sys.argv[1:3])
+for d in (a, b):
+    assert d["states"].shape == (720, 4), d["states"].shape
+    assert list(np.diff(d["offsets"])) == [60] * 12, d["offsets"]
+assert np.array_equal(a["controls"], b["controls"])
+assert not np.array_equal(a["states"], b["states"])
+print("ok")
+"#;
+    let py = Command::new("python3")
+        .args(["-c", check, p(&data[0]), p(&data[1])])
+        .output()
+        .unwrap();
+    assert!(
+        String::from_utf8_lossy(&py.stdout).contains("ok"),
+        "{}",
+        String::from_utf8_lossy(&py.stderr)
+    );
+    // The finalists re-tune on the same data at 1 × 2 trials.
+    for f in lines(&run.join("finalists.jsonl")) {
+        let id = f["id"].as_u64().unwrap();
+        assert!(f["final_score"].as_f64().is_some(), "{f}");
+        assert_eq!(
+            lines(&run.join(format!("designs/{id:03}/final/trials.jsonl"))).len(),
+            2
+        );
+    }
+    let report = std::fs::read_to_string(run.join("report.md")).unwrap();
+    assert!(report.contains("data-driven: 12 × 60 steps"), "{report}");
+    let mut resume = a.clone();
+    resume.push("--resume");
+    let again = ok(&resume);
+    assert!(again.contains("2 designs (2 scored, 2 resumed)"), "{again}");
+    assert_eq!(
+        lines(&run.join("designs.jsonl")),
+        designs,
+        "nothing repeated"
+    );
 }

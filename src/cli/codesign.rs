@@ -3,13 +3,26 @@
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use mpcfolio_core::codesign::{
-    run_codesign, CodesignEvent, CodesignMode, CodesignSpec, DesignFile, DesignStatus, Inner,
+    run_codesign, CodesignEvent, CodesignMode, CodesignSpec, DataDrivenInner, DesignFile,
+    DesignStatus, Inner,
 };
 use mpcfolio_core::tune::control_tuner::portfolio::WarmStartSource;
 use mpcfolio_core::{Error, Result};
 use std::path::PathBuf;
 
 const DEFAULT_INNER_OPTIMIZER: &str = "iLQR";
+
+/// Core's field names → this command's flags.
+pub(crate) const FLAGS: &[(&str, &str)] = &[
+    ("designs", "--designs"),
+    ("inner_iterations", "--inner-iters"),
+    ("final_factor", "--final-factor"),
+    ("plan_substeps", "--plan-substeps"),
+    ("trajectories", "--data-trajs"),
+    ("steps", "--data-steps"),
+    ("surrogate_iterations", "--surrogate-iters"),
+    ("portfolio_size", "--portfolio-size"),
+];
 
 /// Search the design space of a robot (design.toml: part scales and lengths, masses, joint
 /// efforts and damping, constraints) with an outer Bayesian optimisation, tuning each design's
@@ -39,10 +52,49 @@ pub struct CodesignArgs {
     /// Control-tuning trials per design (the same for every design).
     #[arg(long = "inner-iters", default_value_t = 10)]
     inner_iters: usize,
-    /// What the inner tuning plans with: the design's own simulator (`true-dynamics`), or a
-    /// model learned from data on it (`data-driven`, not available yet).
+    /// What the inner tuning plans with: the design's own simulator (`true-dynamics`, fast),
+    /// or models learned from data generated on the design (`data-driven`: the whole AutoMPC
+    /// loop per design, as `tune control` runs it; a design's score is its incumbent's on the
+    /// true dynamics).
     #[arg(long, default_value = "true-dynamics")]
     inner: Inner,
+    /// Data-driven: random-input trajectories generated on each design (the same seed for
+    /// every design).
+    #[arg(long = "data-trajs", default_value_t = 100)]
+    data_trajs: usize,
+    /// Data-driven: steps per trajectory.
+    #[arg(long = "data-steps", default_value_t = 200)]
+    data_steps: usize,
+    /// Data-driven: the data's seed.
+    #[arg(long = "data-seed", default_value_t = 100)]
+    data_seed: u64,
+    /// Data-driven: the controller's model classes (`auto`, `all` or a list, as `tune
+    /// control --models`).
+    #[arg(long, default_value = "auto", value_delimiter = ',')]
+    models: Vec<String>,
+    /// Data-driven: the classes the surrogates are tuned over.
+    #[arg(
+        long = "surrogate-models",
+        default_value = "auto",
+        value_delimiter = ','
+    )]
+    surrogate_models: Vec<String>,
+    /// Data-driven: trials of each design's surrogate tuning (started from the model
+    /// portfolio).
+    #[arg(long = "surrogate-iters", default_value_t = mpcfolio_core::tune::control_tuner::DEFAULT_SURROGATE_ITERATIONS)]
+    surrogate_iters: usize,
+    /// Data-driven: bootstrap surrogates beside the tuned one (as `tune control`).
+    #[arg(long, default_value_t = mpcfolio_core::tune::control_tuner::DEFAULT_BOOTSTRAPS)]
+    bootstraps: usize,
+    /// Data-driven: a trial's score over its surrogates is this quantile of theirs.
+    #[arg(long = "surrogate-quantile", default_value_t = mpcfolio_core::tune::control_tuner::DEFAULT_SURROGATE_QUANTILE)]
+    surrogate_quantile: f64,
+    /// Data-driven: the model portfolio that starts each surrogate tuning (`default`, a
+    /// file, or `none`), and how many of its members.
+    #[arg(long, default_value = "default")]
+    portfolio: String,
+    #[arg(long = "portfolio-size", default_value_t = 10)]
+    portfolio_size: usize,
     /// `nested`: outer BO over designs, inner control tuning per design; `joint` (one space
     /// of design and controller) is not available yet.
     #[arg(long, default_value = "nested")]
@@ -107,14 +159,6 @@ pub fn run(a: CodesignArgs) -> Result<()> {
              our URDF robots",
         ));
     }
-    if a.inner == Inner::DataDriven {
-        return Err(Error::invalid(
-            "--inner",
-            "data-driven",
-            "not available yet: co-design tunes each design's controller on its own simulator \
-             (true-dynamics)",
-        ));
-    }
     if a.mode == CodesignMode::Joint {
         return Err(Error::invalid(
             "--mode",
@@ -130,7 +174,7 @@ pub fn run(a: CodesignArgs) -> Result<()> {
     };
     let registry = crate::wiring::registry()?;
     let design = DesignFile::read(&a.design)?;
-    let robot = match (a.robot, &design.robot) {
+    let robot = match (a.robot.clone(), &design.robot) {
         (Some(r), _) => r,
         (None, Some(r)) => r.clone(),
         (None, None) => {
@@ -163,6 +207,10 @@ pub fn run(a: CodesignArgs) -> Result<()> {
     } else {
         Vec::new()
     };
+    let data_driven = match a.inner {
+        Inner::TrueDynamics => None,
+        Inner::DataDriven => Some(data_driven_inner(&registry, &a)?),
+    };
     let spec = CodesignSpec {
         design_source: context.clone(),
         robot: designer.robot().to_string(),
@@ -179,6 +227,8 @@ pub fn run(a: CodesignArgs) -> Result<()> {
         cold_baseline: a.cold_baseline,
         plan_substeps: a.plan_substeps,
         control_start,
+        inner: a.inner,
+        data_driven,
     };
     let mut pool = crate::cli::executor::executor(&a.out, a.jobs, a.timeout, &a.executor)?;
     let bar = ProgressBar::new(a.designs as u64).with_style(
@@ -192,6 +242,9 @@ pub fn run(a: CodesignArgs) -> Result<()> {
         &spec,
         &registry,
         &mut *pool,
+        &|bench, trajectories, steps, seed| {
+            crate::cli::data::scale_data(bench, trajectories, steps, seed)
+        },
         &mut |event| match event {
             CodesignEvent::Stage(line) => bar.println(line),
             CodesignEvent::Design {
@@ -239,6 +292,48 @@ pub fn run(a: CodesignArgs) -> Result<()> {
     println!("summary: {}", a.out.join("report.md").display());
     crate::cli::write_report(&a.out);
     Ok(())
+}
+
+/// The data-driven inner loop's settings, its classes resolved and the model portfolio read.
+fn data_driven_inner(
+    registry: &mpcfolio_core::plugin::Registry,
+    a: &CodesignArgs,
+) -> Result<DataDrivenInner> {
+    use mpcfolio_core::portfolio::warm_start::{portfolio_members, PortfolioSource};
+    use mpcfolio_core::tune::model_tuner::select_classes;
+    mpcfolio_core::fsutil::check_cap(a.bootstraps as u128, 1000, "codesign", "--bootstraps")?;
+    if !(0.0..=1.0).contains(&a.surrogate_quantile) {
+        return Err(Error::invalid(
+            "--surrogate-quantile",
+            a.surrogate_quantile.to_string(),
+            "must lie in [0, 1]",
+        ));
+    }
+    let names = |classes: Vec<std::sync::Arc<dyn mpcfolio_core::plugin::ModelClass>>| {
+        classes.iter().map(|c| c.name().to_string()).collect()
+    };
+    let (portfolio, notes) = portfolio_members(
+        PortfolioSource::named(&a.portfolio, crate::cli::tune::default_portfolio)?,
+        a.portfolio_size,
+        "",
+    )
+    .map_err(|e| e.with_names(&[("portfolio_size", "--portfolio-size")]))?;
+    for note in notes {
+        eprintln!("model portfolio: {note}");
+    }
+    Ok(DataDrivenInner {
+        trajectories: a.data_trajs,
+        steps: a.data_steps,
+        data_seed: a.data_seed,
+        classes: names(select_classes(registry, &a.models)?),
+        surrogate_classes: names(select_classes(registry, &a.surrogate_models)?),
+        surrogate_iterations: a.surrogate_iters,
+        bootstraps: a.bootstraps,
+        surrogate_quantile: a.surrogate_quantile,
+        model_portfolio: portfolio
+            .map(|p| p.members.into_iter().map(|(_, c)| c).collect())
+            .unwrap_or_default(),
+    })
 }
 
 /// The control portfolio's members mapped onto `robot`'s stock benchmark, its scales read from

@@ -159,7 +159,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Space(c) => space::run(c),
         Command::Report(a) => report(a),
         Command::Variants(c) => variants::run(c),
-        Command::Codesign(a) => codesign::run(a),
+        Command::Codesign(a) => codesign::run(a).map_err(|e| e.with_names(codesign::FLAGS)),
         Command::Worker(w) => worker(w),
     }
 }

@@ -1,13 +1,15 @@
 //! Nested co-design: an outer BO over the design space (the default design first in its
 //! initial design), and for each design an inner control tuning with the same budget, planned
-//! with the design's own simulator. Then the finalists (the best designs, and the default one
+//! with the design's own simulator (`true-dynamics`) or with models learned from data
+//! generated on the design (`data-driven`, [`DataDrivenInner`]). Then the finalists (the best designs, and the default one
 //! for comparison) are re-tuned at a larger budget with another seed, and the best of them is
 //! the result.
 //!
 //! Run directory:
 //! - `run.json` (the spec), `proposals.jsonl` and `designs.jsonl` (one [`DesignRecord`] per
 //!   evaluated design, written as each finishes);
-//! - `designs/<id>/`: the design's robot file and its inner run (`inner/`), and for a finalist
+//! - `designs/<id>/`: the design's robot file, its data (`data.npz`, data-driven) and its
+//!   inner run (`inner/`), and for a finalist
 //!   the re-tuning (`final/`) and, with `cold_baseline`, a cold-start inner run (`cold/`);
 //! - `finalists.jsonl`, `best.json` and the best design's robot file (`best.urdf`);
 //! - `pareto.json` and `pareto.csv` (the non-dominated designs over score and the secondary
@@ -18,6 +20,7 @@
 
 use super::{design_benchmark_name, pareto_front, DesignFile, Designer, Realised, Secondary};
 use crate::bo::optimizer::{BoOptimizer, InitialDesign, Origin, Settings, Status, Trial};
+use crate::data::{read_npz, write_npz, Dataset};
 use crate::fsutil::write_atomic_bytes;
 use crate::plugin::Registry;
 use crate::space::Configuration;
@@ -25,7 +28,8 @@ use crate::tune::bo_run::{
     read_json, run_bo_serial, write_json, LoggedTrial, Manifest, RunDir, Same,
 };
 use crate::tune::control_tuner::{
-    tune_control_on_simulator, ControlSummary, ControlTrialRecord, Event, Init, SimulatorTuningSpec,
+    tune_control, tune_control_on_simulator, ControlSummary, ControlTrialRecord, ControlTuningSpec,
+    Event, Init, Mode, SimulatorTuningSpec,
 };
 use crate::tune::store::{read_records, JsonLog};
 use crate::tune::worker::Executor;
@@ -44,6 +48,7 @@ const CONTEXT: &str = "codesign";
     Debug,
     PartialEq,
     Eq,
+    Default,
     Serialize,
     Deserialize,
     strum::EnumString,
@@ -54,6 +59,7 @@ const CONTEXT: &str = "codesign";
 #[strum(serialize_all = "kebab-case")]
 pub enum Inner {
     /// The design's own simulator (fast; the low fidelity).
+    #[default]
     TrueDynamics,
     /// Data generated on the design, a tuned model, the controller tuned on it.
     DataDriven,
@@ -115,7 +121,41 @@ pub struct CodesignSpec {
     /// neighbours give none (the first designs, and those near only failures).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub control_start: Vec<serde_json::Value>,
+    /// What the inner tuning plans with (runs from before data-driven read true-dynamics).
+    #[serde(default)]
+    pub inner: Inner,
+    /// With `Inner::DataDriven`: the data and the model side of each design's tuning.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub data_driven: Option<DataDrivenInner>,
 }
+
+/// The data-driven inner loop: the whole AutoMPC loop per design. Random-input data are
+/// generated on the design (`designs/<id>/data.npz`, the same seed for every design, so that
+/// designs differ only in their body), and `tune control` runs on them end to end: surrogates
+/// tuned from the model portfolio, the controller's model, cost and optimizer in one space. A
+/// design's score is its incumbent's true-dynamics score, the incumbent chosen by the
+/// surrogates as `tune control` does.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DataDrivenInner {
+    pub trajectories: usize,
+    pub steps: usize,
+    pub data_seed: u64,
+    /// The controller's model classes.
+    pub classes: Vec<String>,
+    /// The classes the surrogates are tuned over.
+    pub surrogate_classes: Vec<String>,
+    pub surrogate_iterations: usize,
+    pub bootstraps: usize,
+    pub surrogate_quantile: f64,
+    /// Model portfolio members (AutoSelect configurations) that start the surrogates' tuning.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub model_portfolio: Vec<serde_json::Value>,
+}
+
+/// Generates a design's data: (benchmark, trajectories, steps, seed) → dataset. The host
+/// gives it (the excitation signals are the benchmark plugins').
+pub type GenerateData =
+    dyn Fn(&dyn crate::plugin::Benchmark, usize, usize, u64) -> Result<Dataset> + Sync;
 
 /// Whether a design was scored.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -247,13 +287,14 @@ pub enum CodesignEvent<'a> {
     },
 }
 
-/// Runs (or resumes) a nested co-design in true-dynamics mode.
+/// Runs (or resumes) a nested co-design; `generate` makes a design's data in data-driven mode.
 pub fn run_codesign(
     dir: &Path,
     resume: bool,
     spec: &CodesignSpec,
     registry: &Registry,
     executor: &mut dyn Executor,
+    generate: &GenerateData,
     progress: &mut dyn FnMut(CodesignEvent),
 ) -> Result<CodesignSummary> {
     for (field, v) in [
@@ -265,6 +306,7 @@ pub fn run_codesign(
             return Err(Error::invalid(CONTEXT, field, "must be at least 1, got 0"));
         }
     }
+    check_inner(spec)?;
     let context = if spec.design_source.is_empty() {
         format!("design file of {}", spec.robot)
     } else {
@@ -323,6 +365,7 @@ pub fn run_codesign(
             trial,
             &done,
             executor,
+            generate,
             progress,
         )?;
         done.push(record.clone());
@@ -369,7 +412,8 @@ pub fn run_codesign(
         let started = Instant::now();
         let ddir = root.join(&d.dir);
         let tuned = inner_tuning(
-            &ddir.join("final"),
+            &ddir,
+            "final",
             spec,
             &design_benchmark_name(designer.robot(), &ddir.join(robot_file(designer.as_ref()))),
             spec.final_factor * spec.inner_iterations,
@@ -377,10 +421,11 @@ pub fn run_codesign(
             Vec::new(),
             registry,
             executor,
+            generate,
             progress,
         );
-        let (final_score, reason) = match tuned {
-            Ok(s) => (Some(s.incumbent.score), String::new()),
+        let (final_score, reason) = match tuned.and_then(|s| design_score(spec, &s)) {
+            Ok(s) => (Some(s), String::new()),
             Err(e @ Error::Interrupted { .. }) => return Err(e),
             Err(e) => (None, e.to_string()),
         };
@@ -505,9 +550,67 @@ fn neighbours_warm_start(
     (members, from)
 }
 
+/// A data-driven spec's settings are usable (checked before anything is created).
+fn check_inner(spec: &CodesignSpec) -> Result<()> {
+    match (spec.inner, &spec.data_driven) {
+        (Inner::TrueDynamics, _) => Ok(()),
+        (Inner::DataDriven, None) => Err(Error::invalid(
+            CONTEXT,
+            "inner",
+            "data-driven needs its data and model settings (data_driven)",
+        )),
+        (Inner::DataDriven, Some(d)) => {
+            if spec.plan_substeps.is_some() {
+                return Err(Error::invalid(
+                    CONTEXT,
+                    "plan_substeps",
+                    "plans with a learned model in data-driven mode: it applies to \
+                     true-dynamics only",
+                ));
+            }
+            for (field, v, least) in [
+                ("trajectories", d.trajectories, 2),
+                ("steps", d.steps, 2),
+                ("surrogate_iterations", d.surrogate_iterations, 1),
+            ] {
+                if v < least {
+                    return Err(Error::invalid(
+                        CONTEXT,
+                        field,
+                        format!("must be at least {least}, got {v}"),
+                    ));
+                }
+            }
+            Ok(())
+        }
+    }
+}
+
+/// The design's data (data-driven mode): read back when a run resumes, else generated and
+/// written first, so that a resumed design tunes on the same data.
+fn design_data(
+    ddir: &Path,
+    benchmark: &str,
+    d: &DataDrivenInner,
+    registry: &Registry,
+    generate: &GenerateData,
+) -> Result<(Dataset, PathBuf)> {
+    let path = ddir.join("data.npz");
+    if path.exists() {
+        return Ok((read_npz(&path)?, path));
+    }
+    let bench = registry.benchmark(benchmark)?;
+    let data = generate(bench.as_ref(), d.trajectories, d.steps, d.data_seed)?;
+    write_npz(&data, &path)?;
+    Ok((data, path))
+}
+
+/// One inner tuning of the design in `ddir`, in its subdirectory `name` (`inner`, `cold`,
+/// `final`).
 #[allow(clippy::too_many_arguments)]
 fn inner_tuning(
-    dir: &Path,
+    ddir: &Path,
+    name: &str,
     spec: &CodesignSpec,
     benchmark: &str,
     iterations: usize,
@@ -515,29 +618,87 @@ fn inner_tuning(
     warm_start: Vec<serde_json::Value>,
     registry: &Registry,
     executor: &mut dyn Executor,
+    generate: &GenerateData,
     progress: &mut dyn FnMut(CodesignEvent),
 ) -> Result<ControlSummary> {
-    let inner = SimulatorTuningSpec {
-        benchmark: benchmark.to_string(),
-        iterations,
-        optimizers: spec.optimizers.clone(),
-        init: Init::Sobol,
-        seed,
-        transformers: Default::default(),
-        warm_start,
-        progress_weight: spec.progress_weight,
-        plan_substeps: spec.plan_substeps,
-    };
+    let dir = ddir.join(name);
     let resume = dir.join("run.json").exists();
-    tune_control_on_simulator(dir, resume, &inner, registry, executor, &mut |e| {
+    let mut stage = |e: Event| {
         if let Event::Stage(s) = e {
             progress(CodesignEvent::Stage(format!("  {s}")));
         }
-    })
+    };
+    match (spec.inner, &spec.data_driven) {
+        (Inner::DataDriven, Some(d)) => {
+            let (data, data_path) = design_data(ddir, benchmark, d, registry, generate)?;
+            let inner = ControlTuningSpec {
+                benchmark: benchmark.to_string(),
+                mode: Mode::EndToEnd,
+                iterations,
+                classes: d.classes.clone(),
+                optimizers: spec.optimizers.clone(),
+                surrogate_classes: d.surrogate_classes.clone(),
+                surrogate_iterations: d.surrogate_iterations,
+                model_iterations: d.surrogate_iterations,
+                bootstraps: d.bootstraps,
+                surrogate_quantile: d.surrogate_quantile,
+                init: Init::Sobol,
+                seed,
+                transformers: Default::default(),
+                warm_start,
+                warm_start_source: String::new(),
+                model_portfolio: d.model_portfolio.clone(),
+                surrogate_horizon: 1,
+                progress_weight: spec.progress_weight,
+            };
+            tune_control(
+                &dir, resume, &inner, registry, &data, &data_path, executor, &mut stage,
+            )
+        }
+        _ => {
+            let inner = SimulatorTuningSpec {
+                benchmark: benchmark.to_string(),
+                iterations,
+                optimizers: spec.optimizers.clone(),
+                init: Init::Sobol,
+                seed,
+                transformers: Default::default(),
+                warm_start,
+                progress_weight: spec.progress_weight,
+                plan_substeps: spec.plan_substeps,
+            };
+            tune_control_on_simulator(&dir, resume, &inner, registry, executor, &mut stage)
+        }
+    }
 }
 
-fn curve(trials: &[ControlTrialRecord]) -> Vec<Option<f64>> {
-    crate::tune::bo_run::best_so_far(trials.iter().map(|t| t.score))
+/// A design's score from its inner tuning: the incumbent's task score when it planned with
+/// the true dynamics; with a learned model, the true-dynamics score of the controller the
+/// surrogates crowned (what the design achieves).
+fn design_score(spec: &CodesignSpec, summary: &ControlSummary) -> Result<f64> {
+    match spec.inner {
+        Inner::TrueDynamics => Ok(summary.incumbent.score),
+        Inner::DataDriven => summary.incumbent.true_score.ok_or_else(|| {
+            Error::nothing_succeeded(
+                summary.controller_path.display().to_string(),
+                "true_score",
+                format!(
+                    "the incumbent (trial {}) has no true-dynamics score",
+                    summary.incumbent.trial
+                ),
+            )
+        }),
+    }
+}
+
+/// The design's score after each inner trial (see [`design_score`]).
+fn curve(spec: &CodesignSpec, trials: &[ControlTrialRecord]) -> Vec<Option<f64>> {
+    match spec.inner {
+        Inner::TrueDynamics => crate::tune::bo_run::best_so_far(trials.iter().map(|t| t.score)),
+        Inner::DataDriven => (1..=trials.len())
+            .map(|k| crate::tune::bo_run::best(trials[..k].iter()).and_then(|t| t.true_score))
+            .collect(),
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -549,6 +710,7 @@ fn evaluate_design(
     trial: &Trial,
     done: &[DesignRecord],
     executor: &mut dyn Executor,
+    generate: &GenerateData,
     progress: &mut dyn FnMut(CodesignEvent),
 ) -> Result<DesignRecord> {
     let started = Instant::now();
@@ -609,7 +771,8 @@ fn evaluate_design(
     };
     record.warm_started_from = from;
     let tuned = inner_tuning(
-        &ddir.join("inner"),
+        &ddir,
+        "inner",
         spec,
         &benchmark,
         spec.inner_iterations,
@@ -617,13 +780,15 @@ fn evaluate_design(
         warm,
         registry,
         executor,
+        generate,
         progress,
-    );
+    )
+    .and_then(|summary| design_score(spec, &summary).map(|score| (summary, score)));
     match tuned {
-        Ok(summary) => {
+        Ok((summary, score)) => {
             record.status = DesignStatus::Success;
-            record.score = Some(summary.incumbent.score);
-            record.inner_curve = curve(&summary.trials);
+            record.score = Some(score);
+            record.inner_curve = curve(spec, &summary.trials);
             record.episode_steps = summary
                 .trials
                 .iter()
@@ -643,7 +808,8 @@ fn evaluate_design(
     }
     if spec.cold_baseline && record.status == DesignStatus::Success {
         let cold = inner_tuning(
-            &ddir.join("cold"),
+            &ddir,
+            "cold",
             spec,
             &benchmark,
             spec.inner_iterations,
@@ -651,10 +817,11 @@ fn evaluate_design(
             Vec::new(),
             registry,
             executor,
+            generate,
             progress,
         );
         match cold {
-            Ok(s) => record.cold_curve = curve(&s.trials),
+            Ok(s) => record.cold_curve = curve(spec, &s.trials),
             Err(e @ Error::Interrupted { .. }) => return Err(e),
             Err(_) => record.cold_curve = vec![None; spec.inner_iterations],
         }
@@ -760,11 +927,19 @@ fn report(
     let fmt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
     let wall: f64 = designs.iter().map(|d| d.wall_s).sum();
     let mut out = format!(
-        "# Co-design report\n\n- robot: {}, {} designs × {} inner trials (true dynamics), seed \
+        "# Co-design report\n\n- robot: {}, {} designs × {} inner trials ({}), seed \
          {}, warm start across designs: {}\n- designs per hour (design time only): {:.1}\n\n",
         spec.robot,
         designs.len(),
         spec.inner_iterations,
+        match &spec.data_driven {
+            Some(d) if spec.inner == Inner::DataDriven => format!(
+                "data-driven: {} × {} steps of random-input data per design, surrogates tuned \
+                 for {} trials; a design's score is its incumbent's on the true dynamics",
+                d.trajectories, d.steps, d.surrogate_iterations
+            ),
+            _ => "true dynamics".to_string(),
+        },
         spec.seed,
         if spec.warm_start { "on" } else { "off" },
         designs.len() as f64 / (wall / 3600.0).max(1e-9)
