@@ -449,3 +449,73 @@ print("ok")
         "nothing repeated"
     );
 }
+
+/// A user's URDF takes the robot's place: designs start from its body (here a cart twice
+/// as heavy), the robot's task and controls kept; the run keeps a copy, a resume with a
+/// changed file is refused, and a file without the robot's joints is refused naming it.
+#[test]
+fn a_users_urdf_is_the_body_designs_start_from() {
+    let tmp = tempfile::tempdir().unwrap();
+    let stock = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("plugins/benchmarks/robots/cartpole.urdf"),
+    )
+    .unwrap();
+    let heavy = stock.replacen("<mass value=\"1.0\"/>", "<mass value=\"2.0\"/>", 1);
+    assert_ne!(heavy, stock);
+    let user = design_file(tmp.path(), "my-cartpole.urdf", &heavy);
+    let design = design_file(tmp.path(), "design.toml", CARTPOLE);
+    let run = tmp.path().join("run");
+    let mut a = args(&design, &run, "2", "1");
+    a.extend(["--urdf", p(&user), "--inner-portfolio", "none"]);
+    ok(&a);
+    let designs = lines(&run.join("designs.jsonl"));
+    assert_eq!(designs.len(), 2);
+    // The default design is the user's body: 2 kg cart + 0.1 kg pole.
+    assert_eq!(designs[0]["config"]["cart_mass"], 1.0);
+    assert!(
+        (designs[0]["total_mass"].as_f64().unwrap() - 2.1).abs() < 1e-12,
+        "{}",
+        designs[0]
+    );
+    // Independently: Python's XML parser reads the design's cart mass as the user's × factor.
+    let check = r#"
+import sys, json, xml.etree.ElementTree as ET
+run = sys.argv[1]
+for line in open(run + "/designs.jsonl"):
+    d = json.loads(line)
+    root = ET.parse(run + "/" + d["dir"] + "/robot.urdf").getroot()
+    cart = [l for l in root.iter("link") if l.get("name") == "cart"][0]
+    mass = float(cart.find("inertial/mass").get("value"))
+    assert abs(mass - 2.0 * d["config"]["cart_mass"]) < 1e-9, (mass, d["config"])
+print("ok")
+"#;
+    let py = Command::new("python3")
+        .args(["-c", check, p(&run)])
+        .output()
+        .unwrap();
+    assert!(
+        String::from_utf8_lossy(&py.stdout).contains("ok"),
+        "{}",
+        String::from_utf8_lossy(&py.stderr)
+    );
+    assert_eq!(
+        std::fs::read_to_string(run.join("base.urdf")).unwrap(),
+        heavy
+    );
+    // A resume with the file changed is refused, naming what changed.
+    std::fs::write(&user, &stock).unwrap();
+    let mut resume = a.clone();
+    resume.push("--resume");
+    user_error(&resume, &["base", "resume with the same arguments"]);
+    // A file without the robot's slider is refused, naming the file and the joint.
+    let no_slider = design_file(
+        tmp.path(),
+        "no-slider.urdf",
+        &stock.replace("name=\"slider\"", "name=\"rail\""),
+    );
+    let run2 = tmp.path().join("run2");
+    let mut bad = args(&design, &run2, "2", "1");
+    bad.extend(["--urdf", p(&no_slider)]);
+    user_error(&bad, &["no-slider.urdf", "joint \"slider\"", "rail"]);
+    assert!(!run2.join("designs.jsonl").exists());
+}

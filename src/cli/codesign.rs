@@ -3,7 +3,7 @@
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use mpcfolio_core::codesign::{
-    run_codesign, CodesignEvent, CodesignMode, CodesignSpec, DataDrivenInner, DesignFile,
+    run_codesign, BaseFile, CodesignEvent, CodesignMode, CodesignSpec, DataDrivenInner, DesignFile,
     DesignStatus, Inner,
 };
 use mpcfolio_core::tune::control_tuner::portfolio::WarmStartSource;
@@ -34,8 +34,11 @@ pub struct CodesignArgs {
     /// defaults to the design file's `robot`.
     #[arg(long)]
     robot: Option<String>,
-    /// A user's URDF file (not available yet: co-design runs on our URDF robots).
-    #[arg(long, conflicts_with_all = ["robot", "mjcf"])]
+    /// A user's URDF file as the body that designs start from, in place of the robot's own.
+    /// The robot (--robot or the design file's `robot`) gives the task and the controls, so
+    /// the file must have the robot's moving joints (checked). A task of the user's own is
+    /// not available yet.
+    #[arg(long, conflicts_with = "mjcf")]
     urdf: Option<PathBuf>,
     /// A MuJoCo MJCF file (not available yet: co-design runs on our URDF robots).
     #[arg(long, conflicts_with_all = ["robot", "urdf"])]
@@ -151,12 +154,12 @@ pub struct CodesignArgs {
 }
 
 pub fn run(a: CodesignArgs) -> Result<()> {
-    if let Some(path) = a.urdf.as_ref().or(a.mjcf.as_ref()) {
+    if let Some(path) = &a.mjcf {
         return Err(Error::invalid(
             path.display().to_string(),
-            if a.urdf.is_some() { "--urdf" } else { "--mjcf" },
-            "co-design of a user's robot file is not available yet; use --robot with one of \
-             our URDF robots",
+            "--mjcf",
+            "co-design of an MJCF file is not available yet; use --robot with one of our URDF \
+             robots, or --urdf",
         ));
     }
     if a.mode == CodesignMode::Joint {
@@ -181,13 +184,28 @@ pub fn run(a: CodesignArgs) -> Result<()> {
             return Err(Error::invalid(
                 a.design.display().to_string(),
                 "robot",
-                "the file names no robot: add robot = \"…\" or pass --robot",
+                if a.urdf.is_some() {
+                    "the file names no robot, and --urdf needs one for its task and controls: \
+                     add robot = \"…\" or pass --robot"
+                } else {
+                    "the file names no robot: add robot = \"…\" or pass --robot"
+                },
             ))
         }
     };
+
     let designer = registry
         .designer(&robot)
         .map_err(|e| e.context_as("co-design robot", "--robot"))?;
+    // A user's file is checked before anything else is prepared (run_codesign checks it too).
+    let base = match a.urdf.as_deref() {
+        Some(path) => {
+            let (base, text) = BaseFile::read(path)?;
+            designer.rebase(&path.display().to_string(), &text)?;
+            Some(base)
+        }
+        None => None,
+    };
     // Errors about the file's content name the file (run_codesign checks it against the robot).
     let context = a.design.display().to_string();
     let optimizers = if a.optimizers.is_empty() {
@@ -227,6 +245,7 @@ pub fn run(a: CodesignArgs) -> Result<()> {
         cold_baseline: a.cold_baseline,
         plan_substeps: a.plan_substeps,
         control_start,
+        base,
         inner: a.inner,
         data_driven,
     };

@@ -14,7 +14,7 @@ pub use front::*;
 pub use run::*;
 
 use crate::plugin::Benchmark;
-use crate::Result;
+use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -57,4 +57,18 @@ pub trait Designer: Send + Sync {
     fn realise(&self, params: &[DesignParam], values: &[f64], out: &Path) -> Result<Realised>;
     /// The benchmark of a file that `realise` wrote, under `name`.
     fn benchmark(&self, name: &str, file: &Path) -> Result<Arc<dyn Benchmark>>;
+    /// This designer with a user's robot file (`text`, named `source` in errors) as the body
+    /// that designs start from, the robot's task and controls kept (`codesign --urdf`). The
+    /// file must simulate as the robot does (the same controlled joints and state).
+    fn rebase(&self, source: &str, text: &str) -> Result<Arc<dyn Designer>> {
+        let _ = text;
+        Err(Error::invalid(
+            source,
+            "robot",
+            format!(
+                "co-design of {} cannot start from a user's file",
+                self.robot()
+            ),
+        ))
+    }
 }

@@ -121,6 +121,10 @@ pub struct CodesignSpec {
     /// neighbours give none (the first designs, and those near only failures).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub control_start: Vec<serde_json::Value>,
+    /// A user's robot file that designs start from in place of the robot's own
+    /// (`codesign --urdf`); the robot gives the task and controls.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub base: Option<BaseFile>,
     /// What the inner tuning plans with (runs from before data-driven read true-dynamics).
     #[serde(default)]
     pub inner: Inner,
@@ -150,6 +154,33 @@ pub struct DataDrivenInner {
     /// Model portfolio members (AutoSelect configurations) that start the surrogates' tuning.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub model_portfolio: Vec<serde_json::Value>,
+}
+
+/// A user's robot file: where it was read and its SHA-256, so that a resume with another file
+/// is refused. The run keeps a copy (`base.<ext>`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BaseFile {
+    pub path: PathBuf,
+    pub sha256: String,
+}
+
+impl BaseFile {
+    /// The file's text and its record.
+    pub fn read(path: &Path) -> Result<(BaseFile, String)> {
+        use sha2::{Digest, Sha256};
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let sha256 = Sha256::digest(text.as_bytes())
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect();
+        Ok((
+            BaseFile {
+                path: path.to_path_buf(),
+                sha256,
+            },
+            text,
+        ))
+    }
 }
 
 /// Generates a design's data: (benchmark, trajectories, steps, seed) → dataset. The host
@@ -246,6 +277,7 @@ impl Manifest for CodesignManifest {
         let mut new = asked.spec.clone();
         old.designs = 0;
         new.designs = 0;
+        same.json("base", &old.base, &new.base)?;
         same.json("spec", &old, &new)
     }
 }
@@ -313,7 +345,23 @@ pub fn run_codesign(
         spec.design_source.clone()
     };
     spec.design.check(&context)?;
-    let designer = registry.designer(&spec.robot)?;
+    let mut designer = registry.designer(&spec.robot)?;
+    let mut base_text = None;
+    if let Some(base) = &spec.base {
+        let (now, text) = BaseFile::read(&base.path)?;
+        if now.sha256 != base.sha256 {
+            return Err(Error::invalid(
+                base.path.display().to_string(),
+                "sha256",
+                format!(
+                    "the file changed since the run recorded it ({} → {})",
+                    base.sha256, now.sha256
+                ),
+            ));
+        }
+        designer = designer.rebase(&base.path.display().to_string(), &text)?;
+        base_text = Some(text);
+    }
     designer.check(&context, &spec.design.params)?;
     let space = spec.design.space()?;
     // The default design must be feasible: a constraint it breaks is a mistake in the file.
@@ -341,6 +389,10 @@ pub fn run_codesign(
         RunDir::<DesignRecord>::open_with_log(dir, resume, &manifest, "designs.jsonl")?;
     let root = run.path.clone();
     std::fs::create_dir_all(root.join("designs")).map_err(|e| Error::io(&root, e))?;
+    if let Some(text) = &base_text {
+        let copy = root.join(format!("base.{}", designer.file_extension()));
+        write_atomic_bytes(&copy, text.as_bytes())?;
+    }
 
     let n_init = (10 * space.len())
         .min(spec.designs / 4)

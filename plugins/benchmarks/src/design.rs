@@ -10,19 +10,34 @@ use mpcfolio_urdf::urdf_rs::{self, JointType};
 use std::path::Path;
 use std::sync::Arc;
 
-/// One of our URDF robots as a co-design subject.
+/// One of our URDF robots as a co-design subject: its own URDF, or a user's in its place.
 pub struct UrdfDesigner {
     robot: &'static UrdfRobot,
+    /// A user's URDF that takes the robot's place (`codesign --urdf`): its name and robot.
+    base: Option<(String, urdf_rs::Robot)>,
 }
 
 pub fn designers() -> Vec<UrdfDesigner> {
     URDF_ROBOTS
         .iter()
-        .map(|robot| UrdfDesigner { robot })
+        .map(|robot| UrdfDesigner { robot, base: None })
         .collect()
 }
 
 impl UrdfDesigner {
+    /// The name errors give the URDF that designs start from.
+    fn source(&self) -> &str {
+        self.base.as_ref().map_or(self.robot.file, |(name, _)| name)
+    }
+
+    /// The URDF that designs start from.
+    fn base_urdf(&self) -> Result<urdf_rs::Robot> {
+        match &self.base {
+            Some((_, urdf)) => Ok(urdf.clone()),
+            None => parse_robot(self.robot),
+        }
+    }
+
     /// The links (scale, length, mass) or joints (effort, damping) a parameter changes.
     fn targets(&self, source: &str, urdf: &urdf_rs::Robot, p: &DesignParam) -> Result<Vec<String>> {
         let field = |t: &str| format!("param ({}).targets {t:?}", p.name);
@@ -56,7 +71,7 @@ impl UrdfDesigner {
                 }
                 out.push(t.clone());
             } else {
-                let links = part_links(self.robot.file, urdf, self.robot.parts, t)
+                let links = part_links(self.source(), urdf, self.robot.parts, t)
                     .map_err(|e| Error::invalid(source, field(t), e.to_string()))?;
                 for l in links {
                     if p.kind == ParamKind::Length && mpcfolio_urdf::link_axis(urdf, &l).is_none() {
@@ -84,8 +99,8 @@ impl UrdfDesigner {
         params: &[DesignParam],
         values: &[f64],
     ) -> Result<(urdf_rs::Robot, Vec<String>)> {
-        let source = self.robot.file;
-        let mut urdf = parse_robot(self.robot)?;
+        let source = self.source();
+        let mut urdf = self.base_urdf()?;
         let mut changed: Vec<String> = Vec::new();
         for (p, &v) in params.iter().zip(values) {
             let targets = self.targets(source, &urdf, p)?;
@@ -160,7 +175,7 @@ impl Designer for UrdfDesigner {
     }
 
     fn check(&self, source: &str, params: &[DesignParam]) -> Result<()> {
-        let urdf = parse_robot(self.robot)?;
+        let urdf = self.base_urdf()?;
         for p in params {
             self.targets(source, &urdf, p)?;
         }
@@ -173,12 +188,12 @@ impl Designer for UrdfDesigner {
         // Rapier sees them, the joint tree) before any controller runs on the design.
         let bench = self.build(urdf.clone(), self.robot.name.to_string());
         bench.rapier()?;
-        if let Some((a, b)) = mpcfolio_sim_rapier::overlapping_links(self.robot.file, &urdf)?
+        if let Some((a, b)) = mpcfolio_sim_rapier::overlapping_links(self.source(), &urdf)?
             .into_iter()
             .next()
         {
             return Err(Error::invalid(
-                self.robot.file,
+                self.source(),
                 "design",
                 format!("links {a:?} and {b:?} overlap at the initial pose"),
             ));
@@ -214,5 +229,54 @@ impl Designer for UrdfDesigner {
     fn benchmark(&self, name: &str, file: &Path) -> Result<Arc<dyn Benchmark>> {
         let urdf = mpcfolio_urdf::read_urdf(file)?;
         Ok(Arc::new(self.build(urdf, name.to_string())))
+    }
+
+    /// The user's URDF must simulate as this robot does: it is validated, built on Rapier
+    /// with the robot's controls, and its state must be the robot's (same joints, same
+    /// order), since the robot's task names those states.
+    fn rebase(&self, source: &str, text: &str) -> Result<Arc<dyn Designer>> {
+        let urdf = mpcfolio_urdf::parse_urdf(source, text)?;
+        mpcfolio_urdf::validate(source, &urdf)?;
+        mpcfolio_urdf::check_geometry_supported(source, &urdf)?;
+        for control in self.robot.controls {
+            if !urdf.joints.iter().any(|j| j.name == *control) {
+                let known: Vec<&str> = urdf.joints.iter().map(|j| j.name.as_str()).collect();
+                return Err(Error::invalid(
+                    source,
+                    format!("joint {control:?}"),
+                    format!(
+                        "{} drives this joint, and its task needs it; the file's joints: {}",
+                        self.robot.name,
+                        known.join(", ")
+                    ),
+                ));
+            }
+        }
+        let stock = self.build(parse_robot(self.robot)?, self.robot.name.to_string());
+        let theirs = self.build(urdf.clone(), self.robot.name.to_string());
+        let states = |b: &crate::urdf_robots::UrdfBenchmark| -> Result<Vec<String>> {
+            Ok(b.simulator()?.system().state_names.clone())
+        };
+        let (want, got) = (
+            states(&stock)?,
+            states(&theirs).map_err(|e| e.in_file(source))?,
+        );
+        if want != got {
+            return Err(Error::invalid(
+                source,
+                "state",
+                format!(
+                    "is [{}], but {}'s task is defined on [{}]: the file needs the robot's \
+                     moving joints",
+                    got.join(", "),
+                    self.robot.name,
+                    want.join(", ")
+                ),
+            ));
+        }
+        Ok(Arc::new(UrdfDesigner {
+            robot: self.robot,
+            base: Some((source.to_string(), urdf)),
+        }))
     }
 }
