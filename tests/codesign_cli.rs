@@ -327,8 +327,17 @@ fn bad_design_files_are_refused_naming_the_file_field_and_value() {
         assert!(!run.join("designs.jsonl").exists(), "{what}: nothing ran");
     }
     let design = design_file(tmp.path(), "good.toml", CARTPOLE);
-    let mut joint = args(&design, &run, "2", "1");
-    joint.extend(["--mode", "joint"]);
+    let joint = [
+        "codesign",
+        "--design",
+        p(&design),
+        "--out",
+        p(&run),
+        "--mode",
+        "joint",
+        "--inner",
+        "data-driven",
+    ];
     user_error(&joint, &["--mode", "not available yet"]);
     // A learned model is planned with at its own step: a planner substep is refused.
     let mut data_driven = args(&design, &run, "2", "1");
@@ -518,4 +527,80 @@ print("ok")
     bad.extend(["--urdf", p(&no_slider)]);
     user_error(&bad, &["no-slider.urdf", "joint \"slider\"", "rail"]);
     assert!(!run2.join("designs.jsonl").exists());
+}
+
+/// The joint mode: one BO over design and controller, designs × inner iterations trials of
+/// one episode each; an infeasible design's trial runs no controller; a kill -9 mid-run
+/// resumes with the finished trials kept; a finalist's re-tuning starts from its own trial's
+/// controller.
+#[test]
+fn a_joint_run_searches_design_and_controller_together_and_resumes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let text = format!("{CARTPOLE}\n[constraints]\nmax_mass = 1.12\n");
+    let design = design_file(tmp.path(), "design.toml", &text);
+    let run = tmp.path().join("run");
+    let mut a = args(&design, &run, "4", "2");
+    a.extend(["--mode", "joint", "--inner-portfolio", "none"]);
+    let designs = run.join("designs.jsonl");
+    kill_when(&a, 4, || lines(&designs).len() >= 4);
+    let before = lines(&designs);
+    let mut resume = a.clone();
+    resume.push("--resume");
+    let out = ok(&resume);
+    assert!(out.contains("8 trials ("), "{out}");
+    let mut after = lines(&designs);
+    assert_eq!(after.len(), 8, "4 designs × 2 inner trials");
+    assert_eq!(
+        after[..before.len()],
+        before[..],
+        "finished trials are kept"
+    );
+    // Two workers finish trials out of order; by id, the default design with the default
+    // controller comes first.
+    after.sort_by_key(|d| d["id"].as_u64().unwrap());
+    assert_eq!(after[0]["config"]["pole_length"], 1.0);
+    assert_eq!(after[0]["controller"]["optimizer"], "iLQR");
+    let mut infeasible = 0;
+    for d in &after {
+        assert!(d["controller"]["optimizer"].is_string(), "{d}");
+        let names: Vec<&String> = d["config"].as_object().unwrap().keys().collect();
+        assert_eq!(
+            names,
+            ["cart_mass", "pole_length"],
+            "the design's own parameters: {d}"
+        );
+        if d["total_mass"].as_f64().unwrap() > 1.12 {
+            infeasible += 1;
+            assert_eq!(d["status"], "infeasible", "{d}");
+            assert!(d["reason"]
+                .as_str()
+                .unwrap()
+                .contains("constraints.max_mass"));
+            assert_eq!(d["episode_steps"], 0, "no controller ran: {d}");
+        } else {
+            assert_eq!(d["status"], "success", "{d}");
+            assert_eq!(d["episode_steps"], 200, "{d}");
+            assert!(d["score"].as_f64().unwrap() <= 10.0 + 1e-9);
+        }
+    }
+    assert!(
+        infeasible >= 1,
+        "the seeded trials include heavy designs: {after:?}"
+    );
+    assert!(infeasible < after.len());
+    // Each finalist's re-tuning (1 finalist and the default body, 2 × 2 trials) evaluates its
+    // trial's controller first.
+    let finalists = lines(&run.join("finalists.jsonl"));
+    assert!(!finalists.is_empty());
+    for f in &finalists {
+        let id = f["id"].as_u64().unwrap();
+        let d = after.iter().find(|d| d["id"] == id).unwrap();
+        let t = lines(&run.join(format!("designs/{id:03}/final/trials.jsonl")));
+        assert_eq!(t.len(), 4);
+        let first = t.iter().find(|t| t["id"] == 0).unwrap();
+        assert_eq!(first["config"], d["controller"], "{f}");
+        assert!(f["final_score"].as_f64().unwrap() <= d["score"].as_f64().unwrap() + 1e-9);
+    }
+    let report = std::fs::read_to_string(run.join("report.md")).unwrap();
+    assert!(report.contains("joint: 8 trials"), "{report}");
 }

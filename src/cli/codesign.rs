@@ -18,6 +18,7 @@ pub(crate) const FLAGS: &[(&str, &str)] = &[
     ("inner_iterations", "--inner-iters"),
     ("final_factor", "--final-factor"),
     ("plan_substeps", "--plan-substeps"),
+    ("mode", "--mode"),
     ("trajectories", "--data-trajs"),
     ("steps", "--data-steps"),
     ("surrogate_iterations", "--surrogate-iters"),
@@ -98,8 +99,10 @@ pub struct CodesignArgs {
     portfolio: String,
     #[arg(long = "portfolio-size", default_value_t = 10)]
     portfolio_size: usize,
-    /// `nested`: outer BO over designs, inner control tuning per design; `joint` (one space
-    /// of design and controller) is not available yet.
+    /// `nested`: outer BO over designs, inner control tuning per design. `joint`: one BO over
+    /// a space of design and controller together, each trial one episode of its controller on
+    /// its design (true-dynamics), --designs × --inner-iters trials in all (the nested mode's
+    /// episodes); the finalists are re-tuned from their trials' controllers.
     #[arg(long, default_value = "nested")]
     mode: CodesignMode,
     /// Optimizers of the inner tuning (comma-separated). Default iLQR: with an exact model it
@@ -160,14 +163,6 @@ pub fn run(a: CodesignArgs) -> Result<()> {
             "--mjcf",
             "co-design of an MJCF file is not available yet; use --robot with one of our URDF \
              robots, or --urdf",
-        ));
-    }
-    if a.mode == CodesignMode::Joint {
-        return Err(Error::invalid(
-            "--mode",
-            "joint",
-            "not available yet: use nested (an outer BO over designs, an inner control tuning \
-             per design)",
         ));
     }
     let warm_start = match a.warm_start.as_str() {
@@ -246,13 +241,17 @@ pub fn run(a: CodesignArgs) -> Result<()> {
         plan_substeps: a.plan_substeps,
         control_start,
         base,
+        mode: a.mode,
         inner: a.inner,
         data_driven,
     };
     let mut pool = crate::cli::executor::executor(&a.out, a.jobs, a.timeout, &a.executor)?;
-    let bar = ProgressBar::new(a.designs as u64).with_style(
-        ProgressStyle::with_template("designs [{bar:30}] {pos}/{len}, {msg} ({elapsed})")
-            .expect("template"),
+    let bar = ProgressBar::new(spec.trials() as u64).with_style(
+        ProgressStyle::with_template(match a.mode {
+            CodesignMode::Nested => "designs [{bar:30}] {pos}/{len}, {msg} ({elapsed})",
+            CodesignMode::Joint => "trials [{bar:30}] {pos}/{len}, {msg} ({elapsed})",
+        })
+        .expect("template"),
     );
     let fmt = |v: Option<f64>| v.map_or("-".to_string(), |s| format!("{s:.4}"));
     let summary = run_codesign(
@@ -290,9 +289,13 @@ pub fn run(a: CodesignArgs) -> Result<()> {
         .filter(|d| d.status == DesignStatus::Success)
         .count();
     println!(
-        "{} designs ({feasible} scored, {} resumed); best design {} (score {}, re-tuned {}); \
+        "{} {} ({feasible} scored, {} resumed); best design {} (score {}, re-tuned {}); \
          Pareto front: {} designs",
         summary.designs.len(),
+        match a.mode {
+            CodesignMode::Nested => "designs",
+            CodesignMode::Joint => "trials",
+        },
         summary.resumed,
         summary.best.id,
         fmt(summary.best.score),

@@ -7,10 +7,12 @@
 
 mod file;
 mod front;
+mod joint;
 mod run;
 
 pub use file::*;
 pub use front::*;
+pub use joint::{joint_space, split_joint, DESIGN_HYPERPARAMETER};
 pub use run::*;
 
 use crate::plugin::Benchmark;

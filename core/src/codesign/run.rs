@@ -72,6 +72,7 @@ pub enum Inner {
     Debug,
     PartialEq,
     Eq,
+    Default,
     Serialize,
     Deserialize,
     strum::EnumString,
@@ -82,6 +83,7 @@ pub enum Inner {
 #[strum(serialize_all = "kebab-case")]
 pub enum CodesignMode {
     /// An outer BO over designs, an inner control tuning per design.
+    #[default]
     Nested,
     /// One space holding both design and controller.
     Joint,
@@ -125,6 +127,9 @@ pub struct CodesignSpec {
     /// (`codesign --urdf`); the robot gives the task and controls.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub base: Option<BaseFile>,
+    /// Nested or joint (runs from before the joint mode read nested).
+    #[serde(default)]
+    pub mode: CodesignMode,
     /// What the inner tuning plans with (runs from before data-driven read true-dynamics).
     #[serde(default)]
     pub inner: Inner,
@@ -154,6 +159,17 @@ pub struct DataDrivenInner {
     /// Model portfolio members (AutoSelect configurations) that start the surrogates' tuning.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub model_portfolio: Vec<serde_json::Value>,
+}
+
+impl CodesignSpec {
+    /// The outer loop's trials: one per design (nested), or designs × inner iterations
+    /// (joint: one episode each, the nested mode's simulation budget).
+    pub fn trials(&self) -> usize {
+        match self.mode {
+            CodesignMode::Nested => self.designs,
+            CodesignMode::Joint => self.designs * self.inner_iterations,
+        }
+    }
 }
 
 /// A user's robot file: where it was read and its SHA-256, so that a resume with another file
@@ -212,6 +228,9 @@ pub struct DesignRecord {
     /// The inner incumbent's task score.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub score: Option<f64>,
+    /// What BO minimised when it is not `score` (joint mode: score + λ·progress).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub objective: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub total_mass: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -236,6 +255,9 @@ pub struct DesignRecord {
     pub wall_s: f64,
     /// The design's directory, relative to the run.
     pub dir: String,
+    /// Joint mode: the trial's controller (the rest of its configuration).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub controller: Option<Configuration>,
 }
 
 impl LoggedTrial for DesignRecord {
@@ -250,7 +272,7 @@ impl LoggedTrial for DesignRecord {
         }
     }
     fn score(&self) -> Option<f64> {
-        self.score
+        self.objective.or(self.score)
     }
     fn wall_s(&self) -> f64 {
         self.wall_s
@@ -270,7 +292,7 @@ impl Manifest for CodesignManifest {
         &self.format
     }
     fn iterations(&self) -> usize {
-        self.spec.designs
+        self.spec.trials()
     }
     fn check_resume(&self, asked: &Self, same: &Same) -> Result<()> {
         let mut old = self.spec.clone();
@@ -394,42 +416,63 @@ pub fn run_codesign(
         write_atomic_bytes(&copy, text.as_bytes())?;
     }
 
-    let n_init = (10 * space.len())
-        .min(spec.designs / 4)
-        .max(2)
-        .min(spec.designs);
-    let initial = InitialDesign::portfolio(
-        vec![default_config.clone()],
-        n_init,
-        InitialDesign::Sobol { n: n_init },
-        &space,
-        spec.seed,
-    )?;
-    let mut opt = BoOptimizer::new(space.clone(), Settings::new(spec.seed, initial))?;
-    let designs_log = root.join("designs.jsonl");
-    let mut done: Vec<DesignRecord> = read_records(&designs_log)?;
-    let mut eval = |trial: &Trial| -> Result<DesignRecord> {
-        let record = evaluate_design(
-            &root,
+    let finished = match spec.mode {
+        CodesignMode::Nested => {
+            let n_init = (10 * space.len())
+                .min(spec.designs / 4)
+                .max(2)
+                .min(spec.designs);
+            let initial = InitialDesign::portfolio(
+                vec![default_config.clone()],
+                n_init,
+                InitialDesign::Sobol { n: n_init },
+                &space,
+                spec.seed,
+            )?;
+            let mut opt = BoOptimizer::new(space.clone(), Settings::new(spec.seed, initial))?;
+            let designs_log = root.join("designs.jsonl");
+            let mut done: Vec<DesignRecord> = read_records(&designs_log)?;
+            let mut eval = |trial: &Trial| -> Result<DesignRecord> {
+                let record = evaluate_design(
+                    &root,
+                    spec,
+                    designer.as_ref(),
+                    registry,
+                    trial,
+                    &done,
+                    executor,
+                    generate,
+                    progress,
+                )?;
+                done.push(record.clone());
+                progress(CodesignEvent::Design {
+                    finished: done.len(),
+                    total: spec.designs,
+                    last: &record,
+                    incumbent: crate::tune::bo_run::best(done.iter()),
+                });
+                Ok(record)
+            };
+            run_bo_serial(&mut run, &mut opt, spec.designs, &mut eval, &mut |_| {})?
+        }
+        CodesignMode::Joint => super::joint::run_joint(
+            &mut run,
             spec,
             designer.as_ref(),
+            &space,
             registry,
-            trial,
-            &done,
             executor,
-            generate,
-            progress,
-        )?;
-        done.push(record.clone());
-        progress(CodesignEvent::Design {
-            finished: done.len(),
-            total: spec.designs,
-            last: &record,
-            incumbent: crate::tune::bo_run::best(done.iter()),
-        });
-        Ok(record)
+            spec.trials(),
+            &mut |p| {
+                progress(CodesignEvent::Design {
+                    finished: p.finished,
+                    total: p.total,
+                    last: p.last,
+                    incumbent: p.incumbent,
+                })
+            },
+        )?,
     };
-    let finished = run_bo_serial(&mut run, &mut opt, spec.designs, &mut eval, &mut |_| {})?;
     let designs = finished.records;
 
     // Finalists: the best designs and the default one, re-tuned at the larger budget.
@@ -440,9 +483,21 @@ pub fn run_codesign(
             .total_cmp(&b.score.unwrap())
             .then(a.id.cmp(&b.id))
     });
-    let mut finalist_ids: Vec<u64> = ranked.iter().take(spec.finalists).map(|d| d.id).collect();
-    if let Some(default) = designs.iter().find(|d| d.config == default_config) {
-        if default.score.is_some() && !finalist_ids.contains(&default.id) {
+    // One finalist per body (joint trials can share one), the best trial of each; the
+    // default body's best trial is re-tuned too, for comparison.
+    let mut finalist_ids: Vec<u64> = Vec::new();
+    let mut bodies: Vec<&Configuration> = Vec::new();
+    for d in &ranked {
+        if finalist_ids.len() == spec.finalists {
+            break;
+        }
+        if !bodies.contains(&&d.config) {
+            bodies.push(&d.config);
+            finalist_ids.push(d.id);
+        }
+    }
+    if let Some(default) = ranked.iter().find(|d| d.config == default_config) {
+        if !bodies.contains(&&default.config) {
             finalist_ids.push(default.id);
         }
     }
@@ -470,7 +525,8 @@ pub fn run_codesign(
             &design_benchmark_name(designer.robot(), &ddir.join(robot_file(designer.as_ref()))),
             spec.final_factor * spec.inner_iterations,
             spec.seed + 1,
-            Vec::new(),
+            // Joint: from the trial's own controller, which found this design.
+            d.controller.iter().map(Configuration::to_json).collect(),
             registry,
             executor,
             generate,
@@ -604,6 +660,15 @@ fn neighbours_warm_start(
 
 /// A data-driven spec's settings are usable (checked before anything is created).
 fn check_inner(spec: &CodesignSpec) -> Result<()> {
+    if spec.mode == CodesignMode::Joint && spec.inner == Inner::DataDriven {
+        return Err(Error::invalid(
+            CONTEXT,
+            "mode",
+            "joint with a data-driven inner loop is not available yet: a joint trial is one \
+             episode, and a learned model per design needs the data and tuning of a nested \
+             inner run",
+        ));
+    }
     match (spec.inner, &spec.data_driven) {
         (Inner::TrueDynamics, _) => Ok(()),
         (Inner::DataDriven, None) => Err(Error::invalid(
@@ -775,6 +840,7 @@ fn evaluate_design(
         status: DesignStatus::Infeasible,
         reason: String::new(),
         score: None,
+        objective: None,
         total_mass: None,
         total_effort: None,
         energy: None,
@@ -785,6 +851,7 @@ fn evaluate_design(
         episode_steps: 0,
         wall_s: 0.0,
         dir: rel,
+        controller: None,
     };
     let values = spec.design.values(&trial.config)?;
     let realised: Realised = match designer.realise(&spec.design.params, &values, &ddir) {
@@ -978,12 +1045,24 @@ fn report(
 ) -> String {
     let fmt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
     let wall: f64 = designs.iter().map(|d| d.wall_s).sum();
+    let search = match spec.mode {
+        CodesignMode::Nested => format!(
+            "{} designs × {} inner trials",
+            designs.len(),
+            spec.inner_iterations
+        ),
+        CodesignMode::Joint => format!(
+            "joint: {} trials of a design and a controller together, one episode each \
+             ({} designs × {} inner trials)",
+            designs.len(),
+            spec.designs,
+            spec.inner_iterations
+        ),
+    };
     let mut out = format!(
-        "# Co-design report\n\n- robot: {}, {} designs × {} inner trials ({}), seed \
-         {}, warm start across designs: {}\n- designs per hour (design time only): {:.1}\n\n",
+        "# Co-design report\n\n- robot: {}, {search} ({}), seed {}{}\n- {} per hour \
+         (design time only): {:.1}\n\n",
         spec.robot,
-        designs.len(),
-        spec.inner_iterations,
         match &spec.data_driven {
             Some(d) if spec.inner == Inner::DataDriven => format!(
                 "data-driven: {} × {} steps of random-input data per design, surrogates tuned \
@@ -993,7 +1072,15 @@ fn report(
             _ => "true dynamics".to_string(),
         },
         spec.seed,
-        if spec.warm_start { "on" } else { "off" },
+        match (spec.mode, spec.warm_start) {
+            (CodesignMode::Joint, _) => "",
+            (_, true) => ", warm start across designs: on",
+            (_, false) => ", warm start across designs: off",
+        },
+        match spec.mode {
+            CodesignMode::Nested => "designs",
+            CodesignMode::Joint => "trials",
+        },
         designs.len() as f64 / (wall / 3600.0).max(1e-9)
     );
     out.push_str(

@@ -72,7 +72,7 @@ use crate::control::rounded::Rounded;
 use crate::control::{Ocp, Task, TaskScore};
 use crate::data::{self, read_npz, write_npz, Dataset, System};
 use crate::fsutil::write_atomic_bytes;
-use crate::plugin::{Model, ModelClass, OptimizerClass, Registry};
+use crate::plugin::{Benchmark, Model, ModelClass, OptimizerClass, Registry};
 use crate::space::{Condition, ConfigSpace, Configuration, Forbidden, Hyperparameter};
 use crate::{Error, Result};
 use rayon::prelude::*;

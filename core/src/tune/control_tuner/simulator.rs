@@ -148,9 +148,14 @@ pub fn tune_control_on_simulator(
     )));
     let mut opt = BoOptimizer::new(space, Settings::new(spec.seed, initial_design))?;
     let objective = SimulatorObjective {
-        spec,
-        system: &system,
-        progress: progress_term.as_ref(),
+        benchmark: &spec.benchmark,
+        trials: SimulatorTrials {
+            system: system.clone(),
+            progress: progress_term,
+            plan_substeps: spec.plan_substeps,
+            seed: spec.seed,
+            transformers: spec.transformers.clone(),
+        },
     };
     let Finished {
         records: all,
@@ -202,43 +207,108 @@ pub fn tune_control_on_simulator(
     })
 }
 
+/// The jobs and records of simulator-planned trials, whatever benchmark each trial runs on:
+/// one closed-loop episode planned with the benchmark's own simulator. Co-design's joint mode
+/// gives every trial its own design's benchmark.
+pub struct SimulatorTrials {
+    /// The system every trial's benchmark shares (state and control names).
+    pub system: System,
+    pub progress: Option<ProgressCost>,
+    pub plan_substeps: Option<usize>,
+    pub seed: u64,
+    pub transformers: Transformers,
+}
+
+impl SimulatorTrials {
+    /// For `benchmark`'s task and system, with λ = `progress_weight` (every state scaled by 1,
+    /// so that trials on different bodies weigh distance alike).
+    pub fn new(
+        benchmark: &dyn Benchmark,
+        progress_weight: f64,
+        plan_substeps: Option<usize>,
+        seed: u64,
+        transformers: Transformers,
+    ) -> Result<SimulatorTrials> {
+        let system = benchmark.simulator()?.system().clone();
+        let n = system.n();
+        let progress = progress_term(
+            progress_weight,
+            benchmark.name(),
+            &benchmark.task(),
+            &system.state_names,
+            || vec![1.0; n],
+        )?;
+        Ok(SimulatorTrials {
+            system,
+            progress,
+            plan_substeps,
+            seed,
+            transformers,
+        })
+    }
+
+    /// The controller's space (no model part) for `benchmark`'s task.
+    pub fn space(
+        &self,
+        benchmark: &dyn Benchmark,
+        optimizers: &[Arc<dyn OptimizerClass>],
+    ) -> Result<ConfigSpace> {
+        control_space_with(
+            ModelPart::Simulator,
+            &self.system,
+            optimizers,
+            &self.transformers,
+            &task_goal(&benchmark.task(), self.system.n()),
+        )
+    }
+
+    /// The job of trial `id`: `config` (a controller) on `benchmark`.
+    pub fn job(&self, id: u64, benchmark: &str, config: &Configuration) -> Job {
+        Job::Control(ControlJob {
+            id,
+            benchmark: benchmark.to_string(),
+            config: config.clone(),
+            sysid: None,
+            plan_on_simulator: true,
+            plan_substeps: self.plan_substeps,
+            fixed_model: None,
+            surrogates: Vec::new(),
+            true_dynamics: true,
+            seed: self.seed,
+            transformers: self.transformers.clone(),
+            progress: self.progress.clone(),
+            surrogate_quantile: None,
+        })
+    }
+
+    /// The record of a trial whose configuration is its controller.
+    pub fn record(&self, trial: &Trial, result: JobResult) -> Result<ControlTrialRecord> {
+        let mut record = record_of(
+            trial,
+            result,
+            &self.system,
+            None,
+            REFERENCE_SURROGATE_QUANTILE,
+        )?;
+        record.model = "true-dynamics".into();
+        Ok(record)
+    }
+}
+
 struct SimulatorObjective<'a> {
-    spec: &'a SimulatorTuningSpec,
-    system: &'a System,
-    progress: Option<&'a ProgressCost>,
+    benchmark: &'a str,
+    trials: SimulatorTrials,
 }
 
 impl Objective for SimulatorObjective<'_> {
     type Record = ControlTrialRecord;
 
     fn job(&self, trial: &Trial) -> Result<Job> {
-        Ok(Job::Control(ControlJob {
-            id: trial.id,
-            benchmark: self.spec.benchmark.clone(),
-            config: trial.config.clone(),
-            sysid: None,
-            plan_on_simulator: true,
-            plan_substeps: self.spec.plan_substeps,
-            fixed_model: None,
-            surrogates: Vec::new(),
-            true_dynamics: true,
-            seed: self.spec.seed,
-            transformers: self.spec.transformers.clone(),
-            progress: self.progress.cloned(),
-            surrogate_quantile: None,
-        }))
+        Ok(self.trials.job(trial.id, self.benchmark, &trial.config))
     }
 
     fn record(&self, trial: &Trial, result: JobResult) -> Result<ControlTrialRecord> {
-        let mut record = record_of(
-            trial,
-            result,
-            self.system,
-            None,
-            REFERENCE_SURROGATE_QUANTILE,
-        )?;
-        record.model = "true-dynamics".into();
-        Ok(record)
+        self.trials.record(trial, result)
     }
 }
 
