@@ -42,7 +42,10 @@ for run in sorted(glob.glob(os.path.join(root, "*/run.json"))):
     design_time = sum(x["wall_s"] for x in designs)
     wall_file = d + ".wall"
     wall = sum(float(w) for w in open(wall_file)) if os.path.exists(wall_file) else None
-    d_re = finalists.get(0, {}).get("final_score")
+    # The default body's finalist: design 0 is the default body, and in joint mode other
+    # trials share it (the finalist is the best of them).
+    default_ids = {x["id"] for x in designs if default and x["config"] == default["config"]}
+    d_re = next((f["final_score"] for i, f in finalists.items() if i in default_ids), None)
     b_re = best["final_score"] if best else None
     improvement = (d_re - b_re) / d_re * 100 if (d_re and b_re is not None) else None
     # Left out: designs with no neighbour to start from (the first; cold either way), and

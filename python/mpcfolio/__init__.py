@@ -413,7 +413,9 @@ def tune_control(
     models: Union[str, Sequence[str]] = "auto",
     optimizers: Union[str, Sequence[str]] = "auto",
     surrogate_iters: int = 20,
-    warm_start: Optional[PathLike] = None,
+    warm_start: Union[str, PathLike, None] = None,
+    bootstraps: Optional[int] = None,
+    surrogate_quantile: Optional[float] = None,
     jobs: int = 2,
     timeout: float = 600.0,
     seed: int = 0,
@@ -423,8 +425,12 @@ def tune_control(
     progress: Optional[bool] = None,
 ) -> ControlRun:
     """Tunes model, cost and optimizer together on `benchmark`, scoring each controller in
-    closed loop, as ``mpcfolio tune control``. `extra_args` passes further flags of that
-    command through (e.g. ``["--mode", "two-stage"]``)."""
+    closed loop, as ``mpcfolio tune control``. `warm_start` is ``"default"`` (the shipped
+    control portfolio, the command's default when None), ``"none"`` (the reference's
+    protocol) or a file. `bootstraps` (extra bootstrap surrogates) and `surrogate_quantile`
+    (a trial's score over its surrogates) default to the command's (2 and 0.75); 0 and 0.5
+    are the reference's single surrogate and median. `extra_args` passes further flags of
+    that command through (e.g. ``["--mode", "two-stage"]``)."""
     out_dir = _out_dir(out, "mpcfolio-control-")
     args = [
         "tune", "control", "--benchmark", benchmark, "--data", _data_file(data, out_dir),
@@ -434,6 +440,10 @@ def tune_control(
     ]
     if warm_start is not None:
         args += ["--warm-start", os.fspath(warm_start)]
+    if bootstraps is not None:
+        args += ["--bootstraps", str(bootstraps)]
+    if surrogate_quantile is not None:
+        args += ["--surrogate-quantile", repr(float(surrogate_quantile))]
     if resume:
         args.append("--resume")
     args += list(extra_args)

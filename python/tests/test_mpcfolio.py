@@ -308,6 +308,24 @@ def test_controller_evaluate_equals_control_eval(tmp_path):
     assert trajectory["states"].shape == (201, 4)
 
 
+def test_tune_control_passes_its_surrogate_settings(tmp_path, cartpole):
+    run = mpcfolio.tune_control(
+        "cartpole-swingup", cartpole, iters=2, models="arx", optimizers="ilqr",
+        surrogate_iters=2, warm_start="none", bootstraps=1, surrogate_quantile=0.6, jobs=1,
+        out=tmp_path / "run", extra_args=["--surrogate-models", "arx"], progress=False,
+    )
+    spec = json.loads((tmp_path / "run" / "run.json").read_text())["spec"]
+    assert (spec["bootstraps"], spec["surrogate_quantile"]) == (1, 0.6)
+    assert "warm_start" not in spec, "the reference protocol starts from no member"
+    assert len(run.trials) == 2
+    for t in run.trials:
+        # Two surrogates (the tuned one and one bootstrap); the score is numpy's 0.6 quantile.
+        scores = t["surrogate_scores"]
+        assert len(scores) == 2
+        assert t["score"] == pytest.approx(np.quantile(scores, 0.6))
+    assert run.controller.optimizer == "iLQR"
+
+
 def test_controller_steps_the_episode_evaluate_runs():
     ctrl = mpcfolio.Controller.from_file(PAPER_ILQR)
     _, trajectory = ctrl.evaluate()
