@@ -1519,7 +1519,7 @@ enum Command {
 }
 
 /// A thread's answer: next states, rewards and instability reasons of its environments.
-type Reply = Result<(Vec<f64>, Vec<f64>, Vec<Option<String>>), String>;
+type Reply = Result<StepResult, String>;
 
 struct Stepper {
     commands: std::sync::mpsc::Sender<Command>,
@@ -1528,11 +1528,88 @@ struct Stepper {
     thread: Option<std::thread::JoinHandle<()>>,
 }
 
+/// How long a thread waiting for its next command or reply spins before it sleeps. Waking a
+/// sleeping thread costs tens of microseconds on a virtual machine (about 100 µs per
+/// round trip measured here, more than two HalfCheetah steps), while back-to-back steps
+/// arrive within a few; an idle environment costs this much spinning once, then sleeps.
+const SPIN_BEFORE_SLEEP: std::time::Duration = std::time::Duration::from_micros(500);
+
+/// The next message, spinning for `SPIN_BEFORE_SLEEP` before blocking.
+fn recv_spinning<T>(rx: &std::sync::mpsc::Receiver<T>) -> Result<T, std::sync::mpsc::RecvError> {
+    let started = std::time::Instant::now();
+    loop {
+        match rx.try_recv() {
+            Ok(message) => return Ok(message),
+            Err(std::sync::mpsc::TryRecvError::Disconnected) => {
+                return Err(std::sync::mpsc::RecvError)
+            }
+            Err(std::sync::mpsc::TryRecvError::Empty) => {
+                if started.elapsed() >= SPIN_BEFORE_SLEEP {
+                    return rx.recv();
+                }
+                std::hint::spin_loop();
+            }
+        }
+    }
+}
+
+/// Some environments' sessions and rewards, stepped by one thread.
+struct Chunk {
+    sessions: Vec<Box<dyn SimSession + 'static>>,
+    rewards: Vec<Option<Box<dyn StepReward + 'static>>>,
+}
+
+impl Chunk {
+    fn new(bench: &'static Arc<dyn Benchmark>, count: usize) -> mpcfolio_core::Result<Chunk> {
+        let sim = bench.simulator()?;
+        let mut chunk = Chunk {
+            sessions: Vec::with_capacity(count),
+            rewards: Vec::with_capacity(count),
+        };
+        for _ in 0..count {
+            chunk.sessions.push(sim.session()?);
+            chunk.rewards.push(bench.step_reward()?);
+        }
+        Ok(chunk)
+    }
+
+    /// Each environment's transition from its row of `x` under its row of `u`.
+    fn step(&mut self, task: &Task, system: &System, x: &[f64], u: &[f64]) -> StepResult {
+        let (n, m) = (system.n(), system.m());
+        let count = self.sessions.len();
+        let mut next = vec![0.0; count * n];
+        let mut stage = Vec::with_capacity(count);
+        let mut unstable = Vec::with_capacity(count);
+        for (e, session) in self.sessions.iter_mut().enumerate() {
+            let (xe, ue) = (&x[e * n..(e + 1) * n], &u[e * m..(e + 1) * m]);
+            let out = &mut next[e * n..(e + 1) * n];
+            unstable.push(match session.step(xe, ue, out) {
+                StepStatus::Ok => None,
+                StepStatus::Unstable(reason) => Some(reason),
+            });
+            stage.push(stage_reward(
+                &task.score,
+                self.rewards[e].as_deref_mut(),
+                (xe, ue, out),
+                system.dt,
+            ));
+        }
+        (next, stage, unstable)
+    }
+}
+
+/// Next states, rewards and instability reasons of a chunk's environments.
+type StepResult = (Vec<f64>, Vec<f64>, Vec<Option<String>>);
+
 /// n environments of one benchmark stepped together, their simulator sessions spread over
-/// threads (one per core, at most one per environment). Each thread makes and keeps its own
-/// sessions, since a session belongs to the thread that made it.
+/// threads (one per core, at most one per environment): the calling thread steps the first
+/// share itself while the stepping threads step the others. Each thread makes and keeps its
+/// own sessions, since a session belongs to the thread that made it.
 #[pyclass(module = "mpcfolio._mpcfolio", name = "VecSimulation", unsendable)]
 struct PyVecSimulation {
+    /// The calling thread's environments (the first `local_envs` of them).
+    local: Chunk,
+    local_envs: usize,
     steppers: Vec<Stepper>,
     n: usize,
     system: System,
@@ -1566,31 +1643,41 @@ impl PyVecSimulation {
         self.controls[i].clear();
     }
 
-    /// Every environment's transition from `xs` under `us`, through the stepping threads.
+    /// Every environment's transition from `xs` under `us`: the stepping threads' shares
+    /// sent off first, then the calling thread's own stepped while they work (with the GIL
+    /// held: sessions stay on their thread, and one share's step is a fraction of a
+    /// millisecond), then the threads' replies awaited without it.
     fn transitions(&mut self, py: Python<'_>, xs: &[f64], us: &[f64]) -> PyResult<Vec<Reply>> {
         let (n, m) = (self.system.n(), self.system.m());
+        for s in &self.steppers {
+            let command = Command::Step {
+                x: xs[s.envs.start * n..s.envs.end * n].to_vec(),
+                u: us[s.envs.start * m..s.envs.end * m].to_vec(),
+            };
+            if s.commands.send(command).is_err() {
+                return Err(Error::new_err("make_vec: a stepping thread ended"));
+            }
+        }
+        let local_envs = self.local_envs;
+        let mut replies = Vec::with_capacity(self.steppers.len() + 1);
+        replies.push(Ok(self.local.step(
+            &self.task,
+            &self.system,
+            &xs[..local_envs * n],
+            &us[..local_envs * m],
+        )));
         // Unique: a channel's receiver is not shared between threads.
         let steppers = &mut self.steppers;
-        let replies = py.detach(move || {
-            for s in steppers.iter() {
-                let command = Command::Step {
-                    x: xs[s.envs.start * n..s.envs.end * n].to_vec(),
-                    u: us[s.envs.start * m..s.envs.end * m].to_vec(),
-                };
-                if s.commands.send(command).is_err() {
-                    return Err("a stepping thread ended".to_string());
-                }
-            }
-            Ok(steppers
+        replies.extend(py.detach(move || {
+            steppers
                 .iter()
                 .map(|s| {
-                    s.replies
-                        .recv()
+                    recv_spinning(&s.replies)
                         .unwrap_or_else(|_| Err("a stepping thread ended".to_string()))
                 })
-                .collect::<Vec<_>>())
-        });
-        replies.map_err(|e| Error::new_err(format!("make_vec: {e}")))
+                .collect::<Vec<_>>()
+        }));
+        Ok(replies)
     }
 }
 
@@ -1612,17 +1699,11 @@ fn stepper_loop(
     commands: std::sync::mpsc::Receiver<Command>,
     replies: std::sync::mpsc::Sender<Reply>,
 ) {
-    let made = (|| -> mpcfolio_core::Result<_> {
-        let sim = bench.simulator()?;
-        let mut sessions = Vec::with_capacity(count);
-        let mut rewards = Vec::with_capacity(count);
-        for _ in 0..count {
-            sessions.push(sim.session()?);
-            rewards.push(bench.step_reward()?);
-        }
-        Ok((sim.system().clone(), sessions, rewards))
-    })();
-    let (system, mut sessions, mut rewards) = match made {
+    let made = Chunk::new(bench, count).and_then(|chunk| {
+        let system = bench.simulator()?.system().clone();
+        Ok((chunk, system))
+    });
+    let (mut chunk, system) = match made {
         Ok(parts) => parts,
         Err(e) => {
             let _ = replies.send(Err(e.to_string()));
@@ -1631,26 +1712,11 @@ fn stepper_loop(
     };
     let _ = replies.send(Ok((Vec::new(), Vec::new(), Vec::new())));
     let task = bench.task();
-    let (n, m) = (system.n(), system.m());
-    while let Ok(Command::Step { x, u }) = commands.recv() {
-        let mut next = vec![0.0; count * n];
-        let mut stage = Vec::with_capacity(count);
-        let mut unstable = Vec::with_capacity(count);
-        for (e, session) in sessions.iter_mut().enumerate() {
-            let (xe, ue) = (&x[e * n..(e + 1) * n], &u[e * m..(e + 1) * m]);
-            let out = &mut next[e * n..(e + 1) * n];
-            unstable.push(match session.step(xe, ue, out) {
-                StepStatus::Ok => None,
-                StepStatus::Unstable(reason) => Some(reason),
-            });
-            stage.push(stage_reward(
-                &task.score,
-                rewards[e].as_deref_mut(),
-                (xe, ue, out),
-                system.dt,
-            ));
-        }
-        if replies.send(Ok((next, stage, unstable))).is_err() {
+    while let Ok(Command::Step { x, u }) = recv_spinning(&commands) {
+        if replies
+            .send(Ok(chunk.step(&task, &system, &x, &u)))
+            .is_err()
+        {
             return;
         }
     }
@@ -1672,11 +1738,14 @@ impl PyVecSimulation {
         let scorer = bench.step_reward().map_err(to_py)?;
         let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
         let threads = threads.unwrap_or(cores).clamp(1, n);
-        let mut steppers = Vec::with_capacity(threads);
-        let mut start = 0;
-        for t in 0..threads {
-            // Environments shared out as evenly as they go.
-            let count = n / threads + usize::from(t < n % threads);
+        // Environments shared out as evenly as they go; thread 0 is the calling one.
+        let share = |t: usize| n / threads + usize::from(t < n % threads);
+        let local_envs = share(0);
+        let local = Chunk::new(bench, local_envs).map_err(to_py)?;
+        let mut steppers = Vec::with_capacity(threads - 1);
+        let mut start = local_envs;
+        for t in 1..threads {
+            let count = share(t);
             let (commands, command_rx) = std::sync::mpsc::channel();
             let (reply_tx, replies) = std::sync::mpsc::channel();
             let thread = std::thread::Builder::new()
@@ -1698,6 +1767,8 @@ impl PyVecSimulation {
         }
         let task = bench.task();
         let mut vec = PyVecSimulation {
+            local,
+            local_envs,
             steppers,
             n,
             x: vec![0.0; n * system.n()],
@@ -1817,7 +1888,7 @@ impl PyVecSimulation {
 
     #[getter]
     fn threads(&self) -> usize {
-        self.steppers.len()
+        self.steppers.len() + 1
     }
 }
 

@@ -439,9 +439,12 @@ def test_observations_replay_rust_stepping_bit_for_bit():
             np.testing.assert_array_equal(obs, states[t + 1])
 
 
-def test_vector_env_steps_as_single_envs_do():
-    vec = mpcfolio.gym.make_vec("HalfCheetah", 3, threads=2)
-    assert vec.num_envs == 3
+# One thread (the caller's alone), the caller and one stepping thread (shares of 2 and 1),
+# and one environment per thread.
+@pytest.mark.parametrize("threads", [1, 2, 3])
+def test_vector_env_steps_as_single_envs_do(threads):
+    vec = mpcfolio.gym.make_vec("HalfCheetah", 3, threads=threads)
+    assert vec.num_envs == 3 and vec._vec.threads == threads
     obs, _ = vec.reset(seed=[4, 5, 6])
     singles = [mpcfolio.gym.make("HalfCheetah") for _ in range(3)]
     for i, env in enumerate(singles):
