@@ -50,7 +50,8 @@ pub struct CodesignArgs {
     /// The run directory.
     #[arg(long)]
     out: PathBuf,
-    /// Designs the outer BO evaluates, the default design included.
+    /// Designs the outer BO evaluates, the default design included (joint mode: its trials
+    /// number --designs × --inner-iters).
     #[arg(long, default_value_t = 50)]
     designs: usize,
     /// Control-tuning trials per design (the same for every design).
