@@ -130,22 +130,25 @@ impl Objective for JointObjective<'_> {
         let refuse = |why: String| {
             self.refused.borrow_mut().insert(trial.id, why);
         };
-        match self
+        // A refused trial's job is answered by the screened executor, never run.
+        let benchmark = match self
             .designer
             .realise(&self.spec.design.params, &values, &ddir)
         {
-            Err(e) => refuse(e.to_string()),
+            Err(e) => {
+                refuse(e.to_string());
+                String::new()
+            }
             Ok(r) => {
                 if let Some(why) = self.spec.design.broken_constraint(&r) {
                     refuse(why);
                 }
                 let benchmark = design_benchmark_name(self.designer.robot(), &r.file);
                 self.realised.borrow_mut().insert(trial.id, r);
-                return Ok(self.trials.job(trial.id, &benchmark, &controller));
+                benchmark
             }
-        }
-        // Answered by the screened executor, never run.
-        Ok(self.trials.job(trial.id, "", &controller))
+        };
+        Ok(self.trials.job(trial.id, &benchmark, &controller))
     }
 
     fn record(&self, trial: &Trial, result: JobResult) -> Result<DesignRecord> {

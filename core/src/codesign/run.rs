@@ -162,6 +162,13 @@ pub struct DataDrivenInner {
 }
 
 impl CodesignSpec {
+    /// The data-driven settings when the inner tuning plans with learned models.
+    pub fn learned(&self) -> Option<&DataDrivenInner> {
+        self.data_driven
+            .as_ref()
+            .filter(|_| self.inner == Inner::DataDriven)
+    }
+
     /// The outer loop's trials: one per design (nested), or designs × inner iterations
     /// (joint: one episode each, the nested mode's simulation budget).
     pub fn trials(&self) -> usize {
@@ -417,44 +424,16 @@ pub fn run_codesign(
     }
 
     let finished = match spec.mode {
-        CodesignMode::Nested => {
-            let n_init = (10 * space.len())
-                .min(spec.designs / 4)
-                .max(2)
-                .min(spec.designs);
-            let initial = InitialDesign::portfolio(
-                vec![default_config.clone()],
-                n_init,
-                InitialDesign::Sobol { n: n_init },
-                &space,
-                spec.seed,
-            )?;
-            let mut opt = BoOptimizer::new(space.clone(), Settings::new(spec.seed, initial))?;
-            let designs_log = root.join("designs.jsonl");
-            let mut done: Vec<DesignRecord> = read_records(&designs_log)?;
-            let mut eval = |trial: &Trial| -> Result<DesignRecord> {
-                let record = evaluate_design(
-                    &root,
-                    spec,
-                    designer.as_ref(),
-                    registry,
-                    trial,
-                    &done,
-                    executor,
-                    generate,
-                    progress,
-                )?;
-                done.push(record.clone());
-                progress(CodesignEvent::Design {
-                    finished: done.len(),
-                    total: spec.designs,
-                    last: &record,
-                    incumbent: crate::tune::bo_run::best(done.iter()),
-                });
-                Ok(record)
-            };
-            run_bo_serial(&mut run, &mut opt, spec.designs, &mut eval, &mut |_| {})?
-        }
+        CodesignMode::Nested => run_nested(
+            &mut run,
+            spec,
+            designer.as_ref(),
+            &space,
+            registry,
+            executor,
+            generate,
+            progress,
+        )?,
         CodesignMode::Joint => super::joint::run_joint(
             &mut run,
             spec,
@@ -594,6 +573,51 @@ pub fn run_codesign(
         pareto,
         resumed: finished.resumed,
     })
+}
+
+/// The nested search: an outer BO over designs (the default design first), each design
+/// evaluated here with its own inner control tuning.
+#[allow(clippy::too_many_arguments)]
+fn run_nested(
+    run: &mut RunDir<DesignRecord>,
+    spec: &CodesignSpec,
+    designer: &dyn Designer,
+    space: &crate::space::ConfigSpace,
+    registry: &Registry,
+    executor: &mut dyn Executor,
+    generate: &GenerateData,
+    progress: &mut dyn FnMut(CodesignEvent),
+) -> Result<crate::tune::bo_run::Finished<DesignRecord>> {
+    let root = &run.path.clone();
+    let default_config = space.default_configuration();
+    let n_init = (10 * space.len())
+        .min(spec.designs / 4)
+        .max(2)
+        .min(spec.designs);
+    let initial = InitialDesign::portfolio(
+        vec![default_config],
+        n_init,
+        InitialDesign::Sobol { n: n_init },
+        space,
+        spec.seed,
+    )?;
+    let mut opt = BoOptimizer::new(space.clone(), Settings::new(spec.seed, initial))?;
+    let designs_log = root.join("designs.jsonl");
+    let mut done: Vec<DesignRecord> = read_records(&designs_log)?;
+    let mut eval = |trial: &Trial| -> Result<DesignRecord> {
+        let record = evaluate_design(
+            root, spec, designer, registry, trial, &done, executor, generate, progress,
+        )?;
+        done.push(record.clone());
+        progress(CodesignEvent::Design {
+            finished: done.len(),
+            total: spec.designs,
+            last: &record,
+            incumbent: crate::tune::bo_run::best(done.iter()),
+        });
+        Ok(record)
+    };
+    run_bo_serial(run, &mut opt, spec.designs, &mut eval, &mut |_| {})
 }
 
 fn robot_file(designer: &dyn Designer) -> String {
@@ -745,8 +769,8 @@ fn inner_tuning(
             progress(CodesignEvent::Stage(format!("  {s}")));
         }
     };
-    match (spec.inner, &spec.data_driven) {
-        (Inner::DataDriven, Some(d)) => {
+    match spec.learned() {
+        Some(d) => {
             let (data, data_path) = design_data(ddir, benchmark, d, registry, generate)?;
             let inner = ControlTuningSpec {
                 benchmark: benchmark.to_string(),
@@ -772,7 +796,7 @@ fn inner_tuning(
                 &dir, resume, &inner, registry, &data, &data_path, executor, &mut stage,
             )
         }
-        _ => {
+        None => {
             let inner = SimulatorTuningSpec {
                 benchmark: benchmark.to_string(),
                 iterations,
@@ -1063,13 +1087,13 @@ fn report(
         "# Co-design report\n\n- robot: {}, {search} ({}), seed {}{}\n- {} per hour \
          (design time only): {:.1}\n\n",
         spec.robot,
-        match &spec.data_driven {
-            Some(d) if spec.inner == Inner::DataDriven => format!(
+        match spec.learned() {
+            Some(d) => format!(
                 "data-driven: {} × {} steps of random-input data per design, surrogates tuned \
                  for {} trials; a design's score is its incumbent's on the true dynamics",
                 d.trajectories, d.steps, d.surrogate_iterations
             ),
-            _ => "true dynamics".to_string(),
+            None => "true dynamics".to_string(),
         },
         spec.seed,
         match (spec.mode, spec.warm_start) {

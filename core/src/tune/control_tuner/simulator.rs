@@ -105,24 +105,17 @@ pub fn tune_control_on_simulator(
         return Err(Error::invalid(CONTEXT, "gauss_reg", GAUSS_REG_NEEDS_DATA));
     }
     let bench = registry.benchmark(&spec.benchmark)?;
-    let system = bench.simulator()?.system().clone();
-    let task = bench.task();
     let optimizers = select_optimizers(registry, &spec.optimizers)?;
-    let goal = task_goal(&task, system.n());
-    let space = control_space_with(
-        ModelPart::Simulator,
-        &system,
-        &optimizers,
-        &spec.transformers,
-        &goal,
-    )?;
-    let progress_term = progress_term(
+    let trials = SimulatorTrials::new(
+        bench.as_ref(),
         spec.progress_weight,
-        &spec.benchmark,
-        &task,
-        &system.state_names,
-        || vec![1.0; system.n()],
+        spec.plan_substeps,
+        spec.seed,
+        spec.transformers.clone(),
     )?;
+    let space = trials.space(bench.as_ref(), &optimizers)?;
+    let system = trials.system.clone();
+    let goal = task_goal(&bench.task(), system.n());
     let mut spec = spec.clone();
     spec.optimizers = optimizers.iter().map(|o| o.name().to_string()).collect();
     let spec = &spec;
@@ -149,13 +142,7 @@ pub fn tune_control_on_simulator(
     let mut opt = BoOptimizer::new(space, Settings::new(spec.seed, initial_design))?;
     let objective = SimulatorObjective {
         benchmark: &spec.benchmark,
-        trials: SimulatorTrials {
-            system: system.clone(),
-            progress: progress_term,
-            plan_substeps: spec.plan_substeps,
-            seed: spec.seed,
-            transformers: spec.transformers.clone(),
-        },
+        trials,
     };
     let Finished {
         records: all,
